@@ -1,0 +1,38 @@
+cmake_minimum_required(VERSION 3.25)
+project(mshape VERSION 0.1.0 LANGUAGES CXX)
+
+# Probabilistic 3D human shape and pose from groups of unconstrained images
+# (Sengupta, Budvytis, Cipolla, CVPR 2021), in C++17 on LibTorch.
+
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+set(CMAKE_POSITION_INDEPENDENT_CODE ON)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+
+option(MSHAPE_BUILD_TESTS "Build the unit tests" ON)
+option(MSHAPE_BUILD_APPS "Build the applications" ON)
+option(MSHAPE_FUZZ "Build libFuzzer targets (needs clang; enables ASan+UBSan)" OFF)
+option(MSHAPE_USE_PCH "Precompile torch/torch.h" ON)
+
+find_package(Torch REQUIRED)
+find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+find_package(spdlog REQUIRED)
+find_package(yaml-cpp REQUIRED)
+find_package(ZLIB REQUIRED)
+find_package(Threads REQUIRED)
+find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs)
+
+include(cmake/mshape.cmake)
+
+add_subdirectory(lib)
+if(MSHAPE_BUILD_APPS)
+  add_subdirectory(apps)
+endif()
+if(MSHAPE_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()

@@ -1,0 +1,1 @@
+# Thin executables: parse arguments, load config, call the library.

@@ -1,0 +1,35 @@
+# One test executable per module (tests/<module>/*.cpp), all sharing one
+# Catch2 main; ctest runs each TEST_CASE as its own test.
+find_package(Catch2 REQUIRED)
+include(Catch)
+
+add_library(mshape_test_main OBJECT main.cpp)
+target_link_libraries(mshape_test_main PUBLIC Catch2::Catch2)
+
+# mshape_test(<module> DEPS ...): builds tests_<module> from tests/<module>/*.cpp.
+function(mshape_test module)
+  cmake_parse_arguments(ARG "TORCH" "" "DEPS" ${ARGN})
+  file(GLOB srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${module}/*.cpp)
+  if(NOT srcs)
+    return()
+  endif()
+  add_executable(tests_${module} ${srcs} $<TARGET_OBJECTS:mshape_test_main>)
+  target_link_libraries(tests_${module} PRIVATE Catch2::Catch2 ${ARG_DEPS})
+  target_compile_options(tests_${module} PRIVATE ${MSHAPE_WARNINGS})
+  target_compile_definitions(tests_${module} PRIVATE
+    MSHAPE_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+    MSHAPE_SHARED_DIR="${PROJECT_SOURCE_DIR}/../shared")
+  if(ARG_TORCH)
+    mshape_use_pch(tests_${module})
+  endif()
+  catch_discover_tests(tests_${module} WORKING_DIRECTORY ${PROJECT_BINARY_DIR}
+    PROPERTIES ENVIRONMENT "OMP_NUM_THREADS=1")
+endfunction()
+
+# Bottom to top, as in lib/.
+mshape_test(core DEPS mshape::core)
+mshape_test(io TORCH DEPS mshape::io)
+mshape_test(geometry TORCH DEPS mshape::geometry)
+mshape_test(body TORCH DEPS mshape::body)
+mshape_test(render TORCH DEPS mshape::render)
+mshape_test(synth TORCH DEPS mshape::synth)
