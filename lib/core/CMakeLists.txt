@@ -1,3 +1,3 @@
 mshape_library(core TORCH
-  SOURCES error.cpp
+  SOURCES error.cpp fs.cpp
   DEPS spdlog::spdlog Threads::Threads)
