@@ -43,28 +43,50 @@ struct NpyArray {
   std::vector<std::string> strings() const;
 
   static NpyArray from_tensor(const at::Tensor& t);
-  // unicode=true writes <U{maxlen}, else |S{maxlen}.
+  // unicode=true gives <U{maxlen} (input must be valid UTF-8), else |S{maxlen}
+  // (raw bytes); maxlen >= 1. An empty `shape` means 1-D [s.size()]; otherwise
+  // its product must equal s.size().
   static NpyArray from_strings(const std::vector<std::string>& s, std::vector<int64_t> shape = {},
                                bool unicode = true);
 };
 
 using Npz = std::map<std::string, NpyArray>;
 
-// Parse .npy bytes; `name` is used in error messages ("file.npz: key 'x': ...").
+// Parse .npy bytes (format versions 1.0, 2.0, 3.0); `name` prefixes error
+// messages ("file.npz: key 'x': ..."). Trailing bytes after the data are an error.
 NpyArray parse_npy(const uint8_t* data, size_t size, const std::string& name);
+// Format 1.0 (2.0 when the header exceeds 65535 bytes), C order, little-endian.
+// Throws if `a` is inconsistent (data size != numel * itemsize, bad itemsize).
 std::vector<uint8_t> serialize_npy(const NpyArray& a);
 
 NpyArray load_npy(const std::string& path);
 void save_npy(const std::string& path, const NpyArray& a);
 
-// Keys are member names without the ".npy" suffix.
+// Keys are member names without the ".npy" suffix. Reads the zip central
+// directory (zip64 records and data descriptors handled), members stored or
+// deflated; each member's CRC-32 is verified.
 Npz load_npz(const std::string& path);
 Npz parse_npz(const uint8_t* data, size_t size, const std::string& name);
+// Zip archive of "<key>.npy" members; compress=true deflates them (method 8).
+std::vector<uint8_t> serialize_npz(const Npz& arrays, bool compress = false);
 // Written atomically (temporary file + rename). compress=true deflates members.
 void save_npz(const std::string& path, const Npz& arrays, bool compress = false);
 
 // Convenience: required key lookups with a clear error naming file and key.
 const NpyArray& npz_get(const Npz& npz, const std::string& key, const std::string& file);
 at::Tensor npz_tensor(const Npz& npz, const std::string& key, const std::string& file);
+
+std::string dtype_name(DType d);  // "float32", ..., "unicode", "bytes"
+// "[6890,3,10]"
+std::string shape_str(const std::vector<int64_t>& shape);
+
+namespace detail {
+// For tests and the fuzzer only.
+// check_crc=false lets the fuzzer reach the member parser with mutated bytes.
+Npz parse_npz(const uint8_t* data, size_t size, const std::string& name, bool check_crc);
+// force_zip64=true writes zip64 extra fields and end records even for small
+// archives, so the zip64 reading path is testable without 4 GiB files.
+std::vector<uint8_t> serialize_npz(const Npz& arrays, bool compress, bool force_zip64);
+}  // namespace detail
 
 }  // namespace mshape::io

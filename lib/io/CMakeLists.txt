@@ -1,0 +1,7 @@
+# npy_format.cpp is torch-free (the fuzzer builds it alone); npy_tensor.cpp
+# converts to and from at::Tensor and does file I/O.
+mshape_library(io TORCH
+  SOURCES
+    npy_format.cpp
+    npy_tensor.cpp
+  DEPS mshape::core ZLIB::ZLIB)
