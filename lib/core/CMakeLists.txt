@@ -1,3 +1,8 @@
+# core: errors, options, filesystem, logging, threads, device, progress,
+# random numbers, runtime options and the command-line parser. Links torch
+# (threads, device, torch generators) but only device.h, runtime.h and
+# torch_random.h include (light) torch headers.
 mshape_library(core TORCH
-  SOURCES error.cpp fs.cpp
-  DEPS spdlog::spdlog Threads::Threads)
+  SOURCES error.cpp fs.cpp log.cpp threads.cpp device.cpp progress.cpp random.cpp
+          torch_random.cpp runtime.cpp cli.cpp
+  DEPS spdlog::spdlog Threads::Threads ${CMAKE_DL_LIBS})

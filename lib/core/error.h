@@ -41,7 +41,7 @@ template <class... Args>
 }  // namespace mshape
 
 // Checks a condition on user input; throws mshape::Error(message) if false.
-#define MSHAPE_CHECK(cond, ...)              \
-  do {                                       \
+#define MSHAPE_CHECK(cond, ...)               \
+  do {                                        \
     if (!(cond)) ::mshape::fail(__VA_ARGS__); \
   } while (0)

@@ -20,6 +20,7 @@
 // resolved-config writer another; this header is torch- and yaml-free.
 
 #include <cstdint>
+#include <functional>
 #include <string>
 #include <type_traits>
 #include <utility>
@@ -33,6 +34,8 @@ class OptionsVisitor {
   virtual void field(const char* key, bool& value) = 0;
   virtual void field(const char* key, int& value) = 0;
   virtual void field(const char* key, int64_t& value) = 0;
+  virtual void field(const char* key, uint64_t& value) = 0;
+  virtual void field(const char* key, float& value) = 0;
   virtual void field(const char* key, double& value) = 0;
   virtual void field(const char* key, std::string& value) = 0;
   virtual void field(const char* key, std::vector<int>& value) = 0;
@@ -45,7 +48,7 @@ class OptionsVisitor {
     if (enter(key)) {
       sub.visit(*this);
       leave(key);
-      if (validates()) sub.check();
+      if (validates()) validate(key, [&sub] { sub.check(); });
     }
   }
 
@@ -55,6 +58,9 @@ class OptionsVisitor {
   virtual void leave(const char* key) = 0;
   // Whether nested check() calls should run (true for the config reader).
   virtual bool validates() const { return false; }
+  // Runs a nested struct's check(); visitors override it to add the key path
+  // to the error message.
+  virtual void validate(const char* key, const std::function<void()>& check) { check(); }
 };
 
 }  // namespace mshape

@@ -1,0 +1,44 @@
+#pragma once
+// Process-wide runtime settings every app exposes under the config key
+// `runtime`: threads, device, seed and log level.
+//
+//   runtime:
+//     threads: 0        # 0 = all cores
+//     blas_threads: 1   # OpenBLAS pool (see core/threads.cpp); 0 = same as threads
+//     device: auto      # cpu | cuda | cuda:N | auto
+//     seed: 0
+//     log_level: info
+
+#include <cstdint>
+#include <string>
+
+#include "core/device.h"
+#include "core/options.h"
+
+namespace mshape {
+
+struct RuntimeOptions {
+  int threads = 0;
+  int blas_threads = 1;
+  std::string device = "auto";
+  int64_t seed = 0;
+  std::string log_level = "info";
+
+  void visit(OptionsVisitor& v) {
+    v.field("threads", threads);
+    v.field("blas_threads", blas_threads);
+    v.field("device", device);
+    v.field("seed", seed);
+    v.field("log_level", log_level);
+  }
+  // Rejects negative thread counts, unknown device strings and log levels.
+  void check() const;
+};
+
+// Applies the options: log level of the default logger, thread counts
+// (core/threads.h), torch's global seed (torch::manual_seed(seed), so ops
+// without an explicit generator are reproducible too); resolves and returns
+// the device (core/device.h).
+c10::Device apply_runtime(const RuntimeOptions& options);
+
+}  // namespace mshape
