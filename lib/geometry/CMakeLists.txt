@@ -1,0 +1,3 @@
+mshape_library(geometry TORCH
+  SOURCES rotation.cpp projection.cpp
+  DEPS mshape::core)
