@@ -279,8 +279,9 @@ class HeaderParser {
     if (peek() < '0' || peek() > '9') err("expected a non-negative integer");
     int64_t v = 0;
     while (peek() >= '0' && peek() <= '9') {
-      v = v * 10 + (peek() - '0');
-      if (v > kMaxDim) err("dimension too large");
+      const int digit = peek() - '0';
+      if (v > (kMaxDim - digit) / 10) err("dimension too large");  // checked before it can overflow
+      v = v * 10 + digit;
       ++pos_;
     }
     if (peek() == 'L') ++pos_;  // Python 2 long suffix written by old numpy
