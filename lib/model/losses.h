@@ -1,0 +1,52 @@
+#pragma once
+// Training losses of the paper (Sec. 3.4):
+//   L = L_NLL + λ_glob L_glob + λ_2D L_2D
+// L_NLL  (Eqn. 5): diagonal-Gaussian negative log-likelihood of the true θ, β;
+// L_glob (Eqn. 6): squared Frobenius distance between R(γ) and R(γ̂);
+// L_2D   (Eqns. 7-8): squared 2D reprojection error of B reparameterised
+//         samples (θ̂ⁱ, β̂ⁱ) ~ p(θ, β | X), masked by the joint visibility ω.
+// The pure terms below work on tensors; losses that need the body model are
+// composed in the training code (pipeline), which owns the body layer.
+// Every term returns one value per batch element ([B]); reduce with mean().
+
+#include <torch/types.h>
+
+#include "core/options.h"
+
+namespace mshape::model {
+
+struct LossOptions {
+  double lambda_glob = 1.0;  // weight of L_glob (paper: unspecified)
+  double lambda_2d = 1.0;    // weight of L_2D (paper: unspecified)
+  int num_samples = 8;       // B reparameterised samples for L_2D (successor: 8)
+  void visit(OptionsVisitor& v) {
+    v.field("lambda_glob", lambda_glob);
+    v.field("lambda_2d", lambda_2d);
+    v.field("num_samples", num_samples);
+  }
+  void check() const;
+};
+
+// Eqn. 5 per sample: Σ_i log(2π σ²_i) + (x_i − μ_i)² / σ²_i.
+// mean, log_var, target: [B,D] -> [B].
+torch::Tensor gaussian_nll(const torch::Tensor& mean, const torch::Tensor& log_var,
+                           const torch::Tensor& target);
+
+// Eqn. 6 per sample: ‖R_target − R_pred‖²_F. [B,3,3] x2 -> [B].
+torch::Tensor rotation_frobenius_loss(const torch::Tensor& rotmat_pred,
+                                      const torch::Tensor& rotmat_target);
+
+// Reparameterisation trick (Kingma & Welling): μ + exp(½ log σ²) ⊙ ε with
+// ε ~ N(0, I) drawn from `generator` (may be undefined: global generator).
+// mean, log_var: [B,D] -> [B,S,D], differentiable w.r.t. mean and log_var.
+torch::Tensor sample_gaussian(const torch::Tensor& mean, const torch::Tensor& log_var,
+                              int num_samples, c10::optional<at::Generator> generator = {});
+
+// Eqn. 8 per sample, averaged over the S samples (so λ_2D does not depend on S):
+// (1/S) Σ_i Σ_j ω_j ‖J_j − Ĵⁱ_j‖². pred [B,S,J,2], target [B,J,2], visibility [B,J]
+// (0/1 float) -> [B].
+torch::Tensor reprojection_loss(const torch::Tensor& joints2d_pred,
+                                const torch::Tensor& joints2d_target,
+                                const torch::Tensor& visibility);
+
+}  // namespace mshape::model

@@ -1,0 +1,50 @@
+#include <torch/torch.h>
+#include <catch2/catch.hpp>
+
+#include "model/head.h"
+
+namespace m = mshape::model;
+
+TEST_CASE("distribution network output shapes and initial state", "[model][network]") {
+  torch::manual_seed(0);
+  m::NetworkOptions opt;
+  opt.encoder.width = 16;  // small and fast for the test
+  m::DistributionNetwork net(opt);
+  net->eval();
+  auto proxy = torch::rand({2, 18, 64, 64});
+  auto p = net->forward(proxy);
+  CHECK(p.pose_mean.sizes() == torch::IntArrayRef({2, 69}));
+  CHECK(p.pose_log_var.sizes() == torch::IntArrayRef({2, 69}));
+  CHECK(p.shape_mean.sizes() == torch::IntArrayRef({2, 10}));
+  CHECK(p.shape_log_var.sizes() == torch::IntArrayRef({2, 10}));
+  CHECK(p.global_rotmat.sizes() == torch::IntArrayRef({2, 3, 3}));
+  CHECK(p.cam.sizes() == torch::IntArrayRef({2, 3}));
+  CHECK(opt.head.output_dim() == 164);
+  // Initial camera scale near init_scale, variances near 1.
+  CHECK(p.cam.select(1, 0).sub(0.9).abs().max().item<float>() < 0.1);
+  CHECK(p.pose_var().sub(1).abs().max().item<float>() < 0.5);
+  // Rotation is orthonormal.
+  auto rtr = torch::matmul(p.global_rotmat.transpose(1, 2), p.global_rotmat);
+  CHECK(torch::allclose(rtr, torch::eye(3).expand({2, 3, 3}), 1e-4, 1e-5));
+}
+
+TEST_CASE("6D rotation head starts at a valid rotation", "[model][network]") {
+  m::NetworkOptions opt;
+  opt.encoder.width = 8;
+  opt.head.rotation = "6d";
+  CHECK(opt.head.output_dim() == 167);
+  m::DistributionNetwork net(opt);
+  net->eval();
+  auto p = net->forward(torch::rand({1, 18, 32, 32}));
+  CHECK(p.global_raw.size(1) == 6);
+  CHECK(torch::det(p.global_rotmat).sub(1).abs().max().item<float>() < 1e-4);
+}
+
+TEST_CASE("invalid network options are rejected", "[model][network]") {
+  m::HeadOptions h;
+  h.rotation = "quaternion";
+  CHECK_THROWS_WITH(h.check(), Catch::Contains("head.rotation"));
+  m::EncoderOptions e;
+  e.width = 3;
+  CHECK_THROWS_WITH(e.check(), Catch::Contains("encoder.width"));
+}
