@@ -4,4 +4,5 @@ mshape_library(io TORCH
   SOURCES
     npy_format.cpp
     npy_tensor.cpp
-  DEPS mshape::core ZLIB::ZLIB)
+    config.cpp
+  DEPS mshape::core ZLIB::ZLIB yaml-cpp)
