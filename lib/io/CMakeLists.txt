@@ -4,5 +4,7 @@ mshape_library(io TORCH
   SOURCES
     npy_format.cpp
     npy_tensor.cpp
+    image.cpp
+    json.cpp
     config.cpp
-  DEPS mshape::core ZLIB::ZLIB yaml-cpp)
+  DEPS mshape::core ZLIB::ZLIB yaml-cpp ${OpenCV_LIBS})

@@ -1,0 +1,189 @@
+// Image loading (gray, alpha, 16-bit, EXIF orientation, bad files) and PNG saving.
+
+#include <torch/torch.h>
+
+#include <catch2/catch.hpp>
+#include <filesystem>
+#include <fstream>
+#include <opencv2/imgcodecs.hpp>
+
+#include "core/error.h"
+#include "io/image.h"
+
+namespace io = mshape::io;
+
+namespace {
+
+std::string tmp_path(const std::string& leaf) {
+  auto dir = std::filesystem::temp_directory_path() / "mshape_tests_io_image";
+  std::filesystem::create_directories(dir);
+  return (dir / leaf).string();
+}
+
+void write_bytes(const std::string& path, const std::vector<uchar>& b) {
+  std::ofstream f(path, std::ios::binary);
+  f.write(reinterpret_cast<const char*>(b.data()), std::streamsize(b.size()));
+}
+
+std::vector<uchar> encode(const std::string& ext, const cv::Mat& bgr) {
+  std::vector<uchar> out;
+  REQUIRE(cv::imencode(ext, bgr, out));
+  return out;
+}
+
+std::string error_of(const std::function<void()>& f) {
+  try {
+    f();
+  } catch (const mshape::Error& e) {
+    return e.what();
+  }
+  return "";
+}
+
+// A minimal EXIF APP1 segment holding only the orientation tag (little-endian TIFF).
+std::vector<uchar> exif_orientation_segment(uint16_t orientation) {
+  std::vector<uchar> tiff = {'I',
+                             'I',
+                             42,
+                             0,
+                             8,
+                             0,
+                             0,
+                             0,  // header, IFD at 8
+                             1,
+                             0,  // one entry
+                             0x12,
+                             0x01,
+                             3,
+                             0,
+                             1,
+                             0,
+                             0,
+                             0,  // tag 0x0112 SHORT x1
+                             uchar(orientation),
+                             0,
+                             0,
+                             0,  // value
+                             0,
+                             0,
+                             0,
+                             0};  // no next IFD
+  std::vector<uchar> seg = {0xFF, 0xE1, 0, 0, 'E', 'x', 'i', 'f', 0, 0};
+  seg.insert(seg.end(), tiff.begin(), tiff.end());
+  const size_t len = seg.size() - 2;
+  seg[2] = uchar(len >> 8);
+  seg[3] = uchar(len);
+  return seg;
+}
+
+}  // namespace
+
+TEST_CASE("load_image_rgb: 8-bit colour PNG keeps RGB order", "[io][image]") {
+  cv::Mat bgr(2, 3, CV_8UC3, cv::Scalar(10, 20, 30));  // B=10 G=20 R=30
+  bgr.at<cv::Vec3b>(1, 2) = cv::Vec3b(1, 2, 3);
+  std::string p = tmp_path("c.png");
+  write_bytes(p, encode(".png", bgr));
+  cv::Mat rgb = io::load_image_rgb(p);
+  REQUIRE(rgb.type() == CV_8UC3);
+  CHECK(rgb.rows == 2);
+  CHECK(rgb.cols == 3);
+  CHECK(rgb.at<cv::Vec3b>(0, 0) == cv::Vec3b(30, 20, 10));
+  CHECK(rgb.at<cv::Vec3b>(1, 2) == cv::Vec3b(3, 2, 1));
+  torch::Tensor t = io::image_to_tensor(rgb);
+  CHECK(t.sizes() == torch::IntArrayRef({2, 3, 3}));
+  CHECK(t[1][2][0].item<int>() == 3);
+}
+
+TEST_CASE("load_image_rgb: gray, alpha and 16-bit become 8-bit RGB", "[io][image]") {
+  cv::Mat gray(3, 2, CV_8UC1, cv::Scalar(77));
+  std::string p = tmp_path("g.png");
+  write_bytes(p, encode(".png", gray));
+  cv::Mat a = io::load_image_rgb(p);
+  CHECK(a.type() == CV_8UC3);
+  CHECK(a.at<cv::Vec3b>(2, 1) == cv::Vec3b(77, 77, 77));
+
+  cv::Mat bgra(2, 2, CV_8UC4, cv::Scalar(5, 6, 7, 0));  // fully transparent
+  write_bytes(p, encode(".png", bgra));
+  cv::Mat b = io::load_image_rgb(p);
+  CHECK(b.type() == CV_8UC3);
+  CHECK(b.at<cv::Vec3b>(0, 0) == cv::Vec3b(7, 6, 5));
+
+  cv::Mat g16(2, 2, CV_16UC1, cv::Scalar(65535));
+  g16.at<uint16_t>(1, 1) = 32896;  // 128 * 257 -> 128
+  write_bytes(p, encode(".png", g16));
+  cv::Mat c = io::load_image_rgb(p);
+  CHECK(c.type() == CV_8UC3);
+  CHECK(c.at<cv::Vec3b>(0, 0) == cv::Vec3b(255, 255, 255));
+  CHECK(c.at<cv::Vec3b>(1, 1) == cv::Vec3b(128, 128, 128));
+
+  cv::Mat c16(1, 1, CV_16UC3, cv::Scalar(257 * 10, 257 * 20, 257 * 30));
+  write_bytes(p, encode(".png", c16));
+  CHECK(io::load_image_rgb(p).at<cv::Vec3b>(0, 0) == cv::Vec3b(30, 20, 10));
+}
+
+TEST_CASE("load_image_rgb applies EXIF orientation", "[io][image]") {
+  cv::Mat bgr(8, 16, CV_8UC3, cv::Scalar(0, 0, 0));            // 16 wide, 8 high
+  bgr(cv::Rect(0, 0, 8, 8)).setTo(cv::Scalar(255, 255, 255));  // left half white
+  std::vector<uchar> jpg = encode(".jpg", bgr);
+  REQUIRE(jpg.size() > 2);
+  std::vector<uchar> seg = exif_orientation_segment(6);  // rotate 90 degrees clockwise
+  jpg.insert(jpg.begin() + 2, seg.begin(), seg.end());
+  cv::Mat rgb = io::decode_image_rgb(jpg.data(), jpg.size(), "rot.jpg");
+  CHECK(rgb.cols == 8);
+  CHECK(rgb.rows == 16);
+  // Clockwise rotation moves the left (white) half to the top.
+  CHECK(rgb.at<cv::Vec3b>(2, 4)[0] > 200);
+  CHECK(rgb.at<cv::Vec3b>(13, 4)[0] < 50);
+}
+
+TEST_CASE("save_png writes atomically and round trips", "[io][image]") {
+  cv::Mat rgb(4, 5, CV_8UC3);
+  cv::randu(rgb, 0, 256);
+  std::string p = tmp_path("sub/dir/out.png");
+  std::filesystem::remove_all(tmp_path("sub"));
+  io::save_png(p, rgb);
+  cv::Mat before = rgb.clone();
+  io::save_png(p, rgb);
+  CHECK(cv::norm(rgb, before, cv::NORM_INF) == 0);  // the caller's image is untouched
+  cv::Mat back = io::load_image_rgb(p);
+  CHECK(cv::norm(back, rgb, cv::NORM_INF) == 0);
+  // RGBA keeps alpha in the file; gray stays gray.
+  cv::Mat rgba(2, 2, CV_8UC4, cv::Scalar(1, 2, 3, 4));
+  io::save_png(p, rgba);
+  cv::Mat raw = cv::imread(p, cv::IMREAD_UNCHANGED);
+  CHECK(raw.type() == CV_8UC4);
+  CHECK(raw.at<cv::Vec4b>(0, 0) == cv::Vec4b(3, 2, 1, 4));
+  // From a float tensor.
+  torch::Tensor t = torch::full({3, 2, 3}, 0.5);
+  io::save_png(p, io::tensor_to_image(t));
+  CHECK(io::load_image_rgb(p).at<cv::Vec3b>(2, 1) == cv::Vec3b(128, 128, 128));
+  CHECK_THROWS_AS(io::save_png(p, cv::Mat(2, 2, CV_32FC3)), mshape::Error);
+  CHECK_THROWS_AS(io::save_png(p, cv::Mat()), mshape::Error);
+  CHECK_THROWS_AS(io::tensor_to_image(torch::zeros({2, 2, 4})), mshape::Error);
+}
+
+TEST_CASE("load_image_rgb errors name the file", "[io][image][errors]") {
+  std::string missing = tmp_path("missing.png");
+  std::filesystem::remove(missing);
+  CHECK(error_of([&] { io::load_image_rgb(missing); }).find("missing.png") != std::string::npos);
+
+  std::string empty = tmp_path("empty.jpg");
+  write_bytes(empty, {});
+  CHECK(error_of([&] { io::load_image_rgb(empty); }) == empty + ": empty file, not an image");
+
+  std::string text = tmp_path("notes.png");
+  std::string s = "this is not an image\n";
+  write_bytes(text, std::vector<uchar>(s.begin(), s.end()));
+  CHECK(error_of([&] { io::load_image_rgb(text); }).find(text + ": not a readable image") == 0);
+
+  cv::Mat bgr(32, 32, CV_8UC3, cv::Scalar(1, 2, 3));
+  for (const char* ext : {".png", ".jpg"}) {
+    std::vector<uchar> b = encode(ext, bgr);
+    for (size_t n : {size_t(1), size_t(8), b.size() / 3}) {
+      CAPTURE(ext, n);
+      std::string msg = error_of([&] { io::decode_image_rgb(b.data(), n, "cut"); });
+      // libjpeg may still decode a partial image (grey-filled); either way no crash.
+      if (!msg.empty()) CHECK(msg.find("cut: ") == 0);
+    }
+  }
+}
