@@ -41,7 +41,13 @@ torch::Tensor sample_gaussian(const torch::Tensor& mean, const torch::Tensor& lo
               log_var.sizes());
   TORCH_CHECK(num_samples >= 1, "sample_gaussian: num_samples must be >= 1");
   const auto b = mean.size(0), d = mean.size(1);
-  auto eps = at::normal(0.0, 1.0, {b, num_samples, d}, generator, mean.options());
+  // A CPU generator drives the noise on any device (drawn on the CPU, then
+  // moved), so a seeded run gives the same samples on CPU and CUDA.
+  const bool same_device = !generator.has_value() || generator->device().is_cpu() == mean.is_cpu();
+  auto eps = same_device ? at::normal(0.0, 1.0, {b, num_samples, d}, generator, mean.options())
+                    : at::normal(0.0, 1.0, {b, num_samples, d}, generator,
+                                 mean.options().device(torch::kCPU))
+                          .to(mean.device());
   return mean.unsqueeze(1) + torch::exp(0.5 * log_var).unsqueeze(1) * eps;
 }
 

@@ -1,0 +1,3 @@
+mshape_library(eval TORCH
+  SOURCES metrics.cpp
+  DEPS mshape::core)
