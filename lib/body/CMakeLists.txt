@@ -1,0 +1,8 @@
+mshape_library(body TORCH
+  SOURCES
+    model_data.cpp
+    lbs.cpp
+    body_model.cpp
+    random_model.cpp
+    benchmark.cpp
+  DEPS mshape::core mshape::io mshape::geometry spdlog::spdlog Eigen3::Eigen)
