@@ -5,4 +5,7 @@ mshape_library(body TORCH
     body_model.cpp
     random_model.cpp
     benchmark.cpp
+    mesh_ops.cpp
+    open_model.cpp
+    open_model_shape.cpp
   DEPS mshape::core mshape::io mshape::geometry spdlog::spdlog Eigen3::Eigen)
