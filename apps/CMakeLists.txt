@@ -1,2 +1,4 @@
 # Thin executables: parse arguments, load config, call the library.
 mshape_app(bench SOURCES bench.cpp bench_body.cpp DEPS mshape::body)
+mshape_app(build_body_model SOURCES build_body_model.cpp DEPS mshape::body)
+mshape_app(render_body_pictures SOURCES render_body_pictures.cpp DEPS mshape::body mshape::render)
