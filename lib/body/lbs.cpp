@@ -217,6 +217,56 @@ RigidTransforms chain_generic(const at::Tensor& rot, const at::Tensor& joints,
 }
 
 // ---------------------------------------------------------------------------
+// Skinning without gradients, fully fused: per vertex, T_v = Σ_j w_vj A_j for
+// all bodies at once (an axpy over B·12 contiguous values per non-zero weight,
+// so sparse weights such as SMPL's ~4 per vertex cost ~4/24 of dense), then
+// applied at once. Unlike the GEMM route it never writes the [V,B,12] T to
+// memory. Compiled for AVX2 and baseline x86-64, chosen at load time.
+
+template <class T>
+inline void skin_fused_impl(const T* w, const T* a, const T* vp, int64_t nv, int64_t nj,
+                            int64_t batch, T* out) {
+  at::parallel_for(0, nv, 64, [&](int64_t v0, int64_t v1) {
+    std::vector<T> tbuf(batch * 12);
+    T* tv = tbuf.data();
+    const int64_t n = batch * 12;
+    for (int64_t v = v0; v < v1; ++v) {
+      for (int64_t k = 0; k < n; ++k) tv[k] = 0;
+      const T* wv = w + v * nj;
+      for (int64_t j = 0; j < nj; ++j) {
+        const T wj = wv[j];
+        if (wj == 0) continue;
+        const T* aj = a + j * n;
+        for (int64_t k = 0; k < n; ++k) tv[k] += wj * aj[k];
+      }
+      for (int64_t b = 0; b < batch; ++b) {
+        const T* t = tv + b * 12;
+        const T* p = vp + (b * nv + v) * 3;
+        T* o = out + (b * nv + v) * 3;
+        o[0] = t[0] * p[0] + t[1] * p[1] + t[2] * p[2] + t[3];
+        o[1] = t[4] * p[0] + t[5] * p[1] + t[6] * p[2] + t[7];
+        o[2] = t[8] * p[0] + t[9] * p[1] + t[10] * p[2] + t[11];
+      }
+    }
+  });
+}
+
+#if defined(__x86_64__) && defined(__GNUC__)
+#define MSHAPE_SIMD_CLONES __attribute__((target_clones("avx2", "default")))
+#else
+#define MSHAPE_SIMD_CLONES
+#endif
+
+MSHAPE_SIMD_CLONES void skin_fused(const float* w, const float* a, const float* vp, int64_t nv,
+                                   int64_t nj, int64_t batch, float* out) {
+  skin_fused_impl(w, a, vp, nv, nj, batch, out);
+}
+MSHAPE_SIMD_CLONES void skin_fused(const double* w, const double* a, const double* vp, int64_t nv,
+                                   int64_t nj, int64_t batch, double* out) {
+  skin_fused_impl(w, a, vp, nv, nj, batch, out);
+}
+
+// ---------------------------------------------------------------------------
 // Skinning, second half: with T = W·A laid out [V,B,12] (one GEMM), each
 // vertex is v' = T_vb[:, :3]·v + T_vb[:, 3]. As torch ops this needs a
 // [V,B,3,3] temporary and a reduction; the fused kernel streams T once.
@@ -359,6 +409,20 @@ at::Tensor skin_vertices(const at::Tensor& weights, const at::Tensor& rel_transf
   // One GEMM for all bodies: [V,J]·[J,B·12] (better shaped than B GEMMs with
   // N = 12, and no expanded copy of W).
   auto a = rel_transforms.reshape({b, nj, 12}).transpose(0, 1).reshape({nj, b * 12});
+  const bool needs_grad =
+      at::GradMode::is_enabled() &&
+      (weights.requires_grad() || rel_transforms.requires_grad() || v_posed.requires_grad());
+  if (fused && v_posed.device().is_cpu() && !needs_grad) {
+    auto w = weights.contiguous();
+    auto ac = a.contiguous();
+    auto vp = v_posed.contiguous();
+    auto out = torch::empty({b, nv, 3}, vp.options());
+    AT_DISPATCH_FLOATING_TYPES(vp.scalar_type(), "skin_fused", [&] {
+      skin_fused(w.data_ptr<scalar_t>(), ac.data_ptr<scalar_t>(), vp.data_ptr<scalar_t>(), nv, nj,
+                 b, out.data_ptr<scalar_t>());
+    });
+    return out;
+  }
   auto tm = weights.mm(a);  // [V, B*12]
   if (fused && v_posed.device().is_cpu()) return ApplyFunction::apply(tm, v_posed);
   auto t4 = tm.view({nv, b, 3, 4});

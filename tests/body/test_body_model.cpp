@@ -209,6 +209,22 @@ TEST_CASE("fused CPU kernels equal the plain torch ops, values and gradients", "
     INFO("tensor " << k);
     CHECK(max_abs(results[0][k] - results[1][k]) < 1e-12);
   }
+  // Without gradients the fused skinning takes its own (T-free) kernel; sparse
+  // weights (zeros skipped) too.
+  {
+    torch::NoGradGuard ng;
+    auto a = b::rigid_transform(mshape::geometry::axis_angle_to_matrix(rot), joints, parents)
+                 .rel_transforms;
+    auto sparse_w = weights * (weights > 0.7).to(torch::kFloat64);
+    for (const auto& w : {weights, sparse_w}) {
+      CHECK(max_abs(b::skin_vertices(w, a, vp, true) - b::skin_vertices(w, a, vp, false)) < 1e-12);
+      auto w32 = w.to(torch::kFloat32);
+      auto a32 = a.to(torch::kFloat32);
+      auto vp32 = vp.to(torch::kFloat32);
+      CHECK(max_abs(b::skin_vertices(w32, a32, vp32, true) -
+                    b::skin_vertices(w32, a32, vp32, false)) < 1e-4);
+    }
+  }
   // Only one of the chain outputs used: the other's gradient is treated as zero.
   auto r = rot.clone().requires_grad_(true);
   auto chain = b::rigid_transform(mshape::geometry::axis_angle_to_matrix(r), joints, parents, true);
