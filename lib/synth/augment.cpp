@@ -1,0 +1,218 @@
+#include "synth/augment.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+
+#include "core/error.h"
+
+namespace mshape::synth {
+
+namespace {
+
+void check_prob(double p, const char* key) {
+  MSHAPE_CHECK(p >= 0.0 && p <= 1.0, "synth.augment.", key, ": probability must be in [0,1], got ",
+               p);
+}
+
+}  // namespace
+
+void AugmentOptions::visit(OptionsVisitor& v) {
+  v.field("part_occlusion_prob", part_occlusion_prob);
+  v.field("occlusion_box_prob", occlusion_box_prob);
+  v.field("occlusion_box_size", occlusion_box_size);
+  v.field("half_image_prob", half_image_prob);
+  v.field("joint_removal_prob", joint_removal_prob);
+  v.field("joint_noise", joint_noise);
+  v.field("lr_swap_prob", lr_swap_prob);
+  v.field("visibility_radius", visibility_radius);
+  v.field("visibility_min_pixels", visibility_min_pixels);
+}
+
+void AugmentOptions::check() const {
+  check_prob(part_occlusion_prob, "part_occlusion_prob");
+  check_prob(occlusion_box_prob, "occlusion_box_prob");
+  check_prob(half_image_prob, "half_image_prob");
+  check_prob(joint_removal_prob, "joint_removal_prob");
+  check_prob(lr_swap_prob, "lr_swap_prob");
+  MSHAPE_CHECK(occlusion_box_size > 0, "synth.augment.occlusion_box_size: must be > 0, got ",
+               occlusion_box_size);
+  MSHAPE_CHECK(joint_noise >= 0, "synth.augment.joint_noise: must be >= 0, got ", joint_noise);
+  MSHAPE_CHECK(visibility_radius >= 0, "synth.augment.visibility_radius: must be >= 0");
+  MSHAPE_CHECK(visibility_min_pixels >= 0, "synth.augment.visibility_min_pixels: must be >= 0");
+}
+
+void occlude_parts(SampleFrame& s, double prob, Rng& rng) {
+  bool any = false;
+  for (int p = 0; p < kNumParts; ++p) {
+    s.removed_parts[p] = rng.bernoulli(prob) ? 1 : 0;
+    any |= s.removed_parts[p] != 0;
+  }
+  if (!any) return;
+  for (size_t i = 0; i < s.parts.size(); ++i) {
+    const int32_t l = s.parts[i];
+    if (l >= 0 && l < kNumParts && s.removed_parts[l]) {
+      s.silhouette[i] = 0;
+      s.parts[i] = -1;
+    }
+  }
+}
+
+void apply_occluder(SampleFrame& s, const Rect& r0) {
+  Rect r = r0;
+  r.x0 = std::clamp(r.x0, 0, s.width);
+  r.x1 = std::clamp(r.x1, 0, s.width);
+  r.y0 = std::clamp(r.y0, 0, s.height);
+  r.y1 = std::clamp(r.y1, 0, s.height);
+  if (r.x0 >= r.x1 || r.y0 >= r.y1) return;
+  for (int y = r.y0; y < r.y1; ++y) {
+    std::memset(&s.silhouette[size_t(y) * s.width + r.x0], 0, size_t(r.x1 - r.x0));
+    std::fill(&s.parts[size_t(y) * s.width + r.x0], &s.parts[size_t(y) * s.width + r.x1], -1);
+  }
+  s.occluders.push_back(r);
+}
+
+void occlusion_box(SampleFrame& s, double prob, double size256, Rng& rng) {
+  if (!rng.bernoulli(prob)) return;
+  // Silhouette bounding box, so that the box usually lands on the body.
+  int x0 = s.width, y0 = s.height, x1 = -1, y1 = -1;
+  for (int y = 0; y < s.height; ++y) {
+    const uint8_t* row = &s.silhouette[size_t(y) * s.width];
+    for (int x = 0; x < s.width; ++x) {
+      if (row[x]) {
+        x0 = std::min(x0, x);
+        x1 = std::max(x1, x);
+        y0 = std::min(y0, y);
+        y1 = std::max(y1, y);
+      }
+    }
+  }
+  if (x1 < 0) {
+    x0 = 0;
+    y0 = 0;
+    x1 = s.width - 1;
+    y1 = s.height - 1;
+  }
+  const double cx = rng.uniform(x0, x1 + 1.0), cy = rng.uniform(y0, y1 + 1.0);
+  const double side = size256 * s.scale();
+  Rect r;
+  r.x0 = int(std::lround(cx - 0.5 * side));
+  r.y0 = int(std::lround(cy - 0.5 * side));
+  r.x1 = r.x0 + int(std::lround(side));
+  r.y1 = r.y0 + int(std::lround(side));
+  apply_occluder(s, r);
+}
+
+void half_image_occlusion(SampleFrame& s, double prob, Rng& rng) {
+  if (!rng.bernoulli(prob)) return;
+  const int which = int(rng.randint(0, 4));  // 0 top, 1 bottom, 2 left, 3 right
+  Rect r{0, 0, s.width, s.height};
+  if (which == 0) r.y1 = s.height / 2;
+  if (which == 1) r.y0 = s.height / 2;
+  if (which == 2) r.x1 = s.width / 2;
+  if (which == 3) r.x0 = s.width / 2;
+  apply_occluder(s, r);
+}
+
+void compute_visibility(SampleFrame& s, int radius256, double min_pixels256) {
+  const double sc = s.scale();
+  const int r = int(std::lround(radius256 * sc));
+  const double min_px = min_pixels256 * sc * sc;
+  for (int k = 0; k < kNumCoco; ++k) {
+    const double u = s.joints[2 * k], v = s.joints[2 * k + 1];
+    bool vis =
+        std::isfinite(u) && std::isfinite(v) && u >= 0 && u < s.width && v >= 0 && v < s.height;
+    if (vis) {
+      for (const Rect& o : s.occluders) vis = vis && !o.contains(u, v);
+    }
+    if (vis) {
+      const int col = int(std::floor(u)), row = int(std::floor(v));
+      int count = 0;
+      for (int y = std::max(0, row - r); y <= std::min(s.height - 1, row + r); ++y) {
+        const uint8_t* line = &s.silhouette[size_t(y) * s.width];
+        for (int x = std::max(0, col - r); x <= std::min(s.width - 1, col + r); ++x)
+          count += line[x];
+      }
+      vis = count >= min_px;
+    }
+    s.visible[k] = vis ? 1 : 0;
+  }
+  s.input_joints = s.joints;
+  s.input_visible = s.visible;
+}
+
+void remove_joints(SampleFrame& s, double prob, Rng& rng) {
+  for (int k = 0; k < kNumCoco; ++k) {
+    s.removed_joints[k] = rng.bernoulli(prob) ? 1 : 0;
+    if (s.removed_joints[k]) {
+      s.visible[k] = 0;
+      s.input_visible[k] = 0;
+    }
+  }
+}
+
+void joint_noise(SampleFrame& s, double amplitude256, Rng& rng) {
+  const double a = amplitude256 * s.scale();
+  for (int k = 0; k < 2 * kNumCoco; ++k) {
+    const double n = rng.uniform(-1.0, 1.0);  // always drawn: stream independent of a
+    s.input_joints[k] = float(s.input_joints[k] + a * n);
+  }
+}
+
+void lr_swap(SampleFrame& s, double prob, Rng& rng) {
+  for (size_t p = 0; p < kLrSwapPairs.size(); ++p) {
+    s.swapped_pairs[p] = rng.bernoulli(prob) ? 1 : 0;
+    if (!s.swapped_pairs[p]) continue;
+    const int a = kLrSwapPairs[p][0], b = kLrSwapPairs[p][1];
+    std::swap(s.input_joints[2 * a], s.input_joints[2 * b]);
+    std::swap(s.input_joints[2 * a + 1], s.input_joints[2 * b + 1]);
+    std::swap(s.input_visible[a], s.input_visible[b]);
+  }
+}
+
+void augment(SampleFrame& s, const AugmentOptions& o, Rng& rng) {
+  occlude_parts(s, o.part_occlusion_prob, rng);
+  occlusion_box(s, o.occlusion_box_prob, o.occlusion_box_size, rng);
+  half_image_occlusion(s, o.half_image_prob, rng);
+  compute_visibility(s, o.visibility_radius, o.visibility_min_pixels);
+  remove_joints(s, o.joint_removal_prob, rng);
+  joint_noise(s, o.joint_noise, rng);
+  lr_swap(s, o.lr_swap_prob, rng);
+}
+
+void draw_proxy(const SampleFrame& s, double sigma, double truncate, float* out) {
+  MSHAPE_CHECK(sigma > 0, "synth: heatmap sigma must be > 0, got ", sigma);
+  const int W = s.width, H = s.height;
+  const size_t plane = size_t(W) * H;
+  for (size_t i = 0; i < plane; ++i) out[i] = float(s.silhouette[i]);
+  std::memset(out + plane, 0, plane * kNumCoco * sizeof(float));
+  const double inv2s2 = 1.0 / (2.0 * sigma * sigma);
+  const double reach = truncate * sigma;
+  std::vector<float> gx(W), gy(H);
+  for (int k = 0; k < kNumCoco; ++k) {
+    if (!s.input_visible[k]) continue;
+    const double u = s.input_joints[2 * k], v = s.input_joints[2 * k + 1];
+    // Separable Gaussian over the window of pixel centres within `reach`.
+    const int c0 = std::max(0, int(std::ceil(u - reach - 0.5)));
+    const int c1 = std::min(W - 1, int(std::floor(u + reach - 0.5)));
+    const int r0 = std::max(0, int(std::ceil(v - reach - 0.5)));
+    const int r1 = std::min(H - 1, int(std::floor(v + reach - 0.5)));
+    if (c0 > c1 || r0 > r1) continue;
+    for (int c = c0; c <= c1; ++c) {
+      const double d = c + 0.5 - u;
+      gx[c] = float(std::exp(-d * d * inv2s2));
+    }
+    for (int r = r0; r <= r1; ++r) {
+      const double d = r + 0.5 - v;
+      gy[r] = float(std::exp(-d * d * inv2s2));
+    }
+    float* hm = out + plane * (1 + k);
+    for (int r = r0; r <= r1; ++r) {
+      float* row = hm + size_t(r) * W;
+      const float y = gy[r];
+      for (int c = c0; c <= c1; ++c) row[c] = y * gx[c];
+    }
+  }
+}
+
+}  // namespace mshape::synth

@@ -1,0 +1,115 @@
+#pragma once
+// Proxy-representation augmentations of the paper (supplementary table
+// "synthetic training data augmentations"), joint visibility and the proxy
+// itself, on one sample at a time (torch-free, plain arrays).
+//
+// Conventions: images are row-major [H,W]; 2D joints are pixel coordinates
+// in the continuous frame of render/camera.h (pixel (col,row) covers
+// [col,col+1) x [row,row+1)), COCO-17 order: nose, l-eye, r-eye, l-ear,
+// r-ear, l-shoulder, r-shoulder, l-elbow, r-elbow, l-wrist, r-wrist, l-hip,
+// r-hip, l-knee, r-knee, l-ankle, r-ankle ("left" = the person's left).
+// Pixel sizes in the options are given at the paper's 256 x 256 and scaled
+// by (image size / 256) at use (areas by its square).
+//
+// Visibility rule (ω, documented in docs/synthetic_data.md): joint k is
+// visible iff
+//   (1) its projection lies inside the image (0 <= u < W, 0 <= v < H);
+//   (2) it does not fall inside an occluder (occlusion box, half-image);
+//   (3) at least `min_pixels` silhouette pixels remain, after all silhouette
+//       occlusions, in the (2r+1) x (2r+1) window centred on its pixel
+//       (the successor's "> 50 pixels of body around the joint" rule; this
+//       catches joints whose body part was removed);
+//   (4) it was not removed by 2D-joint removal.
+// Input-side corruptions (noise, L/R swap) change only what is drawn into
+// the heatmaps, never the targets (joints, ω).
+
+#include <array>
+#include <cstdint>
+#include <vector>
+
+#include "core/options.h"
+#include "core/random.h"
+
+namespace mshape::synth {
+
+constexpr int kNumCoco = 17;
+constexpr int kNumParts = 24;
+// COCO pairs swapped by the L/R swap: shoulders, elbows, wrists, hips, knees, ankles.
+constexpr std::array<std::array<int, 2>, 6> kLrSwapPairs = {
+    {{5, 6}, {7, 8}, {9, 10}, {11, 12}, {13, 14}, {15, 16}}};
+
+struct AugmentOptions {
+  double part_occlusion_prob = 0.1;   // per part, each of the 24: remove its pixels
+  double occlusion_box_prob = 0.5;    // one box per sample
+  double occlusion_box_size = 48.0;   // side, pixels at 256^2
+  double half_image_prob = 0.05;      // zero the top, bottom, left or right half
+  double joint_removal_prob = 0.1;    // per joint
+  double joint_noise = 8.0;           // uniform +-, pixels at 256^2, each coordinate
+  double lr_swap_prob = 0.1;          // per pair (6 pairs), heatmaps only
+  int visibility_radius = 8;          // r of the window, pixels at 256^2
+  double visibility_min_pixels = 50;  // silhouette pixels in the window, at 256^2
+  void visit(OptionsVisitor& v);
+  void check() const;
+};
+
+struct Rect {
+  int x0 = 0, y0 = 0, x1 = 0, y1 = 0;  // pixel columns [x0,x1), rows [y0,y1), clipped
+  bool contains(double u, double v) const { return u >= x0 && u < x1 && v >= y0 && v < y1; }
+};
+
+// One sample while it is being corrupted.
+struct SampleFrame {
+  int width = 0, height = 0;
+  std::vector<uint8_t> silhouette;                 // [H*W] 0/1
+  std::vector<int32_t> parts;                      // [H*W] part label 0..23, -1 background
+  std::array<float, kNumCoco * 2> joints{};        // targets, pixels (u, v)
+  std::array<uint8_t, kNumCoco> visible{};         // ω targets
+  std::array<float, kNumCoco * 2> input_joints{};  // drawn into heatmaps
+  std::array<uint8_t, kNumCoco> input_visible{};
+  std::vector<Rect> occluders;  // rectangles zeroed so far
+  std::array<uint8_t, kNumParts> removed_parts{};
+  std::array<uint8_t, kNumCoco> removed_joints{};
+  std::array<uint8_t, 6> swapped_pairs{};
+  double scale() const { return width / 256.0; }  // pixel-size scale vs the paper
+};
+
+// Each augmentation draws its random numbers from `rng` whether or not it
+// fires (a Bernoulli first, then its parameters only if it fires), so the
+// streams of later steps shift only with the augmentation's own outcome.
+
+// Body-part occlusion: each of the 24 parts with probability p; removes its
+// pixels from the silhouette (and the part map).
+void occlude_parts(SampleFrame& s, double prob, Rng& rng);
+// Occlusion box: with probability p a square of side size*scale() (clipped to
+// the image), its centre uniform over the silhouette's bounding box (the whole
+// image if the silhouette is empty), zeroed; recorded in s.occluders.
+void occlusion_box(SampleFrame& s, double prob, double size256, Rng& rng);
+// Half-image occlusion: with probability p the top, bottom, left or right half
+// (uniformly) is zeroed; recorded in s.occluders.
+void half_image_occlusion(SampleFrame& s, double prob, Rng& rng);
+// Zeroes a rectangle and records it (used by the two above; public for tests).
+void apply_occluder(SampleFrame& s, const Rect& r);
+
+// ω from rules (1)-(3) above; sets s.visible (and copies joints/visibility to
+// the input side).
+void compute_visibility(SampleFrame& s, int radius256, double min_pixels256);
+// 2D joint removal: each joint with probability p becomes invisible (rule 4).
+void remove_joints(SampleFrame& s, double prob, Rng& rng);
+// Joint noise: input joints += U(-a, a) * scale() per coordinate.
+void joint_noise(SampleFrame& s, double amplitude256, Rng& rng);
+// L/R swap: each pair with probability p exchanges its input joints and input
+// visibilities; targets unchanged.
+void lr_swap(SampleFrame& s, double prob, Rng& rng);
+
+// Runs the whole chain in the paper's order: part occlusion, occlusion box,
+// half-image occlusion, visibility, joint removal, joint noise, L/R swap.
+void augment(SampleFrame& s, const AugmentOptions& opt, Rng& rng);
+
+// Writes the proxy [18,H,W] float32 to `out`: channel 0 = silhouette (0/1),
+// channels 1..17 = Gaussian heatmaps exp(-d^2 / (2 sigma^2)) of the input
+// joints evaluated at pixel centres, zero for invisible input joints and
+// beyond `truncate` sigmas (in x or y) from the joint. sigma in pixels at
+// the current resolution.
+void draw_proxy(const SampleFrame& s, double sigma, double truncate, float* out);
+
+}  // namespace mshape::synth

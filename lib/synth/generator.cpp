@@ -1,0 +1,390 @@
+#include "synth/generator.h"
+
+#include <torch/torch.h>
+
+#include <algorithm>
+#include <cmath>
+
+#include <spdlog/spdlog.h>
+
+#include "core/error.h"
+#include "core/random.h"
+#include "render/rasterizer.h"
+#include "render/shading.h"
+
+namespace mshape::synth {
+
+namespace {
+
+void check_prob(double p, const char* key) {
+  MSHAPE_CHECK(p >= 0.0 && p <= 1.0, "synth.", key, ": probability must be in [0,1], got ", p);
+}
+
+std::shared_ptr<const PoseSource> make_pose_source(const SynthOptions& o) {
+  if (o.pose_source == "sampler") return std::make_shared<PoseSampler>(o.pose_sampler);
+  if (o.pose_source == "npz") return std::make_shared<NpzPoseSource>(o.pose_npz);
+  fail("synth.pose_source: expected 'sampler' or 'npz', got '", o.pose_source, "'");
+}
+
+}  // namespace
+
+void CameraSamplingOptions::visit(OptionsVisitor& v) {
+  v.field("t_mean", t_mean);
+  v.field("t_var", t_var);
+  v.field("min_depth", min_depth);
+  v.field("focal_length", focal_length);
+}
+
+void CameraSamplingOptions::check() const {
+  MSHAPE_CHECK(t_mean.size() == 3, "synth.camera.t_mean: expected 3 values, got ", t_mean.size());
+  MSHAPE_CHECK(t_var.size() == 3, "synth.camera.t_var: expected 3 values, got ", t_var.size());
+  for (double v : t_var) MSHAPE_CHECK(v >= 0, "synth.camera.t_var: variances must be >= 0");
+  MSHAPE_CHECK(min_depth > 0.1, "synth.camera.min_depth: must be > 0.1 m, got ", min_depth);
+  MSHAPE_CHECK(focal_length > 0, "synth.camera.focal_length: must be > 0, got ", focal_length);
+}
+
+void CropOptions::visit(OptionsVisitor& v) {
+  v.field("crop_prob", crop_prob);
+  v.field("crop_zoom_min", crop_zoom_min);
+  v.field("crop_zoom_max", crop_zoom_max);
+  v.field("crop_shift", crop_shift);
+  v.field("extreme_crop_prob", extreme_crop_prob);
+  v.field("extreme_zoom_min", extreme_zoom_min);
+  v.field("extreme_zoom_max", extreme_zoom_max);
+  v.field("extreme_jitter", extreme_jitter);
+}
+
+void CropOptions::check() const {
+  check_prob(crop_prob, "crop.crop_prob");
+  check_prob(extreme_crop_prob, "crop.extreme_crop_prob");
+  MSHAPE_CHECK(crop_prob + extreme_crop_prob <= 1.0,
+               "synth.crop: crop_prob + extreme_crop_prob must be <= 1");
+  MSHAPE_CHECK(crop_zoom_min > 0 && crop_zoom_min <= crop_zoom_max,
+               "synth.crop: need 0 < crop_zoom_min <= crop_zoom_max");
+  MSHAPE_CHECK(extreme_zoom_min > 0 && extreme_zoom_min <= extreme_zoom_max,
+               "synth.crop: need 0 < extreme_zoom_min <= extreme_zoom_max");
+  MSHAPE_CHECK(crop_shift >= 0 && extreme_jitter >= 0,
+               "synth.crop: crop_shift and extreme_jitter must be >= 0");
+}
+
+void SynthOptions::visit(OptionsVisitor& v) {
+  v.field("seed", seed);
+  v.field("resolution", resolution);
+  v.field("num_betas", num_betas);
+  v.field("shape_var", shape_var);
+  v.field("vertex_noise", vertex_noise);
+  v.field("heatmap_sigma", heatmap_sigma);
+  v.field("heatmap_truncate", heatmap_truncate);
+  v.field("pose_source", pose_source);
+  v.field("pose_sampler", pose_sampler);
+  v.field("pose_npz", pose_npz);
+  v.field("camera", camera);
+  v.field("crop", crop);
+  v.field("augment", augment);
+}
+
+void SynthOptions::check() const {
+  MSHAPE_CHECK(resolution >= 16 && resolution <= 4096,
+               "synth.resolution: must be in [16,4096], got ", resolution);
+  MSHAPE_CHECK(num_betas > 0, "synth.num_betas: must be > 0, got ", num_betas);
+  MSHAPE_CHECK(shape_var >= 0, "synth.shape_var: must be >= 0, got ", shape_var);
+  MSHAPE_CHECK(vertex_noise >= 0, "synth.vertex_noise: must be >= 0, got ", vertex_noise);
+  MSHAPE_CHECK(heatmap_sigma > 0, "synth.heatmap_sigma: must be > 0, got ", heatmap_sigma);
+  MSHAPE_CHECK(heatmap_truncate > 0, "synth.heatmap_truncate: must be > 0, got ", heatmap_truncate);
+  MSHAPE_CHECK(pose_source == "sampler" || pose_source == "npz",
+               "synth.pose_source: expected 'sampler' or 'npz', got '", pose_source, "'");
+  pose_sampler.check();
+  pose_npz.check();
+  camera.check();
+  crop.check();
+  augment.check();
+}
+
+SynthGenerator::SynthGenerator(SynthOptions options, body::BodyModel model)
+    : SynthGenerator(options, std::move(model), make_pose_source(options)) {}
+
+SynthGenerator::SynthGenerator(SynthOptions options, body::BodyModel model,
+                               std::shared_ptr<const PoseSource> poses)
+    : opt_(std::move(options)), model_(std::move(model)), poses_(std::move(poses)) {
+  opt_.check();
+  MSHAPE_CHECK(poses_ != nullptr, "synth::SynthGenerator: no pose source");
+  MSHAPE_CHECK(model_->dtype() == at::kFloat && model_->device().is_cpu(),
+               "synth::SynthGenerator: the body model must be float32 on the CPU");
+  MSHAPE_CHECK(model_->num_betas() >= opt_.num_betas, "synth.num_betas: ", opt_.num_betas,
+               " exceeds the body model's ", model_->num_betas());
+  num_vertices_ = model_->num_vertices();
+  const at::Tensor f = model_->faces().to(at::kCPU).to(at::kInt).contiguous();
+  faces_.assign(f.data_ptr<int32_t>(), f.data_ptr<int32_t>() + f.numel());
+  const at::Tensor labels = body::resolve_part_labels(model_->data()).to(at::kInt).contiguous();
+  face_labels_ = render::face_labels_from_vertex_labels(labels.data_ptr<int32_t>(), num_vertices_,
+                                                        faces_.data(), num_faces());
+  spdlog::debug("synth: generator with {} vertices, {} faces, poses from {}", num_vertices_,
+                num_faces(), poses_->describe());
+}
+
+SynthBatch SynthGenerator::generate(int64_t first, int64_t count, int num_threads) const {
+  SynthBatch b;
+  run(first, count, num_threads, &b, nullptr);
+  return b;
+}
+
+std::vector<SampleRecord> SynthGenerator::generate_records(int64_t first, int64_t count,
+                                                           int num_threads) const {
+  std::vector<SampleRecord> r;
+  run(first, count, num_threads, nullptr, &r);
+  return r;
+}
+
+void SynthGenerator::run(int64_t first, int64_t count, int num_threads, SynthBatch* batch,
+                         std::vector<SampleRecord>* records) const {
+  MSHAPE_CHECK(count > 0 && first >= 0, "synth::generate: need first >= 0 and count > 0, got ",
+               first, ", ", count);
+  const int R = opt_.resolution;
+  const int NB = opt_.num_betas;
+  const int64_t V = num_vertices_;
+  const double scale = R / 256.0;
+
+  // 1. Per-sample draws, each from the sample's own generator.
+  std::vector<Rng> rngs;
+  rngs.reserve(count);
+  at::Tensor betas = torch::zeros({count, model_->num_betas()}, torch::kFloat);
+  at::Tensor pose = torch::empty({count, kPoseDim}, torch::kFloat);
+  {
+    auto B = betas.accessor<float, 2>();
+    float* P = pose.data_ptr<float>();
+    const double sd = std::sqrt(opt_.shape_var);
+    for (int64_t i = 0; i < count; ++i) {
+      Rng rng(opt_.seed, stream_id("synth"), uint64_t(first + i));
+      for (int k = 0; k < NB; ++k) B[i][k] = float(rng.normal(0.0, 1.0) * sd);
+      poses_->sample(rng, P + i * kPoseDim);
+      rngs.push_back(rng);
+    }
+  }
+
+  // 2. Body forward, batched, no grad.
+  at::Tensor verts, coco;
+  {
+    at::NoGradGuard no_grad;
+    const body::BodyOutput out =
+        model_->forward(betas, pose.slice(1, 3).contiguous(), pose.slice(1, 0, 3).contiguous());
+    MSHAPE_CHECK(out.coco_joints.defined(), "synth: the body model gives no COCO joints");
+    verts = out.vertices.contiguous();
+    coco = out.coco_joints.contiguous();
+  }
+  const float* verts_p = verts.data_ptr<float>();
+  const float* coco_p = coco.data_ptr<float>();
+
+  if (batch) {
+    batch->first_index = first;
+    batch->proxy = torch::empty({count, 1 + kNumCoco, R, R}, torch::kFloat);
+    batch->pose = pose.slice(1, 3).contiguous();
+    batch->global_orient = pose.slice(1, 0, 3).contiguous();
+    batch->betas = betas.slice(1, 0, NB).contiguous();
+    batch->joints2d = torch::empty({count, kNumCoco, 2}, torch::kFloat);
+    batch->visibility = torch::empty({count, kNumCoco}, torch::kFloat);
+    batch->cam_t = torch::empty({count, 3}, torch::kFloat);
+    batch->camera = torch::empty({count, 4}, torch::kFloat);
+  }
+  if (records) records->assign(count, SampleRecord{});
+
+  render::RasterOptions ropt;
+  ropt.store_barycentrics = false;
+  const CameraSamplingOptions& co = opt_.camera;
+  const CropOptions& cr = opt_.crop;
+
+  // 3.-7. Per sample.
+  render::parallel_for(count, num_threads, [&](int64_t i) {
+    Rng& rng = rngs[i];
+    double t[3];
+    for (int k = 0; k < 3; ++k) t[k] = co.t_mean[k] + std::sqrt(co.t_var[k]) * rng.normal();
+    t[2] = std::max(t[2], co.min_depth);
+
+    // Crop parameters are always drawn so the stream does not depend on the mode.
+    const double u_mode = rng.uniform();
+    const double zoom_c = rng.uniform(cr.crop_zoom_min, cr.crop_zoom_max);
+    const double shift_x = rng.uniform(-cr.crop_shift, cr.crop_shift);
+    const double shift_y = rng.uniform(-cr.crop_shift, cr.crop_shift);
+    const double zoom_e = rng.uniform(cr.extreme_zoom_min, cr.extreme_zoom_max);
+    const int joint_e = int(rng.randint(0, kNumCoco));
+    const double jit_x = rng.uniform(-cr.extreme_jitter, cr.extreme_jitter);
+    const double jit_y = rng.uniform(-cr.extreme_jitter, cr.extreme_jitter);
+    const int mode = u_mode < cr.extreme_crop_prob                  ? 2
+                     : u_mode < cr.extreme_crop_prob + cr.crop_prob ? 1
+                                                                    : 0;
+
+    // Joints in the camera frame (targets: no vertex noise).
+    float joints_cam[kNumCoco * 3];
+    render::cam_from_body(coco_p + i * kNumCoco * 3, kNumCoco, t, joints_cam);
+
+    render::Camera cam = render::Camera::centred(co.focal_length * scale, R, R);
+    if (mode == 1) {
+      cam.fx = cam.fy = cam.fx * zoom_c;
+      cam.cx += shift_x * R;
+      cam.cy += shift_y * R;
+    } else if (mode == 2) {
+      cam.fx = cam.fy = cam.fx * zoom_e;
+      const float* j = joints_cam + 3 * joint_e;
+      if (j[2] > 0.05f) {
+        cam.cx = 0.5 * R + jit_x * R - cam.fx * j[0] / j[2];
+        cam.cy = 0.5 * R + jit_y * R - cam.fy * j[1] / j[2];
+      }
+    }
+
+    // Rendered mesh: vertices with 3D noise, in the camera frame.
+    std::vector<float> vcam(verts_p + i * V * 3, verts_p + (i + 1) * V * 3);
+    if (opt_.vertex_noise > 0) {
+      for (float& x : vcam) x = float(x + opt_.vertex_noise * rng.uniform(-1.0, 1.0));
+    }
+    render::cam_from_body(vcam.data(), V, t, vcam.data());
+    render::Fragments frags;
+    render::rasterize(cam, vcam.data(), V, faces_.data(), num_faces(), ropt, frags);
+
+    SampleRecord local;
+    SampleRecord& rec = records ? (*records)[i] : local;
+    SampleFrame& s = rec.frame;
+    s.width = s.height = R;
+    s.silhouette.resize(size_t(R) * R);
+    s.parts.resize(size_t(R) * R);
+    for (size_t p = 0; p < s.silhouette.size(); ++p) {
+      const int32_t f = frags.face_id[p];
+      s.silhouette[p] = f >= 0 ? 1 : 0;
+      s.parts[p] = f >= 0 ? face_labels_[f] : -1;
+    }
+    if (records) rec.clean_silhouette = s.silhouette;
+    for (int k = 0; k < kNumCoco; ++k) {
+      const float* j = joints_cam + 3 * k;
+      double u = std::numeric_limits<double>::quiet_NaN(), v = u;
+      if (j[2] > 1e-3f) cam.project(j[0], j[1], j[2], &u, &v);
+      s.joints[2 * k] = float(u);
+      s.joints[2 * k + 1] = float(v);
+    }
+
+    augment(s, opt_.augment, rng);
+
+    float* proxy_out;
+    if (batch) {
+      proxy_out = batch->proxy.data_ptr<float>() + i * (1 + kNumCoco) * R * R;
+    } else {
+      rec.proxy.resize(size_t(1 + kNumCoco) * R * R);
+      proxy_out = rec.proxy.data();
+    }
+    draw_proxy(s, opt_.heatmap_sigma * scale, opt_.heatmap_truncate, proxy_out);
+
+    if (batch) {
+      float* j2 = batch->joints2d.data_ptr<float>() + i * kNumCoco * 2;
+      float* w = batch->visibility.data_ptr<float>() + i * kNumCoco;
+      for (int k = 0; k < kNumCoco; ++k) {
+        // Joints behind the camera (never in practice) get 0 and ω = 0.
+        const bool ok = std::isfinite(s.joints[2 * k]) && std::isfinite(s.joints[2 * k + 1]);
+        j2[2 * k] = ok ? float(2.0 * s.joints[2 * k] / R - 1.0) : 0.f;
+        j2[2 * k + 1] = ok ? float(2.0 * s.joints[2 * k + 1] / R - 1.0) : 0.f;
+        w[k] = s.visible[k] ? 1.f : 0.f;
+      }
+      float* ct = batch->cam_t.data_ptr<float>() + i * 3;
+      for (int k = 0; k < 3; ++k) ct[k] = float(t[k]);
+      float* cp = batch->camera.data_ptr<float>() + i * 4;
+      cp[0] = float(cam.fx);
+      cp[1] = float(cam.fy);
+      cp[2] = float(cam.cx);
+      cp[3] = float(cam.cy);
+    }
+    if (records) {
+      rec.index = first + i;
+      const float* P = pose.data_ptr<float>() + i * kPoseDim;
+      std::copy(P, P + kPoseDim, rec.pose.begin());
+      const float* Bp = betas.data_ptr<float>() + i * betas.size(1);
+      rec.betas.assign(Bp, Bp + NB);
+      rec.camera = cam;
+      for (int k = 0; k < 3; ++k) rec.cam_t[k] = t[k];
+      rec.crop_mode = mode;
+    }
+  });
+}
+
+// ---------------------------------------------------------------------------
+
+void ProducerOptions::visit(OptionsVisitor& v) {
+  v.field("batch_size", batch_size);
+  v.field("num_workers", num_workers);
+  v.field("prefetch", prefetch);
+  v.field("first_batch", first_batch);
+  v.field("num_batches", num_batches);
+}
+
+void ProducerOptions::check() const {
+  MSHAPE_CHECK(batch_size > 0, "synth.producer.batch_size: must be > 0, got ", batch_size);
+  MSHAPE_CHECK(num_workers > 0, "synth.producer.num_workers: must be > 0, got ", num_workers);
+  MSHAPE_CHECK(prefetch > 0, "synth.producer.prefetch: must be > 0, got ", prefetch);
+  MSHAPE_CHECK(first_batch >= 0, "synth.producer.first_batch: must be >= 0");
+}
+
+SynthProducer::SynthProducer(std::shared_ptr<const SynthGenerator> generator,
+                             ProducerOptions options)
+    : gen_(std::move(generator)), opt_(options) {
+  opt_.check();
+  MSHAPE_CHECK(gen_ != nullptr, "synth::SynthProducer: no generator");
+  for (int w = 0; w < opt_.num_workers; ++w) workers_.emplace_back([this] { worker(); });
+}
+
+SynthProducer::~SynthProducer() { stop(); }
+
+void SynthProducer::stop() {
+  {
+    std::lock_guard<std::mutex> lock(mu_);
+    stopping_ = true;
+  }
+  cv_.notify_all();
+  for (auto& t : workers_)
+    if (t.joinable()) t.join();
+  workers_.clear();
+}
+
+void SynthProducer::worker() {
+  for (;;) {
+    int64_t b;
+    {
+      std::unique_lock<std::mutex> lock(mu_);
+      // Bounded: at most `prefetch` batches beyond the one the consumer waits for.
+      cv_.wait(lock,
+               [&] { return stopping_ || error_ || next_claim_ < next_deliver_ + opt_.prefetch; });
+      if (stopping_ || error_) return;
+      if (opt_.num_batches >= 0 && next_claim_ >= opt_.num_batches) return;
+      b = next_claim_++;
+    }
+    try {
+      const int64_t index = (opt_.first_batch + b) * opt_.batch_size;
+      SynthBatch batch = gen_->generate(index, opt_.batch_size, 1);
+      {
+        std::lock_guard<std::mutex> lock(mu_);
+        ready_.emplace(b, std::move(batch));
+      }
+      cv_.notify_all();
+    } catch (...) {
+      {
+        std::lock_guard<std::mutex> lock(mu_);
+        if (!error_) error_ = std::current_exception();
+      }
+      cv_.notify_all();
+      return;
+    }
+  }
+}
+
+bool SynthProducer::next(SynthBatch& out) {
+  std::unique_lock<std::mutex> lock(mu_);
+  if (opt_.num_batches >= 0 && next_deliver_ >= opt_.num_batches) return false;
+  cv_.wait(lock, [&] { return error_ || stopping_ || ready_.count(next_deliver_) > 0; });
+  if (ready_.count(next_deliver_) == 0) {
+    if (error_) std::rethrow_exception(error_);
+    fail("synth::SynthProducer::next: producer was stopped");
+  }
+  auto it = ready_.find(next_deliver_);
+  out = std::move(it->second);
+  ready_.erase(it);
+  ++next_deliver_;
+  lock.unlock();
+  cv_.notify_all();
+  return true;
+}
+
+}  // namespace mshape::synth

@@ -1,0 +1,462 @@
+#include "synth/pose.h"
+
+#include <torch/torch.h>
+
+#include <algorithm>
+#include <cmath>
+
+#include "core/error.h"
+#include "io/npy.h"
+
+namespace mshape::synth {
+
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+
+// SMPL joint ids.
+enum J {
+  kPelvis = 0,
+  kLHip,
+  kRHip,
+  kSpine1,
+  kLKnee,
+  kRKnee,
+  kSpine2,
+  kLAnkle,
+  kRAnkle,
+  kSpine3,
+  kLFoot,
+  kRFoot,
+  kNeck,
+  kLCollar,
+  kRCollar,
+  kHead,
+  kLShoulder,
+  kRShoulder,
+  kLElbow,
+  kRElbow,
+  kLWrist,
+  kRWrist,
+  kLHand,
+  kRHand
+};
+
+// Left joint → its right counterpart (and vice versa); -1 for centre joints.
+int mirror_of(int j) {
+  switch (j) {
+    case kLHip:
+      return kRHip;
+    case kRHip:
+      return kLHip;
+    case kLKnee:
+      return kRKnee;
+    case kRKnee:
+      return kLKnee;
+    case kLAnkle:
+      return kRAnkle;
+    case kRAnkle:
+      return kLAnkle;
+    case kLFoot:
+      return kRFoot;
+    case kRFoot:
+      return kLFoot;
+    case kLCollar:
+      return kRCollar;
+    case kRCollar:
+      return kLCollar;
+    case kLShoulder:
+      return kRShoulder;
+    case kRShoulder:
+      return kLShoulder;
+    case kLElbow:
+      return kRElbow;
+    case kRElbow:
+      return kLElbow;
+    case kLWrist:
+      return kRWrist;
+    case kRWrist:
+      return kLWrist;
+    case kLHand:
+      return kRHand;
+    case kRHand:
+      return kLHand;
+    default:
+      return -1;
+  }
+}
+
+bool is_right(int j) {
+  return j == kRHip || j == kRKnee || j == kRAnkle || j == kRFoot || j == kRCollar ||
+         j == kRShoulder || j == kRElbow || j == kRWrist || j == kRHand;
+}
+
+// Limits in left-side / centre terms (ax, ay, az), radians; right side mirrored.
+std::array<JointLimits, kSmplJoints> make_limits() {
+  std::array<JointLimits, kSmplJoints> L{};
+  auto set = [&](int j, double x0, double x1, double y0, double y1, double z0, double z1) {
+    L[j].lo = {x0, y0, z0};
+    L[j].hi = {x1, y1, z1};
+  };
+  set(kPelvis, -kPi, kPi, -kPi, kPi, -kPi, kPi);
+  set(kLHip, -2.2, 0.6, -0.6, 0.6, -0.4, 1.0);  // flexion is ax < 0; abduction az > 0
+  set(kLKnee, 0.0, 2.4, -0.05, 0.05, -0.05, 0.05);
+  set(kLAnkle, -0.5, 0.7, -0.3, 0.3, -0.3, 0.3);
+  set(kLFoot, -0.3, 0.3, -0.1, 0.1, -0.1, 0.1);
+  set(kSpine1, -0.3, 0.6, -0.35, 0.35, -0.3, 0.3);
+  set(kSpine2, -0.2, 0.4, -0.3, 0.3, -0.2, 0.2);
+  set(kSpine3, -0.2, 0.4, -0.3, 0.3, -0.2, 0.2);
+  set(kNeck, -0.4, 0.6, -0.5, 0.5, -0.35, 0.35);
+  set(kHead, -0.3, 0.4, -0.5, 0.5, -0.3, 0.3);
+  set(kLCollar, -0.15, 0.15, -0.2, 0.2, -0.3, 0.4);
+  set(kLShoulder, -1.8, 1.0, -1.5, 0.6, -1.45, 1.4);  // lowering az < 0, forward ay < 0
+  set(kLElbow, -0.1, 0.1, -2.5, 0.05, -0.2, 0.2);     // flexion ay < 0
+  set(kLWrist, -0.5, 0.5, -0.8, 0.8, -0.5, 0.5);
+  set(kLHand, -0.2, 0.2, -0.2, 0.2, -0.2, 0.2);
+  for (int j = 0; j < kSmplJoints; ++j) {
+    if (!is_right(j)) continue;
+    const JointLimits& l = L[mirror_of(j)];
+    // (ax, ay, az) → (ax, -ay, -az): the interval bounds swap and negate.
+    L[j].lo = {l.lo[0], -l.hi[1], -l.hi[2]};
+    L[j].hi = {l.hi[0], -l.lo[1], -l.lo[2]};
+  }
+  return L;
+}
+
+struct Quat {
+  double w, x, y, z;
+};
+Quat qmul(const Quat& a, const Quat& b) {
+  return {
+      a.w * b.w - a.x * b.x - a.y * b.y - a.z * b.z, a.w * b.x + a.x * b.w + a.y * b.z - a.z * b.y,
+      a.w * b.y - a.x * b.z + a.y * b.w + a.z * b.x, a.w * b.z + a.x * b.y - a.y * b.x + a.z * b.w};
+}
+Quat qaxis(int axis, double angle) {
+  const double s = std::sin(0.5 * angle), c = std::cos(0.5 * angle);
+  Quat q{c, 0, 0, 0};
+  (axis == 0 ? q.x : axis == 1 ? q.y : q.z) = s;
+  return q;
+}
+void quat_to_axis_angle(Quat q, float* out) {
+  if (q.w < 0) q = {-q.w, -q.x, -q.y, -q.z};  // angle in [0, pi]
+  const double s = std::sqrt(q.x * q.x + q.y * q.y + q.z * q.z);
+  if (s < 1e-12) {
+    out[0] = out[1] = out[2] = 0.f;
+    return;
+  }
+  const double angle = 2.0 * std::atan2(s, q.w);
+  out[0] = float(q.x / s * angle);
+  out[1] = float(q.y / s * angle);
+  out[2] = float(q.z / s * angle);
+}
+
+void check_finite(double v, const char* key) {
+  MSHAPE_CHECK(std::isfinite(v), "synth.", key, ": must be finite, got ", v);
+}
+
+}  // namespace
+
+const char* pose_family_name(PoseFamily f) {
+  switch (f) {
+    case PoseFamily::kStanding:
+      return "standing";
+    case PoseFamily::kWalking:
+      return "walking";
+    case PoseFamily::kSitting:
+      return "sitting";
+    case PoseFamily::kReaching:
+      return "reaching";
+    case PoseFamily::kCrouching:
+      return "crouching";
+  }
+  return "?";
+}
+
+const std::array<JointLimits, kSmplJoints>& joint_limits() {
+  static const std::array<JointLimits, kSmplJoints> limits = make_limits();
+  return limits;
+}
+
+void euler_xyz_to_axis_angle(double ax, double ay, double az, float* out) {
+  quat_to_axis_angle(qmul(qmul(qaxis(0, ax), qaxis(1, ay)), qaxis(2, az)), out);
+}
+
+void yaw_pitch_roll_to_axis_angle(double yaw, double pitch, double roll, float* out) {
+  quat_to_axis_angle(qmul(qmul(qaxis(1, yaw), qaxis(0, pitch)), qaxis(2, roll)), out);
+}
+
+void GlobalOrientOptions::visit(OptionsVisitor& v) {
+  v.field("yaw_min", yaw_min);
+  v.field("yaw_max", yaw_max);
+  v.field("pitch_std", pitch_std);
+  v.field("roll_std", roll_std);
+}
+
+void GlobalOrientOptions::check() const {
+  check_finite(yaw_min, "global_orient.yaw_min");
+  check_finite(yaw_max, "global_orient.yaw_max");
+  MSHAPE_CHECK(yaw_min <= yaw_max, "synth.global_orient: yaw_min ", yaw_min, " > yaw_max ",
+               yaw_max);
+  MSHAPE_CHECK(pitch_std >= 0 && roll_std >= 0,
+               "synth.global_orient: pitch_std and roll_std must be >= 0");
+}
+
+void sample_global_orient(const GlobalOrientOptions& opt, Rng& rng, float* out) {
+  const double yaw =
+      opt.yaw_min == opt.yaw_max ? opt.yaw_min : rng.uniform(opt.yaw_min, opt.yaw_max);
+  const double pitch = rng.normal(0.0, 1.0) * opt.pitch_std;
+  const double roll = rng.normal(0.0, 1.0) * opt.roll_std;
+  yaw_pitch_roll_to_axis_angle(yaw, pitch, roll, out);
+}
+
+void PoseSamplerOptions::visit(OptionsVisitor& v) {
+  v.field("family_weights", family_weights);
+  v.field("jitter", jitter);
+  v.field("global_orient", global_orient);
+}
+
+void PoseSamplerOptions::check() const {
+  MSHAPE_CHECK(int(family_weights.size()) == kNumPoseFamilies,
+               "synth.pose_sampler.family_weights: expected ", kNumPoseFamilies,
+               " weights (standing, walking, sitting, reaching, crouching), got ",
+               family_weights.size());
+  double sum = 0;
+  for (double w : family_weights) {
+    MSHAPE_CHECK(w >= 0 && std::isfinite(w),
+                 "synth.pose_sampler.family_weights: weights must be >= 0");
+    sum += w;
+  }
+  MSHAPE_CHECK(sum > 0, "synth.pose_sampler.family_weights: all weights are zero");
+  MSHAPE_CHECK(jitter >= 0 && std::isfinite(jitter), "synth.pose_sampler.jitter: must be >= 0");
+  global_orient.check();
+}
+
+PoseSampler::PoseSampler(PoseSamplerOptions opt) : opt_(std::move(opt)) {
+  opt_.check();
+  double acc = 0;
+  for (double w : opt_.family_weights) cum_weights_.push_back(acc += w);
+}
+
+std::string PoseSampler::describe() const { return "built-in pose sampler"; }
+
+PoseFamily PoseSampler::sample_family_id(Rng& rng) const {
+  const double u = rng.uniform() * cum_weights_.back();
+  for (int i = 0; i < kNumPoseFamilies; ++i)
+    if (u < cum_weights_[i]) return PoseFamily(i);
+  return PoseFamily(kNumPoseFamilies - 1);
+}
+
+void PoseSampler::sample_euler(PoseFamily family, Rng& rng, double e[kSmplJoints][3]) const {
+  for (int j = 0; j < kSmplJoints; ++j) e[j][0] = e[j][1] = e[j][2] = 0.0;
+  auto U = [&](double a, double b) { return rng.uniform(a, b); };
+  // Writes a left-side value and its mirror on the right: (ax, ay, az) on the
+  // left becomes (ax, -ay, -az) on the right.
+  auto both = [&](int left, double ax, double ay, double az) {
+    e[left][0] = ax;
+    e[left][1] = ay;
+    e[left][2] = az;
+    const int r = mirror_of(left);
+    e[r][0] = ax;
+    e[r][1] = -ay;
+    e[r][2] = -az;
+  };
+  auto set_right = [&](int left, double ax, double ay, double az) {
+    const int r = mirror_of(left);
+    e[r][0] = ax;
+    e[r][1] = -ay;
+    e[r][2] = -az;
+  };
+  auto set_left = [&](int left, double ax, double ay, double az) {
+    e[left][0] = ax;
+    e[left][1] = ay;
+    e[left][2] = az;
+  };
+  auto set_side = [&](int side, int left, double ax, double ay, double az) {
+    if (side == 0) {
+      set_left(left, ax, ay, az);
+    } else {
+      set_right(left, ax, ay, az);
+    }
+  };
+  // Arms hanging, elbows slightly bent (left-side terms); `side` 0 left, 1 right.
+  auto arm_down = [&](int side) {
+    set_side(side, kLShoulder, U(-0.35, 0.35), U(-0.3, 0.3), U(-1.45, -0.85));
+    set_side(side, kLElbow, 0.0, -U(0.0, 0.7), 0.0);
+  };
+  auto arm_reach = [&](int side) {
+    set_side(side, kLShoulder, U(-0.6, 0.3), U(-1.45, 0.2), U(-0.6, 1.35));
+    set_side(side, kLElbow, 0.0, -U(0.0, 0.5), 0.0);
+    set_side(side, kLCollar, 0.0, U(-0.1, 0.1), U(0.0, 0.3));
+  };
+
+  switch (family) {
+    case PoseFamily::kStanding: {
+      arm_down(0);
+      arm_down(1);
+      both(kLHip, U(-0.15, 0.1), U(-0.15, 0.15), U(0.0, 0.15));
+      set_right(kLHip, U(-0.15, 0.1), U(-0.15, 0.15), U(0.0, 0.15));
+      both(kLKnee, U(0.0, 0.15), 0, 0);
+      set_right(kLKnee, U(0.0, 0.15), 0, 0);
+      break;
+    }
+    case PoseFamily::kWalking: {
+      const double phase = U(0.0, 2.0 * kPi), a = U(0.3, 1.0), s = std::sin(phase),
+                   c = std::cos(phase);
+      set_left(kLHip, -0.55 * a * s, 0.0, U(0.0, 0.1));
+      set_right(kLHip, 0.55 * a * s, 0.0, U(0.0, 0.1));
+      set_left(kLKnee, 0.1 + 0.8 * a * std::max(0.0, -c), 0, 0);
+      set_right(kLKnee, 0.1 + 0.8 * a * std::max(0.0, c), 0, 0);
+      set_left(kLAnkle, 0.2 * a * s, 0, 0);
+      set_right(kLAnkle, -0.2 * a * s, 0, 0);
+      // Arms swing opposite to the leg on the same side.
+      set_left(kLShoulder, 0.5 * a * s, U(-0.2, 0.2), U(-1.4, -1.05));
+      set_right(kLShoulder, -0.5 * a * s, U(-0.2, 0.2), U(-1.4, -1.05));
+      set_left(kLElbow, 0, -U(0.2, 0.8), 0);
+      set_right(kLElbow, 0, -U(0.2, 0.8), 0);
+      e[kSpine1][1] = 0.1 * a * s;  // counter-rotation of the torso
+      break;
+    }
+    case PoseFamily::kSitting: {
+      set_left(kLHip, U(-1.8, -1.2), U(-0.2, 0.2), U(0.0, 0.4));
+      set_right(kLHip, U(-1.8, -1.2), U(-0.2, 0.2), U(0.0, 0.4));
+      set_left(kLKnee, U(1.2, 1.9), 0, 0);
+      set_right(kLKnee, U(1.2, 1.9), 0, 0);
+      for (int side = 0; side < 2; ++side) {
+        if (rng.bernoulli(0.6)) {
+          arm_down(side);
+        } else {  // forearms forward, resting on the thighs or a table
+          set_side(side, kLShoulder, U(-0.9, -0.1), U(-0.3, 0.2), U(-1.4, -0.9));
+          set_side(side, kLElbow, 0, -U(0.6, 1.6), 0);
+        }
+      }
+      e[kSpine1][0] = U(-0.1, 0.35);
+      break;
+    }
+    case PoseFamily::kReaching: {
+      const int mode = int(rng.randint(0, 3));  // 0 left arm, 1 right arm, 2 both
+      if (mode == 0 || mode == 2)
+        arm_reach(0);
+      else
+        arm_down(0);
+      if (mode == 1 || mode == 2)
+        arm_reach(1);
+      else
+        arm_down(1);
+      e[kSpine1][0] = U(-0.1, 0.5);
+      e[kSpine1][1] = U(-0.3, 0.3);
+      e[kSpine2][0] = U(-0.1, 0.3);
+      if (rng.bernoulli(0.3)) {  // lunge
+        set_left(kLHip, U(-1.0, -0.4), 0, U(0.0, 0.2));
+        set_left(kLKnee, U(0.4, 1.1), 0, 0);
+        set_right(kLHip, U(0.0, 0.4), 0, U(0.0, 0.2));
+        set_right(kLKnee, U(0.0, 0.3), 0, 0);
+        if (rng.bernoulli(0.5)) {  // same lunge with the other leg forward
+          std::swap(e[kLHip][0], e[kRHip][0]);
+          std::swap(e[kLKnee][0], e[kRKnee][0]);
+        }
+      } else {
+        set_left(kLHip, U(-0.2, 0.1), 0, U(0.0, 0.2));
+        set_right(kLHip, U(-0.2, 0.1), 0, U(0.0, 0.2));
+        set_left(kLKnee, U(0.0, 0.2), 0, 0);
+        set_right(kLKnee, U(0.0, 0.2), 0, 0);
+      }
+      break;
+    }
+    case PoseFamily::kCrouching: {
+      set_left(kLHip, U(-2.1, -1.5), U(-0.3, 0.3), U(0.0, 0.5));
+      set_right(kLHip, U(-2.1, -1.5), U(-0.3, 0.3), U(0.0, 0.5));
+      set_left(kLKnee, U(1.8, 2.4), 0, 0);
+      set_right(kLKnee, U(1.8, 2.4), 0, 0);
+      set_left(kLAnkle, U(-0.5, -0.15), 0, 0);
+      set_right(kLAnkle, U(-0.5, -0.15), 0, 0);
+      e[kSpine1][0] = U(0.2, 0.6);
+      e[kSpine2][0] = U(0.0, 0.3);
+      e[kNeck][0] = U(-0.4, 0.0);  // look up a little
+      for (int side = 0; side < 2; ++side) {
+        if (rng.bernoulli(0.5)) {
+          arm_down(side);
+        } else {
+          set_side(side, kLShoulder, U(-1.0, -0.2), U(-0.4, 0.2), U(-1.3, -0.6));
+          set_side(side, kLElbow, 0, -U(0.3, 1.4), 0);
+        }
+      }
+      break;
+    }
+  }
+
+  // Random deviation on every body joint (scaled by its range), then clamp to
+  // the anatomical limits.
+  const auto& lim = joint_limits();
+  for (int j = 1; j < kSmplJoints; ++j) {
+    for (int k = 0; k < 3; ++k) {
+      const double range = lim[j].hi[k] - lim[j].lo[k];
+      const double dev = rng.normal(0.0, 1.0) * opt_.jitter * std::min(1.0, range / 2.0);
+      e[j][k] = std::clamp(e[j][k] + dev, lim[j].lo[k], lim[j].hi[k]);
+    }
+  }
+}
+
+void PoseSampler::sample_family(PoseFamily family, Rng& rng, float* pose72) const {
+  double e[kSmplJoints][3];
+  sample_euler(family, rng, e);
+  sample_global_orient(opt_.global_orient, rng, pose72);
+  for (int j = 1; j < kSmplJoints; ++j)
+    euler_xyz_to_axis_angle(e[j][0], e[j][1], e[j][2], pose72 + 3 * j);
+}
+
+void PoseSampler::sample(Rng& rng, float* pose72) const {
+  sample_family(sample_family_id(rng), rng, pose72);
+}
+
+void NpzPoseOptions::visit(OptionsVisitor& v) {
+  v.field("path", path);
+  v.field("keep_global_orient", keep_global_orient);
+  v.field("global_orient", global_orient);
+}
+
+void NpzPoseOptions::check() const { global_orient.check(); }
+
+NpzPoseSource::NpzPoseSource(NpzPoseOptions opt) : opt_(std::move(opt)) {
+  opt_.check();
+  MSHAPE_CHECK(!opt_.path.empty(), "synth.pose_npz.path: empty");
+  const io::Npz npz = io::load_npz(opt_.path);
+  const at::Tensor poses = io::npz_tensor(npz, "poses", opt_.path);
+  MSHAPE_CHECK(poses.dim() == 2 && poses.size(1) == kPoseDim && poses.size(0) > 0, opt_.path,
+               ": key 'poses': expected shape [N,72] with N > 0, got ", poses.sizes());
+  MSHAPE_CHECK(poses.is_floating_point(), opt_.path, ": key 'poses': expected float32/float64");
+  const at::Tensor p = poses.to(at::kFloat).contiguous();
+  MSHAPE_CHECK(at::isfinite(p).all().item<bool>(), opt_.path,
+               ": key 'poses': contains non-finite values");
+  poses_.assign(p.data_ptr<float>(), p.data_ptr<float>() + p.numel());
+  auto it = npz.find("fnames");
+  if (it != npz.end()) {
+    MSHAPE_CHECK(it->second.is_string(), opt_.path, ": key 'fnames': expected strings");
+    fnames_ = it->second.strings();
+    MSHAPE_CHECK(int64_t(fnames_.size()) == size(), opt_.path, ": key 'fnames': has ",
+                 fnames_.size(), " entries, 'poses' has ", size());
+  }
+}
+
+NpzPoseSource::NpzPoseSource(std::vector<float> poses, NpzPoseOptions opt)
+    : opt_(std::move(opt)), poses_(std::move(poses)) {
+  opt_.check();
+  MSHAPE_CHECK(!poses_.empty() && poses_.size() % kPoseDim == 0,
+               "synth::NpzPoseSource: poses must be [N,72] with N > 0");
+}
+
+void NpzPoseSource::sample(Rng& rng, float* pose72) const {
+  const int64_t row = rng.randint(0, size());
+  std::copy(poses_.begin() + row * kPoseDim, poses_.begin() + (row + 1) * kPoseDim, pose72);
+  // Draw the orientation even when the dataset's is kept, so that the rest of
+  // the sample's random stream does not depend on that switch.
+  float go[3];
+  sample_global_orient(opt_.global_orient, rng, go);
+  if (!opt_.keep_global_orient) std::copy(go, go + 3, pose72);
+}
+
+std::string NpzPoseSource::describe() const {
+  return str_cat(opt_.path.empty() ? std::string("in-memory poses") : opt_.path, " (", size(),
+                 " poses)");
+}
+
+}  // namespace mshape::synth

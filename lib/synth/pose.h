@@ -1,0 +1,130 @@
+#pragma once
+// Pose sources for synthetic training data (torch-free header).
+//
+// A pose is SMPL's 72 axis-angle values: [0,3) global orientation (root, in
+// the body frame: y up, facing +z, left at +x), [3,72) the 23 body joints in
+// SMPL order (L hip, R hip, spine1, L knee, R knee, spine2, L ankle, R ankle,
+// spine3, L foot, R foot, neck, L collar, R collar, head, L shoulder,
+// R shoulder, L elbow, R elbow, L wrist, R wrist, L hand, R hand), radians.
+//
+// Two sources:
+//  * NpzPoseSource: a dataset of SMPL poses, `poses` [N,72] (optional
+//    `fnames` [N]) in an .npz file, e.g. exported from AMASS, UP-3D or 3DPW;
+//  * PoseSampler: a built-in sampler of plausible poses (per-joint
+//    anatomical limits, families standing / walking / sitting / reaching /
+//    crouching with random amplitudes), so that training needs no dataset.
+// Both draw everything from the caller's Rng, so a pose is a pure function of
+// the generator state (deterministic for a (seed, sample index) pair).
+
+#include <array>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "core/options.h"
+#include "core/random.h"
+
+namespace mshape::synth {
+
+constexpr int kPoseDim = 72;      // global orientation + 23 joints, axis-angle
+constexpr int kBodyPoseDim = 69;  // 23 joints
+constexpr int kSmplJoints = 24;
+
+// Global orientation sampling (applied by both sources unless the dataset's
+// own orientation is kept): R = R_y(yaw) R_x(pitch) R_z(roll), body frame.
+struct GlobalOrientOptions {
+  double yaw_min = -3.14159265358979323846;  // radians, uniform over the full circle
+  double yaw_max = 3.14159265358979323846;
+  double pitch_std = 0.15;  // radians, N(0, std^2): lean forward/back
+  double roll_std = 0.10;   // radians, N(0, std^2): lean sideways
+  void visit(OptionsVisitor& v);
+  void check() const;
+};
+
+struct PoseSamplerOptions {
+  // Relative weights of the families, in order standing, walking, sitting,
+  // reaching, crouching.
+  std::vector<double> family_weights = {0.25, 0.25, 0.15, 0.20, 0.15};
+  // Amplitude of the per-joint random deviation added to each family's base
+  // pose (radians, std of a Gaussian, scaled per joint by its range); 0 gives
+  // the family templates with only their own randomised parameters.
+  double jitter = 0.12;
+  GlobalOrientOptions global_orient;
+  void visit(OptionsVisitor& v);
+  void check() const;
+};
+
+enum class PoseFamily { kStanding = 0, kWalking, kSitting, kReaching, kCrouching };
+constexpr int kNumPoseFamilies = 5;
+const char* pose_family_name(PoseFamily f);
+
+// Interface: fills pose[72] for one sample.
+class PoseSource {
+ public:
+  virtual ~PoseSource() = default;
+  virtual void sample(Rng& rng, float* pose72) const = 0;
+  virtual std::string describe() const = 0;
+};
+
+// Anatomical limits per SMPL joint as Euler angles (radians) in the joint's
+// rest frame: the joint rotation is R = R_x(ax) R_y(ay) R_z(az). Sign
+// conventions (body frame): hip flexion (thigh forward) ax < 0, knee flexion
+// ax > 0, spine/neck flexion forward ax > 0, left shoulder lowering az < 0
+// (right: az > 0), left elbow flexion ay < 0 (right: ay > 0); right-side
+// joints mirror the left as (ax, -ay, -az).
+struct JointLimits {
+  std::array<double, 3> lo{};  // ax, ay, az
+  std::array<double, 3> hi{};
+};
+// Limits for joints 0..23 (entry 0, the root, is unbounded and unused).
+const std::array<JointLimits, kSmplJoints>& joint_limits();
+
+// Axis-angle of R_x(ax) R_y(ay) R_z(az); out[3].
+void euler_xyz_to_axis_angle(double ax, double ay, double az, float* out);
+// Axis-angle of R_y(yaw) R_x(pitch) R_z(roll); out[3].
+void yaw_pitch_roll_to_axis_angle(double yaw, double pitch, double roll, float* out);
+// Draws a global orientation (axis-angle, out[3]).
+void sample_global_orient(const GlobalOrientOptions& opt, Rng& rng, float* out);
+
+class PoseSampler : public PoseSource {
+ public:
+  explicit PoseSampler(PoseSamplerOptions opt = {});
+  void sample(Rng& rng, float* pose72) const override;
+  // Same, with a given family; body joints only are family-dependent.
+  void sample_family(PoseFamily family, Rng& rng, float* pose72) const;
+  // Euler angles [24][3] before conversion (for tests: all within limits).
+  void sample_euler(PoseFamily family, Rng& rng, double euler[kSmplJoints][3]) const;
+  PoseFamily sample_family_id(Rng& rng) const;
+  std::string describe() const override;
+
+ private:
+  PoseSamplerOptions opt_;
+  std::vector<double> cum_weights_;
+};
+
+struct NpzPoseOptions {
+  std::string path;                 // .npz with `poses` [N,72] (float32/64), optional `fnames`
+  bool keep_global_orient = false;  // use the dataset's root rotation instead of sampling one
+  GlobalOrientOptions global_orient;
+  void visit(OptionsVisitor& v);
+  void check() const;
+};
+
+class NpzPoseSource : public PoseSource {
+ public:
+  // Loads and validates the file (throws mshape::Error naming file and key).
+  explicit NpzPoseSource(NpzPoseOptions opt);
+  // In-memory poses [N*72] (e.g. for tests).
+  NpzPoseSource(std::vector<float> poses, NpzPoseOptions opt);
+  void sample(Rng& rng, float* pose72) const override;
+  std::string describe() const override;
+  int64_t size() const { return int64_t(poses_.size() / kPoseDim); }
+  const std::vector<std::string>& fnames() const { return fnames_; }
+
+ private:
+  NpzPoseOptions opt_;
+  std::vector<float> poses_;
+  std::vector<std::string> fnames_;
+};
+
+}  // namespace mshape::synth
