@@ -7,4 +7,5 @@ mshape_library(io TORCH
     image.cpp
     json.cpp
     config.cpp
+    plot.cpp
   DEPS mshape::core ZLIB::ZLIB yaml-cpp ${OpenCV_LIBS})

@@ -1,0 +1,44 @@
+// train --config FILE [--set key=value ...] [--resume] [--out DIR]
+// Trains the distribution network on synthetic proxies (lib/pipeline/trainer.h).
+
+#include <spdlog/spdlog.h>
+
+#include <cstdio>
+#include <exception>
+#include <string>
+#include <vector>
+
+#include "core/cli.h"
+#include "core/error.h"
+#include "core/log.h"
+#include "io/config.h"
+#include "pipeline/trainer.h"
+
+int main(int argc, char** argv) {
+  std::string config_path, out_dir = "runs/train";
+  std::vector<std::string> overrides;
+  bool resume = false;
+  mshape::ArgParser args("train",
+                         "Train the probabilistic shape and pose network on synthetic proxies.");
+  args.option("config", &config_path, "YAML config (configs/smoke.yaml, cpu.yaml, paper.yaml)",
+              "FILE");
+  args.repeated("set", &overrides, "override a config key, e.g. --set optim.lr=3e-4", "KEY=VALUE");
+  args.flag("resume", &resume, "continue from OUT/checkpoints/latest");
+  args.option("out", &out_dir, "output folder", "DIR");
+  args.parse(argc, argv);
+  try {
+    mshape::init_logging({});
+    mshape::pipeline::TrainOptions options;
+    mshape::io::load_config(options, config_path, overrides);
+    mshape::init_logging({options.runtime.log_level, ""});
+    mshape::pipeline::install_stop_handlers();
+    auto result = mshape::pipeline::train(options, out_dir, resume);
+    if (result.interrupted) {
+      spdlog::info("interrupted: resume with --resume --out {}", out_dir);
+    }
+    return 0;
+  } catch (const std::exception& e) {
+    spdlog::error("{}", e.what());
+    return 1;
+  }
+}

@@ -1,0 +1,57 @@
+#include "pipeline/objective.h"
+
+#include <torch/torch.h>
+
+#include "geometry/projection.h"
+#include "geometry/rotation.h"
+
+namespace mshape::pipeline {
+
+torch::Tensor sample_joints2d(const model::Prediction& pred, body::BodyModelImpl& body,
+                              int num_samples, c10::optional<at::Generator> generator) {
+  const auto b = pred.pose_mean.size(0);
+  const int64_t s = num_samples;
+  // Eqn. 7: θ̂ⁱ ~ p(θ|X), β̂ⁱ ~ p(β|X) by reparameterisation, γ̂ and c shared.
+  const auto pose =
+      model::sample_gaussian(pred.pose_mean, pred.pose_log_var, num_samples, generator);
+  const auto betas =
+      model::sample_gaussian(pred.shape_mean, pred.shape_log_var, num_samples, generator);
+  // γ̂ as axis-angle: the raw output for the paper's parameterisation, the
+  // (differentiable away from π) log map for 6D.
+  const auto orient = pred.global_raw.size(1) == 3
+                          ? pred.global_raw
+                          : geometry::matrix_to_axis_angle(pred.global_rotmat);
+  const auto out = body.forward_joints(betas.reshape({b * s, -1}), pose.reshape({b * s, -1}),
+                                       orient.repeat_interleave(s, 0));
+  // Body frame (y up) -> camera frame (y down, z forward): diag(1, −1, −1).
+  const auto flip = torch::tensor({1.0, -1.0, -1.0}, out.coco_joints.options());
+  const auto joints_cam = out.coco_joints * flip;  // [B*S,17,3]
+  const auto uv = geometry::weak_perspective_project(joints_cam, pred.cam.repeat_interleave(s, 0));
+  return uv.view({b, s, uv.size(1), 2});
+}
+
+LossTerms compute_objective(const model::Prediction& pred, const Targets& targets,
+                            body::BodyModelImpl& body, const model::LossOptions& options,
+                            c10::optional<at::Generator> generator) {
+  LossTerms t;
+  // Eqn. 5 over θ (69) and β (10).
+  t.nll = (model::gaussian_nll(pred.pose_mean, pred.pose_log_var, targets.pose) +
+           model::gaussian_nll(pred.shape_mean, pred.shape_log_var, targets.betas))
+              .mean();
+  // Eqn. 6.
+  t.glob = model::rotation_frobenius_loss(pred.global_rotmat,
+                                          geometry::axis_angle_to_matrix(targets.global_orient))
+               .mean();
+  t.total = t.nll + options.lambda_glob * t.glob;
+  if (options.lambda_2d > 0) {
+    // Eqn. 8, masked by ω.
+    const auto j2d = sample_joints2d(pred, body, options.num_samples, generator);
+    t.j2d = model::reprojection_loss(j2d, targets.joints2d, targets.visibility).mean();
+    t.total = t.total + options.lambda_2d * t.j2d;
+  } else {
+    t.j2d = torch::zeros({}, t.nll.options());
+  }
+  return t;
+}
+
+}  // namespace mshape::pipeline

@@ -1,0 +1,397 @@
+#include "pipeline/trainer.h"
+
+#include <spdlog/spdlog.h>
+#include <torch/torch.h>
+
+#include <atomic>
+#include <chrono>
+#include <csignal>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+#include <vector>
+
+#include "body/body_model.h"
+#include "core/error.h"
+#include "core/fs.h"
+#include "core/log.h"
+#include "core/progress.h"
+#include "core/random.h"
+#include "core/torch_random.h"
+#include "eval/metrics.h"
+#include "io/config.h"
+#include "io/plot.h"
+#include "pipeline/objective.h"
+
+namespace mshape::pipeline {
+
+namespace fs = std::filesystem;
+
+namespace {
+std::atomic<bool> g_stop{false};
+void on_signal(int) { g_stop.store(true); }
+
+using Clock = std::chrono::steady_clock;
+double since(Clock::time_point t) {
+  return std::chrono::duration<double>(Clock::now() - t).count();
+}
+
+std::string checkpoint_name(int64_t step) {
+  char buf[64];
+  std::snprintf(buf, sizeof buf, "step_%08lld.pt", static_cast<long long>(step));
+  return buf;
+}
+
+// Hash of what determines the training trajectory: everything but the
+// length of the run and how often it reports.
+std::string trajectory_hash(const TrainOptions& options) {
+  TrainOptions o = options;
+  o.steps = 0;
+  o.log_every = o.plot_every = o.checkpoint_every = o.val_every = 0;
+  o.keep_checkpoints = 0;
+  o.runtime.log_level = "info";
+  return io::config_hash(o);
+}
+
+struct ValSet {
+  torch::Tensor proxy, pose, betas, global_orient;
+};
+
+ValSet make_val_set(const TrainOptions& o, const body::BodyModel& body) {
+  // A fixed set: its own seed stream, same augmentations as training.
+  synth::SynthOptions so = o.synth;
+  so.seed = derive_seed(o.synth.seed, stream_id("validation"));
+  synth::SynthGenerator gen(so, body);
+  auto b = gen.generate(0, o.val_samples, std::max(1, o.data_workers));
+  return {b.proxy, b.pose, b.betas, b.global_orient};
+}
+
+// PVE-T-SC and MPJPE-SC (mm) of the mean prediction on the validation set.
+std::pair<double, double> validate(model::DistributionNetwork& net, body::BodyModelImpl& body,
+                                   const ValSet& val, const torch::Device& device, int batch) {
+  torch::NoGradGuard no_grad;
+  net->eval();
+  std::vector<torch::Tensor> pve, mpjpe;
+  const int64_t n = val.proxy.size(0);
+  for (int64_t i = 0; i < n; i += batch) {
+    const int64_t e = std::min(n, i + batch);
+    auto pred = net->forward(val.proxy.slice(0, i, e).to(device));
+    auto betas = val.betas.slice(0, i, e).to(device);
+    auto t_pred = body.tpose(pred.shape_mean).vertices;
+    auto t_true = body.tpose(betas).vertices;
+    pve.push_back(eval::error_sc(t_pred, t_true).cpu());
+    auto j_pred = body.forward_joints(pred.shape_mean, pred.pose_mean, pred.global_orient()).joints;
+    auto j_true = body.forward_joints(betas, val.pose.slice(0, i, e).to(device),
+                                      val.global_orient.slice(0, i, e).to(device))
+                      .joints;
+    mpjpe.push_back(eval::error_sc(j_pred, j_true).cpu());
+  }
+  net->train();
+  return {1000.0 * torch::cat(pve).mean().item<double>(),
+          1000.0 * torch::cat(mpjpe).mean().item<double>()};
+}
+
+struct Curves {
+  std::vector<double> step, total, nll, glob, j2d, val_step, val_pve, val_mpjpe;
+};
+
+void plot_curves(const std::string& out_dir, const Curves& c) {
+  io::PlotOptions po;
+  po.title = "training losses";
+  po.x_label = "step";
+  io::save_line_plot(out_dir + "/loss.png",
+                     {{"total", c.step, c.total},
+                      {"NLL", c.step, c.nll},
+                      {"glob", c.step, c.glob},
+                      {"2D", c.step, c.j2d}},
+                     po);
+  if (!c.val_step.empty()) {
+    io::PlotOptions pv;
+    pv.title = "validation (mm)";
+    pv.x_label = "step";
+    io::save_line_plot(out_dir + "/val.png",
+                       {{"PVE-T-SC", c.val_step, c.val_pve}, {"MPJPE-SC", c.val_step, c.val_mpjpe}},
+                       pv);
+  }
+}
+
+// Appends to a CSV, writing the header first when the file is new. Rows past
+// `keep_until_step` (left by a run that died after its last checkpoint) are
+// dropped on resume so the file matches the resumed trajectory.
+class CsvLog {
+ public:
+  CsvLog(std::string path, std::string header, int64_t keep_until_step) : path_(std::move(path)) {
+    std::vector<std::string> kept;
+    if (fs::exists(path_)) {
+      std::ifstream in(path_);
+      std::string line;
+      std::getline(in, line);
+      while (std::getline(in, line)) {
+        if (!line.empty() && std::stoll(line.substr(0, line.find(','))) <= keep_until_step)
+          kept.push_back(line);
+      }
+    }
+    std::string text = header + "\n";
+    for (auto& l : kept) text += l + "\n";
+    write_file_atomic(path_, text);
+    out_.open(path_, std::ios::app);
+    MSHAPE_CHECK(out_.good(), path_, ": cannot open for appending");
+  }
+  void row(const std::string& r) {
+    out_ << r << "\n";
+    out_.flush();
+  }
+  const std::string& path() const { return path_; }
+
+ private:
+  std::string path_;
+  std::ofstream out_;
+};
+
+void save_checkpoint(const std::string& path, model::DistributionNetwork& net,
+                     torch::optim::Adam& opt, int64_t step, const std::string& hash) {
+  torch::serialize::OutputArchive archive;
+  torch::serialize::OutputArchive model_archive, optim_archive;
+  net->save(model_archive);
+  opt.save(optim_archive);
+  archive.write("model", model_archive);
+  archive.write("optimizer", optim_archive);
+  archive.write("step", torch::tensor({step}, torch::kInt64));
+  std::vector<int64_t> hash_bytes(hash.begin(), hash.end());
+  archive.write("config_hash", torch::tensor(hash_bytes, torch::kInt64));
+  std::ostringstream os;
+  archive.save_to(os);
+  const std::string bytes = os.str();
+  write_file_atomic(path, bytes.data(), bytes.size());
+}
+
+int64_t load_checkpoint(const std::string& path, model::DistributionNetwork& net,
+                        torch::optim::Adam& opt, const std::string& expected_hash,
+                        const torch::Device& device) {
+  MSHAPE_CHECK(fs::exists(path), path, ": checkpoint not found");
+  torch::serialize::InputArchive archive;
+  try {
+    archive.load_from(path, device);
+  } catch (const c10::Error& e) {
+    fail(path, ": not a readable checkpoint (", std::string(e.what_without_backtrace()), ")");
+  }
+  torch::Tensor step_t, hash_t;
+  torch::serialize::InputArchive model_archive, optim_archive;
+  try {
+    archive.read("step", step_t);
+    archive.read("config_hash", hash_t);
+    archive.read("model", model_archive);
+    archive.read("optimizer", optim_archive);
+  } catch (const c10::Error& e) {
+    fail(path, ": missing checkpoint entry (", std::string(e.what_without_backtrace()), ")");
+  }
+  std::string hash;
+  auto h = hash_t.cpu();
+  for (int64_t i = 0; i < h.numel(); ++i) hash.push_back(static_cast<char>(h[i].item<int64_t>()));
+  MSHAPE_CHECK(hash == expected_hash, path,
+               ": checkpoint was trained with a different config (hash ", hash, " vs ",
+               expected_hash, "); only steps and logging cadence may change on --resume");
+  try {
+    net->load(model_archive);
+    opt.load(optim_archive);
+  } catch (const c10::Error& e) {
+    fail(path, ": model or optimiser state does not match the network (",
+         std::string(e.what_without_backtrace()), ")");
+  }
+  return step_t.item<int64_t>();
+}
+
+void prune_checkpoints(const std::string& dir, int keep) {
+  std::vector<std::string> names;
+  for (const auto& e : fs::directory_iterator(dir)) {
+    const auto n = e.path().filename().string();
+    if (n.rfind("step_", 0) == 0 && e.path().extension() == ".pt") names.push_back(n);
+  }
+  std::sort(names.begin(), names.end());
+  for (size_t i = 0; i + keep < names.size(); ++i) fs::remove(fs::path(dir) / names[i]);
+}
+
+}  // namespace
+
+void OptimOptions::check() const {
+  MSHAPE_CHECK(lr > 0, "optim.lr must be positive, got ", lr);
+  MSHAPE_CHECK(weight_decay >= 0, "optim.weight_decay must be >= 0, got ", weight_decay);
+  MSHAPE_CHECK(grad_clip >= 0, "optim.grad_clip must be >= 0, got ", grad_clip);
+}
+
+void TrainOptions::check() const {
+  MSHAPE_CHECK(!body_model.empty(), "body_model: path to an SMPL-format npz is required");
+  MSHAPE_CHECK(batch_size >= 1, "batch_size must be >= 1, got ", batch_size);
+  MSHAPE_CHECK(steps >= 0, "steps must be >= 0, got ", steps);
+  MSHAPE_CHECK(data_workers >= 1, "data_workers must be >= 1, got ", data_workers);
+  MSHAPE_CHECK(prefetch >= 1, "prefetch must be >= 1, got ", prefetch);
+  MSHAPE_CHECK(log_every >= 1, "log_every must be >= 1, got ", log_every);
+  MSHAPE_CHECK(plot_every >= 1, "plot_every must be >= 1, got ", plot_every);
+  MSHAPE_CHECK(checkpoint_every >= 1, "checkpoint_every must be >= 1, got ", checkpoint_every);
+  MSHAPE_CHECK(keep_checkpoints >= 1, "keep_checkpoints must be >= 1, got ", keep_checkpoints);
+  MSHAPE_CHECK(val_every >= 0, "val_every must be >= 0, got ", val_every);
+  MSHAPE_CHECK(val_samples >= 1, "val_samples must be >= 1, got ", val_samples);
+  MSHAPE_CHECK(network.head.num_betas == synth.num_betas, "network.head.num_betas (",
+               network.head.num_betas, ") must equal synth.num_betas (", synth.num_betas, ")");
+  MSHAPE_CHECK(network.encoder.in_channels == 18,
+               "network.encoder.in_channels must be 18 (silhouette + 17 heatmaps) for synthetic "
+               "proxies, got ",
+               network.encoder.in_channels);
+}
+
+void install_stop_handlers() {
+  std::signal(SIGINT, on_signal);
+  std::signal(SIGTERM, on_signal);
+}
+void request_stop() { g_stop.store(true); }
+
+TrainResult train(const TrainOptions& options, const std::string& out_dir, bool resume) {
+  options.check();
+  g_stop.store(false);
+  make_dirs(out_dir);
+  const std::string ckpt_dir = out_dir + "/checkpoints";
+  make_dirs(ckpt_dir);
+  add_log_file(out_dir + "/log.txt");
+  TrainOptions resolved = options;
+  io::write_resolved_config(out_dir, resolved);
+  const std::string hash = trajectory_hash(options);
+  const torch::Device device = apply_runtime(options.runtime);
+
+  body::BodyModelOptions bo;
+  bo.model_path = options.body_model;
+  bo.num_betas = options.synth.num_betas;
+  body::BodyModel body(bo);  // CPU float32 copy for the generator
+  body::BodyModel body_dev(body->data(), bo);
+  body_dev->to(device);
+
+  torch::manual_seed(static_cast<uint64_t>(options.runtime.seed));
+  model::DistributionNetwork net(options.network);
+  net->to(device);
+  net->train();
+  torch::optim::Adam opt(
+      net->parameters(),
+      torch::optim::AdamOptions(options.optim.lr).weight_decay(options.optim.weight_decay));
+
+  TrainResult result;
+  int64_t step = 0;
+  const std::string latest_path = ckpt_dir + "/latest";
+  if (resume) {
+    MSHAPE_CHECK(fs::exists(latest_path), latest_path,
+                 ": nothing to resume (no checkpoint pointer in this output folder)");
+    const std::string name = read_text_file(latest_path);
+    const std::string path = ckpt_dir + "/" + name.substr(0, name.find_first_of("\r\n"));
+    step = load_checkpoint(path, net, opt, hash, device);
+    result.last_checkpoint = path;
+    spdlog::info("resumed from {} at step {}", path, step);
+  }
+
+  const uint64_t seed = static_cast<uint64_t>(options.runtime.seed);
+  auto gen = std::make_shared<synth::SynthGenerator>(options.synth, body);
+  synth::ProducerOptions po;
+  po.batch_size = options.batch_size;
+  po.num_workers = options.data_workers;
+  po.prefetch = options.prefetch;
+  po.first_batch = step;
+  po.num_batches = std::max<int64_t>(0, options.steps - step);
+  synth::SynthProducer producer(gen, po);
+  const ValSet val = make_val_set(options, body);
+
+  CsvLog metrics(out_dir + "/metrics.csv", "step,loss,nll,glob,j2d,lr,samples_per_s,data_wait_ms",
+                 step);
+  CsvLog val_log(out_dir + "/val.csv", "step,pve_t_sc_mm,mpjpe_sc_mm", step);
+  Curves curves;
+
+  auto checkpoint = [&](int64_t s) {
+    const std::string name = checkpoint_name(s);
+    save_checkpoint(ckpt_dir + "/" + name, net, opt, s, hash);
+    write_file_atomic(latest_path, name + "\n");
+    prune_checkpoints(ckpt_dir, options.keep_checkpoints);
+    result.last_checkpoint = ckpt_dir + "/" + name;
+  };
+  auto run_validation = [&](int64_t s) {
+    auto [pve, mpjpe] = validate(net, *body_dev, val, device, options.batch_size);
+    val_log.row(str_cat(s, ",", pve, ",", mpjpe));
+    curves.val_step.push_back(double(s));
+    curves.val_pve.push_back(pve);
+    curves.val_mpjpe.push_back(mpjpe);
+    result.final_pve_t_sc_mm = pve;
+    result.final_mpjpe_sc_mm = mpjpe;
+    spdlog::info("step {}: validation PVE-T-SC {:.1f} mm, MPJPE-SC {:.1f} mm ({} samples)", s, pve,
+                 mpjpe, options.val_samples);
+  };
+
+  ProgressBar bar(options.steps, "train");
+  bar.tick(step);
+  auto window_start = Clock::now();
+  double data_wait = 0;
+  int64_t window_steps = 0;
+  synth::SynthBatch batch;
+  while (step < options.steps) {
+    if (g_stop.load()) {
+      spdlog::warn("stop requested at step {}: saving a checkpoint", step);
+      checkpoint(step);
+      result.interrupted = true;
+      break;
+    }
+    auto t0 = Clock::now();
+    if (!producer.next(batch)) break;
+    data_wait += since(t0);
+    Targets t{batch.pose.to(device), batch.betas.to(device), batch.global_orient.to(device),
+              batch.joints2d.to(device), batch.visibility.to(device)};
+    opt.zero_grad();
+    auto pred = net->forward(batch.proxy.to(device));
+    auto loss_gen = make_cpu_generator(seed, stream_id("loss"), static_cast<uint64_t>(step));
+    auto terms = compute_objective(pred, t, *body_dev, options.loss, loss_gen);
+    const double total = terms.total.item<double>();
+    if (!std::isfinite(total)) {
+      const std::string msg =
+          str_cat("step ", step, ": loss is not finite (total ", total, ", nll ",
+                  terms.nll.item<double>(), ", glob ", terms.glob.item<double>(), ", 2D ",
+                  terms.j2d.item<double>(), "); stopping. Last good checkpoint: ",
+                  result.last_checkpoint.empty() ? std::string("none") : result.last_checkpoint);
+      spdlog::error("{}", msg);
+      bar.finish();
+      fail(msg);
+    }
+    terms.total.backward();
+    if (options.optim.grad_clip > 0) {
+      torch::nn::utils::clip_grad_norm_(net->parameters(), options.optim.grad_clip);
+    }
+    opt.step();
+    ++step;
+    ++window_steps;
+    bar.tick();
+    result.last_step = step;
+
+    if (step % options.log_every == 0 || step == options.steps) {
+      const double elapsed = since(window_start);
+      const double sps = window_steps * options.batch_size / std::max(elapsed, 1e-9);
+      metrics.row(str_cat(step, ",", total, ",", terms.nll.item<double>(), ",",
+                          terms.glob.item<double>(), ",", terms.j2d.item<double>(), ",",
+                          options.optim.lr, ",", sps, ",", 1000.0 * data_wait / window_steps));
+      curves.step.push_back(double(step));
+      curves.total.push_back(total);
+      curves.nll.push_back(terms.nll.item<double>());
+      curves.glob.push_back(terms.glob.item<double>());
+      curves.j2d.push_back(terms.j2d.item<double>());
+      bar.set_postfix(fmt::format("loss {:.3f} | {:.1f} samples/s", total, sps));
+      window_start = Clock::now();
+      window_steps = 0;
+      data_wait = 0;
+    }
+    if (options.val_every > 0 && step % options.val_every == 0) run_validation(step);
+    if (step % options.plot_every == 0) plot_curves(out_dir, curves);
+    if (step % options.checkpoint_every == 0 || step == options.steps) checkpoint(step);
+  }
+  bar.finish();
+  if (!result.interrupted && (options.val_every == 0 || step % options.val_every != 0)) {
+    run_validation(step);
+  }
+  plot_curves(out_dir, curves);
+  spdlog::info("{} at step {}; checkpoint {}", result.interrupted ? "stopped" : "finished", step,
+               result.last_checkpoint.empty() ? std::string("none") : result.last_checkpoint);
+  return result;
+}
+
+}  // namespace mshape::pipeline

@@ -1,0 +1,102 @@
+#pragma once
+// The training loop of the paper's model on synthetic proxies (Sec. 3.4, 4):
+// Adam on L = L_NLL + λ_glob L_glob + λ_2D L_2D, batches streamed from the
+// synthetic generator (lib/synth), periodic validation on a fixed synthetic
+// set, atomic checkpoints and exact resumption.
+//
+// Output folder layout:
+//   config.yaml          resolved config (every key, defaults included)
+//   log.txt              the run's log
+//   metrics.csv          step, losses, learning rate, samples/s, data wait
+//   val.csv              step, PVE-T-SC and MPJPE-SC (mm) on the validation set
+//   loss.png             loss curves, redrawn every `plot_every` steps
+//   checkpoints/step_XXXXXXXX.pt   model + optimiser + step + config hash
+//   checkpoints/latest   name of the newest checkpoint (written atomically)
+//
+// Reproducibility: batch b holds samples [b·B, (b+1)·B) of the seeded
+// generator, and the reparameterisation noise of step k comes from a
+// generator seeded by (seed, "loss", k). A checkpoint therefore needs no RNG
+// state beyond the step, and --resume continues bit for bit.
+
+#include <cstdint>
+#include <string>
+
+#include "core/options.h"
+#include "core/runtime.h"
+#include "model/head.h"
+#include "model/losses.h"
+#include "synth/generator.h"
+
+namespace mshape::pipeline {
+
+struct OptimOptions {
+  double lr = 1e-4;  // Adam (paper)
+  double weight_decay = 0.0;
+  double grad_clip = 0.0;  // max global grad norm; 0 = off
+  void visit(OptionsVisitor& v) {
+    v.field("lr", lr);
+    v.field("weight_decay", weight_decay);
+    v.field("grad_clip", grad_clip);
+  }
+  void check() const;
+};
+
+struct TrainOptions {
+  RuntimeOptions runtime;
+  std::string body_model = "data/body_models/open_body_neutral.npz";  // SMPL-format npz
+  model::NetworkOptions network;
+  model::LossOptions loss;
+  OptimOptions optim;
+  synth::SynthOptions synth;
+  int batch_size = 32;
+  int64_t steps = 1000;
+  int data_workers = 1;      // synthetic-data worker threads
+  int prefetch = 4;          // batches generated ahead
+  int64_t log_every = 10;    // metrics.csv row and progress postfix
+  int64_t plot_every = 100;  // loss.png redraw
+  int64_t checkpoint_every = 500;
+  int keep_checkpoints = 3;  // newest K kept
+  int64_t val_every = 500;   // 0 = only at the end
+  int val_samples = 256;
+  void visit(OptionsVisitor& v) {
+    v.field("runtime", runtime);
+    v.field("body_model", body_model);
+    v.field("network", network);
+    v.field("loss", loss);
+    v.field("optim", optim);
+    v.field("synth", synth);
+    v.field("batch_size", batch_size);
+    v.field("steps", steps);
+    v.field("data_workers", data_workers);
+    v.field("prefetch", prefetch);
+    v.field("log_every", log_every);
+    v.field("plot_every", plot_every);
+    v.field("checkpoint_every", checkpoint_every);
+    v.field("keep_checkpoints", keep_checkpoints);
+    v.field("val_every", val_every);
+    v.field("val_samples", val_samples);
+  }
+  void check() const;
+};
+
+struct TrainResult {
+  int64_t last_step = 0;          // steps completed
+  std::string last_checkpoint;    // path, "" if none was written
+  bool interrupted = false;       // stopped by SIGINT/SIGTERM (checkpoint saved)
+  double final_pve_t_sc_mm = -1;  // last validation figures (-1: none)
+  double final_mpjpe_sc_mm = -1;
+};
+
+// Trains according to `options`, writing into `out_dir`. With `resume`, loads
+// out_dir/checkpoints/latest and continues from its step (the config hash
+// must match, except for `steps` and the logging cadence). Throws
+// mshape::Error on bad inputs, and on a non-finite loss (after logging the
+// step, the terms and the last good checkpoint, which is kept untouched).
+TrainResult train(const TrainOptions& options, const std::string& out_dir, bool resume);
+
+// Installs SIGINT/SIGTERM handlers that ask a running train() to save a
+// checkpoint and return (apps call this; tests may call request_stop()).
+void install_stop_handlers();
+void request_stop();
+
+}  // namespace mshape::pipeline

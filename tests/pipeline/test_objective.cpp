@@ -1,0 +1,89 @@
+#include <torch/torch.h>
+#include <catch2/catch.hpp>
+
+#include "body/body_model.h"
+#include "body/random_model.h"
+#include "geometry/rotation.h"
+#include "model/head.h"
+#include "pipeline/objective.h"
+
+namespace b = mshape::body;
+namespace m = mshape::model;
+namespace p = mshape::pipeline;
+
+namespace {
+b::BodyModel small_body() {
+  b::RandomBodyModelOptions ro;
+  ro.num_vertices = 400;
+  ro.num_faces = 600;
+  b::BodyModelOptions bo;
+  bo.coco_joints = true;
+  auto data = b::random_body_model(ro);
+  // A random model has no face keypoints of its own: pick five vertices.
+  data.coco_face_vertex_ids = torch::tensor({10, 20, 30, 40, 50}, torch::kInt64);
+  return b::BodyModel(data, bo);
+}
+
+m::Prediction prediction(int64_t batch, double log_var) {
+  m::Prediction pred;
+  pred.pose_mean = 0.2 * torch::randn({batch, 69});
+  pred.pose_log_var = torch::full({batch, 69}, log_var);
+  pred.shape_mean = torch::randn({batch, 10});
+  pred.shape_log_var = torch::full({batch, 10}, log_var);
+  pred.global_raw = 0.3 * torch::randn({batch, 3});
+  pred.global_rotmat = mshape::geometry::axis_angle_to_matrix(pred.global_raw);
+  pred.cam = torch::tensor({{0.9f, 0.05f, -0.1f}}).repeat({batch, 1});
+  return pred;
+}
+}  // namespace
+
+TEST_CASE("objective is ~zero for a confident, exact prediction", "[pipeline][objective]") {
+  torch::manual_seed(0);
+  auto body = small_body();
+  auto pred = prediction(3, -30.0);  // σ ≈ 3e-7: samples equal the mean
+  // Targets made from the prediction itself.
+  p::Targets t;
+  t.pose = pred.pose_mean.clone();
+  t.betas = pred.shape_mean.clone();
+  t.global_orient = pred.global_raw.clone();
+  t.joints2d = p::sample_joints2d(pred, *body, 1).select(1, 0).detach();
+  t.visibility = torch::ones({3, 17});
+  m::LossOptions lo;
+  auto terms = p::compute_objective(pred, t, *body, lo);
+  CHECK(terms.j2d.item<float>() < 1e-6f);
+  CHECK(terms.glob.item<float>() < 1e-6f);
+  // NLL at the mean is Σ (log 2π + log σ²): no squared-error part left.
+  const double expected = 79 * (std::log(2 * M_PI) - 30.0);
+  CHECK(terms.nll.item<float>() == Approx(expected).epsilon(1e-4));
+}
+
+TEST_CASE("objective backpropagates into every predicted quantity", "[pipeline][objective]") {
+  torch::manual_seed(1);
+  auto body = small_body();
+  auto pred = prediction(2, -1.0);
+  for (auto* x : {&pred.pose_mean, &pred.pose_log_var, &pred.shape_mean, &pred.shape_log_var,
+                  &pred.global_raw, &pred.cam}) {
+    x->requires_grad_(true);
+  }
+  pred.global_rotmat = mshape::geometry::axis_angle_to_matrix(pred.global_raw);
+  p::Targets t;
+  t.pose = torch::zeros({2, 69});
+  t.betas = torch::zeros({2, 10});
+  t.global_orient = torch::zeros({2, 3});
+  t.joints2d = torch::rand({2, 17, 2}) * 2 - 1;
+  t.visibility = torch::ones({2, 17});
+  t.visibility[0][3] = 0;
+  m::LossOptions lo;
+  lo.num_samples = 4;
+  auto terms = p::compute_objective(pred, t, *body, lo, at::detail::createCPUGenerator(5));
+  REQUIRE(std::isfinite(terms.total.item<float>()));
+  terms.total.backward();
+  for (auto* x : {&pred.pose_mean, &pred.pose_log_var, &pred.shape_mean, &pred.shape_log_var,
+                  &pred.global_raw, &pred.cam}) {
+    REQUIRE(x->grad().defined());
+    CHECK(x->grad().abs().sum().item<float>() > 0);
+  }
+  // Deterministic given the generator.
+  auto again = p::compute_objective(pred, t, *body, lo, at::detail::createCPUGenerator(5));
+  CHECK(again.total.item<float>() == terms.total.item<float>());
+}

@@ -1,0 +1,159 @@
+#include <torch/torch.h>
+#include <catch2/catch.hpp>
+
+#include <unistd.h>
+#include <chrono>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <string>
+#include <thread>
+
+#include "body/model_data.h"
+#include "core/error.h"
+#include "core/fs.h"
+#include "model/head.h"
+#include "pipeline/trainer.h"
+#include "synth/figure_model.h"
+
+namespace fs = std::filesystem;
+namespace p = mshape::pipeline;
+
+namespace {
+std::string temp_dir(const std::string& name) {
+  auto d =
+      fs::temp_directory_path() / ("mshape_trainer_" + name + "_" + std::to_string(::getpid()));
+  fs::remove_all(d);
+  fs::create_directories(d);
+  return d.string();
+}
+
+const std::string& body_file() {
+  static const std::string path = [] {
+    mshape::synth::FigureModelOptions fo;
+    fo.num_vertices = 1500;
+    auto data = mshape::synth::make_figure_model(fo);
+    const std::string f = temp_dir("body") + "/figure.npz";
+    mshape::body::save_body_model(f, data);
+    return f;
+  }();
+  return path;
+}
+
+p::TrainOptions tiny(int64_t steps) {
+  p::TrainOptions o;
+  o.body_model = body_file();
+  o.runtime.threads = 1;
+  o.runtime.device = "cpu";
+  o.runtime.seed = 3;
+  o.network.encoder.width = 8;
+  o.synth.resolution = 32;
+  o.batch_size = 2;
+  o.steps = steps;
+  o.log_every = 1;
+  o.plot_every = 2;
+  o.checkpoint_every = 2;
+  o.keep_checkpoints = 2;
+  o.val_every = 2;
+  o.val_samples = 4;
+  o.loss.num_samples = 2;
+  return o;
+}
+
+std::vector<std::string> csv_rows(const std::string& path) {
+  std::ifstream in(path);
+  std::vector<std::string> rows;
+  std::string line;
+  std::getline(in, line);
+  while (std::getline(in, line))
+    rows.push_back(line.substr(0, line.rfind(',', line.rfind(',') - 1)));
+  return rows;  // without the timing columns (samples/s, data wait)
+}
+
+std::vector<torch::Tensor> checkpoint_params(const std::string& path) {
+  torch::serialize::InputArchive a, m;
+  a.load_from(path);
+  a.read("model", m);
+  mshape::model::DistributionNetwork net(tiny(1).network);
+  net->load(m);
+  std::vector<torch::Tensor> out;
+  for (const auto& t : net->parameters()) out.push_back(t.detach().clone());
+  for (const auto& t : net->buffers()) out.push_back(t.detach().clone());
+  return out;
+}
+}  // namespace
+
+TEST_CASE("training writes its outputs and resumes bit for bit", "[pipeline][trainer]") {
+  const auto straight = temp_dir("straight"), split = temp_dir("split");
+  auto r = p::train(tiny(4), straight, false);
+  CHECK(r.last_step == 4);
+  for (auto f : {"config.yaml", "log.txt", "metrics.csv", "val.csv", "loss.png", "val.png",
+                 "checkpoints/latest", "checkpoints/step_00000004.pt"}) {
+    CHECK(fs::exists(fs::path(straight) / f));
+  }
+  CHECK(mshape::read_text_file(straight + "/checkpoints/latest") == "step_00000004.pt\n");
+  CHECK(r.final_pve_t_sc_mm > 0);
+
+  p::train(tiny(2), split, false);
+  auto r2 = p::train(tiny(4), split, true);
+  CHECK(r2.last_step == 4);
+  CHECK(csv_rows(split + "/metrics.csv") == csv_rows(straight + "/metrics.csv"));
+  auto a = checkpoint_params(straight + "/checkpoints/step_00000004.pt");
+  auto b = checkpoint_params(split + "/checkpoints/step_00000004.pt");
+  REQUIRE(a.size() == b.size());
+  REQUIRE(!a.empty());
+  for (size_t i = 0; i < a.size(); ++i) CHECK(torch::equal(a[i], b[i]));
+}
+
+TEST_CASE("resume refuses a changed config", "[pipeline][trainer]") {
+  const auto dir = temp_dir("changed");
+  p::train(tiny(2), dir, false);
+  auto o = tiny(4);
+  o.optim.lr = 1e-3;
+  CHECK_THROWS_WITH(p::train(o, dir, true), Catch::Contains("different config"));
+  CHECK_THROWS_WITH(p::train(tiny(4), temp_dir("empty"), true),
+                    Catch::Contains("nothing to resume"));
+}
+
+TEST_CASE("a diverging run stops with a clear message and keeps the last good checkpoint",
+          "[pipeline][trainer]") {
+  const auto dir = temp_dir("nan");
+  auto o = tiny(50);
+  o.optim.lr = 1e30;  // the first update blows the weights up
+  o.checkpoint_every = 1;
+  CHECK_THROWS_WITH(p::train(o, dir, false), Catch::Contains("loss is not finite"));
+  const auto latest = mshape::read_text_file(dir + "/checkpoints/latest");
+  const auto ckpt = dir + "/checkpoints/" + latest.substr(0, latest.size() - 1);
+  CHECK(fs::exists(ckpt));
+  for (const auto& t : checkpoint_params(ckpt)) CHECK(torch::isfinite(t).all().item<bool>());
+}
+
+TEST_CASE("a stop request (SIGINT) saves a checkpoint and returns", "[pipeline][trainer]") {
+  const auto dir = temp_dir("stop");
+  auto o = tiny(1000000);
+  o.val_every = 0;
+  o.val_samples = 2;
+  std::thread stopper([&] {
+    // Ask to stop once the first checkpoint is there, as a user pressing ^C.
+    while (!fs::exists(dir + "/checkpoints/latest"))
+      std::this_thread::sleep_for(std::chrono::milliseconds(5));
+    p::request_stop();
+  });
+  auto r = p::train(o, dir, false);
+  stopper.join();
+  CHECK(r.interrupted);
+  CHECK(r.last_step < 1000000);
+  char name[64];
+  std::snprintf(name, sizeof name, "step_%08lld.pt\n", static_cast<long long>(r.last_step));
+  CHECK(mshape::read_text_file(dir + "/checkpoints/latest") == name);
+}
+
+TEST_CASE("bad training options are rejected", "[pipeline][trainer]") {
+  auto o = tiny(2);
+  o.batch_size = 0;
+  CHECK_THROWS_WITH(o.check(), Catch::Contains("batch_size"));
+  o = tiny(2);
+  o.body_model = "/nonexistent/model.npz";
+  CHECK_THROWS_WITH(p::train(o, temp_dir("missing"), false),
+                    Catch::Contains("/nonexistent/model.npz"));
+}
