@@ -112,6 +112,7 @@ class BodyModelImpl : public torch::nn::Module {
   std::map<std::string, at::Tensor> master_;  // float64 CPU sources of floating buffers
 
   // Registered buffers (handles share storage with the registered tensors).
+  // blend_dirs_: [3V, NB(+207)] (transposed, see build()).
   at::Tensor v_template_, faces_, blend_dirs_, joint_template_, joint_blend_, weights_,
       weight_sums_;
   at::Tensor parents_t_, coco_face_ids_, coco_body_ids_;
