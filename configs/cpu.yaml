@@ -1,0 +1,24 @@
+# The CPU recipe for this 2-core machine (target: about two hours of
+# training). 64² proxies keep the ResNet-18 affordable on two cores; every
+# augmentation keeps the paper's probability (sizes scale with resolution).
+# Step count and B are first estimates from `bench train` / `bench synth`
+# figures (docs/performance.md); tune them with those benches.
+runtime:
+  threads: 2
+  seed: 0
+synth:
+  resolution: 64
+batch_size: 32
+steps: 10000
+optim:
+  lr: 1.0e-4
+loss:
+  num_samples: 4
+data_workers: 1
+prefetch: 4
+log_every: 20
+plot_every: 200
+checkpoint_every: 500
+keep_checkpoints: 3
+val_every: 1000
+val_samples: 256
