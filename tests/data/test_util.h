@@ -1,0 +1,43 @@
+#pragma once
+// Shared helpers of the data tests: a temporary folder and a small body model.
+
+#include <stdlib.h>
+
+#include <filesystem>
+#include <string>
+
+#include "body/body_model.h"
+#include "synth/figure_model.h"
+
+namespace mshape::data::test {
+
+struct TempDir {
+  std::string path;
+  TempDir() {
+    char tmpl[] = "/tmp/mshape_data_XXXXXX";
+    const char* p = ::mkdtemp(tmpl);
+    path = p ? p : "";
+  }
+  ~TempDir() {
+    std::error_code ec;
+    std::filesystem::remove_all(path, ec);
+  }
+  std::string sub(const std::string& name) const { return path + "/" + name; }
+};
+
+// 2000-vertex capsule figure (no model file needed), float32 CPU.
+inline body::BodyModel& test_model() {
+  static body::BodyModel model = [] {
+    synth::FigureModelOptions fo;
+    fo.num_vertices = 2000;
+    fo.pose_blendshapes = false;
+    return body::BodyModel(synth::make_figure_model(fo), body::BodyModelOptions{});
+  }();
+  return model;
+}
+
+inline void copy_tree(const std::string& from, const std::string& to) {
+  std::filesystem::copy(from, to, std::filesystem::copy_options::recursive);
+}
+
+}  // namespace mshape::data::test
