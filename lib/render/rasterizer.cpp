@@ -95,8 +95,10 @@ void rasterize(const Camera& camera, const float* vertices_cam, int64_t num_vert
     out.bary.clear();
   }
 
-  // Project every vertex once.
-  std::vector<ScreenVertex> sv(num_vertices);
+  // Project every vertex once. The scratch buffer is per thread and reused:
+  // fresh large allocations page-fault on every call, which dominated the cost.
+  thread_local std::vector<ScreenVertex> sv;
+  sv.resize(num_vertices);
   for (int64_t i = 0; i < num_vertices; ++i) {
     const double X = vertices_cam[3 * i], Y = vertices_cam[3 * i + 1], Z = vertices_cam[3 * i + 2];
     ScreenVertex& s = sv[i];

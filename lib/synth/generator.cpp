@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdlib>
 
 #include <spdlog/spdlog.h>
 
@@ -13,6 +14,67 @@
 #include "render/shading.h"
 
 namespace mshape::synth {
+
+// Recycles the batch proxy buffers ([B,18,H,W] float32, 150 MB at B=32,
+// 256^2). Fresh allocations that large are mmap'ed and page-fault on first
+// touch, which cost more than generating the data; a returned buffer stays
+// mapped. At most kMaxCachedBytes are kept.
+class ProxyPool : public std::enable_shared_from_this<ProxyPool> {
+ public:
+  static constexpr size_t kMaxCachedBytes = size_t(4) << 30;
+  at::Tensor get(at::IntArrayRef sizes) {
+    size_t n = 1;
+    for (int64_t d : sizes) n *= size_t(d);
+    const size_t bytes = n * sizeof(float);
+    void* p = nullptr;
+    {
+      std::lock_guard<std::mutex> lock(mu_);
+      auto it = free_.find(bytes);
+      if (it != free_.end() && !it->second.empty()) {
+        p = it->second.back();
+        it->second.pop_back();
+        cached_ -= bytes;
+      }
+    }
+    if (!p) {
+      p = std::malloc(bytes);
+      MSHAPE_CHECK(p != nullptr, "synth: out of memory allocating a ", bytes, "-byte batch");
+    }
+    std::weak_ptr<ProxyPool> self = shared_from_this();
+    return torch::from_blob(
+        p, sizes,
+        [self, bytes](void* q) {
+          if (auto pool = self.lock()) {
+            pool->give_back(q, bytes);
+          } else {
+            std::free(q);
+          }
+        },
+        torch::kFloat);
+  }
+
+ private:
+  void give_back(void* p, size_t bytes) {
+    std::lock_guard<std::mutex> lock(mu_);
+    if (cached_ + bytes > kMaxCachedBytes) {
+      std::free(p);
+      return;
+    }
+    free_[bytes].push_back(p);
+    cached_ += bytes;
+  }
+
+ public:
+  ~ProxyPool() {
+    for (auto& kv : free_)
+      for (void* p : kv.second) std::free(p);
+  }
+
+ private:
+  std::mutex mu_;
+  std::map<size_t, std::vector<void*>> free_;
+  size_t cached_ = 0;
+};
 
 namespace {
 
@@ -105,7 +167,10 @@ SynthGenerator::SynthGenerator(SynthOptions options, body::BodyModel model)
 
 SynthGenerator::SynthGenerator(SynthOptions options, body::BodyModel model,
                                std::shared_ptr<const PoseSource> poses)
-    : opt_(std::move(options)), model_(std::move(model)), poses_(std::move(poses)) {
+    : opt_(std::move(options)),
+      model_(std::move(model)),
+      poses_(std::move(poses)),
+      pool_(std::make_shared<ProxyPool>()) {
   opt_.check();
   MSHAPE_CHECK(poses_ != nullptr, "synth::SynthGenerator: no pose source");
   MSHAPE_CHECK(model_->dtype() == at::kFloat && model_->device().is_cpu(),
@@ -176,7 +241,7 @@ void SynthGenerator::run(int64_t first, int64_t count, int num_threads, SynthBat
 
   if (batch) {
     batch->first_index = first;
-    batch->proxy = torch::empty({count, 1 + kNumCoco, R, R}, torch::kFloat);
+    batch->proxy = pool_->get({count, 1 + kNumCoco, R, R});
     batch->pose = pose.slice(1, 3).contiguous();
     batch->global_orient = pose.slice(1, 0, 3).contiguous();
     batch->betas = betas.slice(1, 0, NB).contiguous();
@@ -230,18 +295,24 @@ void SynthGenerator::run(int64_t first, int64_t count, int num_threads, SynthBat
       }
     }
 
-    // Rendered mesh: vertices with 3D noise, in the camera frame.
-    std::vector<float> vcam(verts_p + i * V * 3, verts_p + (i + 1) * V * 3);
+    // Rendered mesh: vertices with 3D noise, in the camera frame. Scratch
+    // buffers are per thread and reused (no page faults per sample).
+    thread_local std::vector<float> vcam;
+    thread_local render::Fragments frags;
+    thread_local SampleRecord scratch;
+    vcam.assign(verts_p + i * V * 3, verts_p + (i + 1) * V * 3);
     if (opt_.vertex_noise > 0) {
       for (float& x : vcam) x = float(x + opt_.vertex_noise * rng.uniform(-1.0, 1.0));
     }
     render::cam_from_body(vcam.data(), V, t, vcam.data());
-    render::Fragments frags;
     render::rasterize(cam, vcam.data(), V, faces_.data(), num_faces(), ropt, frags);
 
-    SampleRecord local;
-    SampleRecord& rec = records ? (*records)[i] : local;
+    SampleRecord& rec = records ? (*records)[i] : scratch;
     SampleFrame& s = rec.frame;
+    s.occluders.clear();
+    s.removed_parts.fill(0);
+    s.removed_joints.fill(0);
+    s.swapped_pairs.fill(0);
     s.width = s.height = R;
     s.silhouette.resize(size_t(R) * R);
     s.parts.resize(size_t(R) * R);

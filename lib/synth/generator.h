@@ -117,6 +117,8 @@ struct SampleRecord {
   int crop_mode = 0;  // 0 none, 1 crop, 2 extreme crop
 };
 
+class ProxyPool;  // generator.cpp
+
 class SynthGenerator {
  public:
   // `model` is used read-only (float32 CPU copy made if needed); the pose
@@ -148,6 +150,7 @@ class SynthGenerator {
   int64_t num_vertices_ = 0;
   std::vector<int32_t> faces_;        // [F,3]
   std::vector<int32_t> face_labels_;  // [F] part per face
+  std::shared_ptr<ProxyPool> pool_;  // recycled batch proxy buffers
 };
 
 struct ProducerOptions {
