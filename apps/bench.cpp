@@ -14,6 +14,7 @@
 #include <vector>
 
 #include "bench_body.h"
+#include "bench_synth.h"
 #include "core/error.h"
 #include "core/log.h"
 
@@ -27,6 +28,7 @@ struct Subcommand {
 
 const Subcommand kSubcommands[] = {
     {"body", "body layer: bodies/s, forward and forward+backward", bench_body_main},
+    {"synth", "synthetic training data: samples/s, all augmentations on", bench_synth_main},
 };
 
 void print_usage(FILE* to) {
