@@ -150,7 +150,7 @@ class SynthGenerator {
   int64_t num_vertices_ = 0;
   std::vector<int32_t> faces_;        // [F,3]
   std::vector<int32_t> face_labels_;  // [F] part per face
-  std::shared_ptr<ProxyPool> pool_;  // recycled batch proxy buffers
+  std::shared_ptr<ProxyPool> pool_;   // recycled batch proxy buffers
 };
 
 struct ProducerOptions {
