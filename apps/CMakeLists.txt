@@ -1,5 +1,7 @@
 # Thin executables: parse arguments, load config, call the library.
-mshape_app(bench SOURCES bench.cpp bench_body.cpp bench_synth.cpp DEPS mshape::body mshape::synth)
 mshape_app(build_body_model SOURCES build_body_model.cpp DEPS mshape::body)
 mshape_app(render_body_pictures SOURCES render_body_pictures.cpp DEPS mshape::body mshape::render)
 mshape_app(synth_preview SOURCES synth_preview.cpp DEPS mshape::synth mshape::io)
+mshape_app(train SOURCES train.cpp DEPS mshape::pipeline)
+mshape_app(bench SOURCES bench.cpp bench_body.cpp bench_synth.cpp bench_train.cpp
+  DEPS mshape::body mshape::synth mshape::pipeline)

@@ -15,6 +15,7 @@
 
 #include "bench_body.h"
 #include "bench_synth.h"
+#include "bench_train.h"
 #include "core/error.h"
 #include "core/log.h"
 
@@ -29,6 +30,7 @@ struct Subcommand {
 const Subcommand kSubcommands[] = {
     {"body", "body layer: bodies/s, forward and forward+backward", bench_body_main},
     {"synth", "synthetic training data: samples/s, all augmentations on", bench_synth_main},
+    {"train", "training step: samples/s with a per-stage breakdown", bench_train_main},
 };
 
 void print_usage(FILE* to) {

@@ -45,9 +45,9 @@ torch::Tensor sample_gaussian(const torch::Tensor& mean, const torch::Tensor& lo
   // moved), so a seeded run gives the same samples on CPU and CUDA.
   const bool same_device = !generator.has_value() || generator->device().is_cpu() == mean.is_cpu();
   auto eps = same_device ? at::normal(0.0, 1.0, {b, num_samples, d}, generator, mean.options())
-                    : at::normal(0.0, 1.0, {b, num_samples, d}, generator,
-                                 mean.options().device(torch::kCPU))
-                          .to(mean.device());
+                         : at::normal(0.0, 1.0, {b, num_samples, d}, generator,
+                                      mean.options().device(torch::kCPU))
+                               .to(mean.device());
   return mean.unsqueeze(1) + torch::exp(0.5 * log_var).unsqueeze(1) * eps;
 }
 
