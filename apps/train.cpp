@@ -1,6 +1,7 @@
 // train --config FILE [--set key=value ...] [--resume] [--out DIR]
 // Trains the distribution network on synthetic proxies (lib/pipeline/trainer.h).
 
+#include <c10/util/Exception.h>
 #include <spdlog/spdlog.h>
 
 #include <cstdio>
@@ -37,6 +38,10 @@ int main(int argc, char** argv) {
       spdlog::info("interrupted: resume with --resume --out {}", out_dir);
     }
     return 0;
+  } catch (const c10::Error& e) {
+    // Torch's own checks: one line, without the C++ backtrace.
+    spdlog::error("{}", e.what_without_backtrace());
+    return 1;
   } catch (const std::exception& e) {
     spdlog::error("{}", e.what());
     return 1;

@@ -134,6 +134,7 @@ class CsvLog {
     }
     std::string text = header + "\n";
     for (auto& l : kept) text += l + "\n";
+    kept_ = std::move(kept);
     write_file_atomic(path_, text);
     out_.open(path_, std::ios::app);
     MSHAPE_CHECK(out_.good(), path_, ": cannot open for appending");
@@ -143,9 +144,12 @@ class CsvLog {
     out_.flush();
   }
   const std::string& path() const { return path_; }
+  // Rows carried over from an earlier run (before the resumed step).
+  const std::vector<std::string>& kept() const { return kept_; }
 
  private:
   std::string path_;
+  std::vector<std::string> kept_;
   std::ofstream out_;
 };
 
@@ -301,6 +305,30 @@ TrainResult train(const TrainOptions& options, const std::string& out_dir, bool 
                  step);
   CsvLog val_log(out_dir + "/val.csv", "step,pve_t_sc_mm,mpjpe_sc_mm", step);
   Curves curves;
+  // On resume, the curves continue from the rows kept in the CSV files.
+  auto columns = [](const std::string& row) {
+    std::vector<double> v;
+    std::stringstream ss(row);
+    std::string cell;
+    while (std::getline(ss, cell, ',')) v.push_back(std::strtod(cell.c_str(), nullptr));
+    return v;
+  };
+  for (const auto& row : metrics.kept()) {
+    const auto c = columns(row);
+    if (c.size() < 5) continue;
+    curves.step.push_back(c[0]);
+    curves.total.push_back(c[1]);
+    curves.nll.push_back(c[2]);
+    curves.glob.push_back(c[3]);
+    curves.j2d.push_back(c[4]);
+  }
+  for (const auto& row : val_log.kept()) {
+    const auto c = columns(row);
+    if (c.size() < 3) continue;
+    curves.val_step.push_back(c[0]);
+    curves.val_pve.push_back(c[1]);
+    curves.val_mpjpe.push_back(c[2]);
+  }
 
   auto checkpoint = [&](int64_t s) {
     const std::string name = checkpoint_name(s);
