@@ -5,6 +5,7 @@
 // independent, exact round trip with to_chars).
 
 #include "io/json.h"
+#include "io/utf8.h"
 
 #include <charconv>
 #include <cmath>
@@ -220,24 +221,6 @@ class Parser {
     return v;
   }
 
-  static void put_utf8(std::string& out, uint32_t cp) {
-    if (cp < 0x80) {
-      out += char(cp);
-    } else if (cp < 0x800) {
-      out += char(0xC0 | (cp >> 6));
-      out += char(0x80 | (cp & 0x3F));
-    } else if (cp < 0x10000) {
-      out += char(0xE0 | (cp >> 12));
-      out += char(0x80 | ((cp >> 6) & 0x3F));
-      out += char(0x80 | (cp & 0x3F));
-    } else {
-      out += char(0xF0 | (cp >> 18));
-      out += char(0x80 | ((cp >> 12) & 0x3F));
-      out += char(0x80 | ((cp >> 6) & 0x3F));
-      out += char(0x80 | (cp & 0x3F));
-    }
-  }
-
   // Copies one UTF-8 encoded code point starting at pos_, validating it.
   void utf8_char(std::string& out) {
     const uint8_t b = uint8_t(s_[pos_]);
@@ -315,7 +298,7 @@ class Parser {
           } else if (cp >= 0xDC00 && cp <= 0xDFFF) {
             err("lone low surrogate in \\u escape");
           }
-          put_utf8(out, cp);
+          append_utf8(out, cp);
           break;
         }
         default:

@@ -15,6 +15,7 @@
 
 #include "core/error.h"
 #include "io/npy.h"
+#include "io/utf8.h"
 
 namespace mshape::io {
 namespace {
@@ -362,25 +363,6 @@ std::vector<uint8_t> fortran_to_c(const std::vector<uint8_t>& src,
 }
 
 // ---------------------------------------------------------------- UTF-8 / UTF-32
-
-void append_utf8(std::string& out, uint32_t cp) {
-  if (cp > 0x10FFFF || (cp >= 0xD800 && cp <= 0xDFFF)) cp = 0xFFFD;
-  if (cp < 0x80) {
-    out += char(cp);
-  } else if (cp < 0x800) {
-    out += char(0xC0 | (cp >> 6));
-    out += char(0x80 | (cp & 0x3F));
-  } else if (cp < 0x10000) {
-    out += char(0xE0 | (cp >> 12));
-    out += char(0x80 | ((cp >> 6) & 0x3F));
-    out += char(0x80 | (cp & 0x3F));
-  } else {
-    out += char(0xF0 | (cp >> 18));
-    out += char(0x80 | ((cp >> 12) & 0x3F));
-    out += char(0x80 | ((cp >> 6) & 0x3F));
-    out += char(0x80 | (cp & 0x3F));
-  }
-}
 
 // Strict UTF-8 decoding; throws on invalid input (index i names the string).
 std::vector<uint32_t> decode_utf8(const std::string& s, size_t i) {
