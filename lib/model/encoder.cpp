@@ -32,10 +32,13 @@ BasicBlockImpl::BasicBlockImpl(int in_planes, int planes, int stride) {
 }
 
 torch::Tensor BasicBlockImpl::forward(const torch::Tensor& x) {
-  auto out = torch::relu(bn1_(conv1_(x)));
+  // In-place ReLU and residual add, as torchvision does: BatchNorm's backward
+  // needs its input, not its output, and each saved activation avoided is one
+  // large allocation (and its page faults) less per step.
+  auto out = bn1_(conv1_(x)).relu_();
   out = bn2_(conv2_(out));
-  auto identity = downsample_ ? downsample_->forward(x) : x;
-  return torch::relu(out + identity);
+  out += downsample_ ? downsample_->forward(x) : x;
+  return out.relu_();
 }
 
 namespace {
@@ -69,7 +72,7 @@ ResNet18EncoderImpl::ResNet18EncoderImpl(const EncoderOptions& options) : option
 torch::Tensor ResNet18EncoderImpl::forward(const torch::Tensor& x) {
   TORCH_CHECK(x.dim() == 4 && x.size(1) == options_.in_channels, "encoder input must be [B,",
               options_.in_channels, ",H,W], got ", x.sizes());
-  auto h = torch::relu(stem_bn_(stem_conv_(x)));
+  auto h = stem_bn_(stem_conv_(x)).relu_();
   h = torch::max_pool2d(h, 3, 2, 1);
   h = layer4_->forward(layer3_->forward(layer2_->forward(layer1_->forward(h))));
   return torch::adaptive_avg_pool2d(h, {1, 1}).flatten(1);
