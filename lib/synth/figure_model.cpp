@@ -216,8 +216,7 @@ body::BodyModelData make_figure_model(const FigureModelOptions& o) {
   at::Tensor labels = torch::zeros({V}, torch::kInt64);
   auto W = weights.accessor<double, 2>();
   auto Lb = labels.accessor<int64_t, 1>();
-  const int64_t parents[24] = {-1, 0, 0, 0,  1,  2,  3,  4,  5,  6,  7,  8,
-                               9,  9, 9, 12, 13, 14, 16, 17, 18, 19, 20, 21};
+  const int64_t* parents = body::kSmplParents;
   for (int64_t v = 0; v < V; ++v) {
     const Segment& g = kSegments[seg_of[v]];
     const int bone = g.bone;
