@@ -67,12 +67,19 @@ ValSet make_val_set(const TrainOptions& o, const body::BodyModel& body) {
   return {b.proxy, b.pose, b.betas, b.global_orient};
 }
 
-// PVE-T-SC and MPJPE-SC (mm) of the mean prediction on the validation set.
-std::pair<double, double> validate(model::DistributionNetwork& net, body::BodyModelImpl& body,
+struct ValFigures {
+  double pve_t_sc_mm = 0;    // mean prediction
+  double mpjpe_sc_mm = 0;    // mean prediction
+  double mean_shape_mm = 0;  // PVE-T-SC of the trivial baseline: always β = 0
+};
+
+// PVE-T-SC and MPJPE-SC (mm) of the mean prediction on the validation set,
+// and PVE-T-SC of always predicting the mean shape (the bar a model must beat).
+ValFigures validate(model::DistributionNetwork& net, body::BodyModelImpl& body,
                                    const ValSet& val, const torch::Device& device, int batch) {
   torch::NoGradGuard no_grad;
   net->eval();
-  std::vector<torch::Tensor> pve, mpjpe;
+  std::vector<torch::Tensor> pve, mpjpe, base;
   const int64_t n = val.proxy.size(0);
   for (int64_t i = 0; i < n; i += batch) {
     const int64_t e = std::min(n, i + batch);
@@ -81,6 +88,7 @@ std::pair<double, double> validate(model::DistributionNetwork& net, body::BodyMo
     auto t_pred = body.tpose(pred.shape_mean).vertices;
     auto t_true = body.tpose(betas).vertices;
     pve.push_back(eval::error_sc(t_pred, t_true).cpu());
+    base.push_back(eval::error_sc(body.tpose(torch::zeros_like(betas)).vertices, t_true).cpu());
     auto j_pred = body.forward_joints(pred.shape_mean, pred.pose_mean, pred.global_orient()).joints;
     auto j_true = body.forward_joints(betas, val.pose.slice(0, i, e).to(device),
                                       val.global_orient.slice(0, i, e).to(device))
@@ -88,8 +96,11 @@ std::pair<double, double> validate(model::DistributionNetwork& net, body::BodyMo
     mpjpe.push_back(eval::error_sc(j_pred, j_true).cpu());
   }
   net->train();
-  return {1000.0 * torch::cat(pve).mean().item<double>(),
-          1000.0 * torch::cat(mpjpe).mean().item<double>()};
+  ValFigures f;
+  f.pve_t_sc_mm = 1000.0 * torch::cat(pve).mean().item<double>();
+  f.mpjpe_sc_mm = 1000.0 * torch::cat(mpjpe).mean().item<double>();
+  f.mean_shape_mm = 1000.0 * torch::cat(base).mean().item<double>();
+  return f;
 }
 
 struct Curves {
@@ -303,7 +314,8 @@ TrainResult train(const TrainOptions& options, const std::string& out_dir, bool 
 
   CsvLog metrics(out_dir + "/metrics.csv", "step,loss,nll,glob,j2d,lr,samples_per_s,data_wait_ms",
                  step);
-  CsvLog val_log(out_dir + "/val.csv", "step,pve_t_sc_mm,mpjpe_sc_mm", step);
+  CsvLog val_log(out_dir + "/val.csv", "step,pve_t_sc_mm,mpjpe_sc_mm,mean_shape_pve_t_sc_mm",
+                 step);
   Curves curves;
   // On resume, the curves continue from the rows kept in the CSV files.
   auto columns = [](const std::string& row) {
@@ -338,15 +350,20 @@ TrainResult train(const TrainOptions& options, const std::string& out_dir, bool 
     result.last_checkpoint = ckpt_dir + "/" + name;
   };
   auto run_validation = [&](int64_t s) {
-    auto [pve, mpjpe] = validate(net, *body_dev, val, device, options.batch_size);
-    val_log.row(str_cat(s, ",", pve, ",", mpjpe));
+    const ValFigures f = validate(net, *body_dev, val, device, options.batch_size);
+    const double pve = f.pve_t_sc_mm, mpjpe = f.mpjpe_sc_mm;
+    val_log.row(str_cat(s, ",", pve, ",", mpjpe, ",", f.mean_shape_mm));
     curves.val_step.push_back(double(s));
     curves.val_pve.push_back(pve);
     curves.val_mpjpe.push_back(mpjpe);
     result.final_pve_t_sc_mm = pve;
     result.final_mpjpe_sc_mm = mpjpe;
-    spdlog::info("step {}: validation PVE-T-SC {:.1f} mm, MPJPE-SC {:.1f} mm ({} samples)", s, pve,
-                 mpjpe, options.val_samples);
+    result.mean_shape_pve_t_sc_mm = f.mean_shape_mm;
+    spdlog::info(
+        "step {}: validation PVE-T-SC {:.1f} mm (mean-shape baseline {:.1f} mm, {:+.0f} %), "
+        "MPJPE-SC {:.1f} mm ({} samples)",
+        s, pve, f.mean_shape_mm, 100.0 * (pve / f.mean_shape_mm - 1.0), mpjpe,
+        options.val_samples);
   };
 
   ProgressBar bar(options.steps, "train");

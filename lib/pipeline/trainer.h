@@ -8,7 +8,8 @@
 //   config.yaml          resolved config (every key, defaults included)
 //   log.txt              the run's log
 //   metrics.csv          step, losses, learning rate, samples/s, data wait
-//   val.csv              step, PVE-T-SC and MPJPE-SC (mm) on the validation set
+//   val.csv              step, PVE-T-SC and MPJPE-SC (mm) on the validation set,
+//                        and PVE-T-SC of the mean shape (trivial baseline)
 //   loss.png             loss curves, redrawn every `plot_every` steps
 //   checkpoints/step_XXXXXXXX.pt   model + optimiser + step + config hash
 //   checkpoints/latest   name of the newest checkpoint (written atomically)
@@ -85,6 +86,7 @@ struct TrainResult {
   bool interrupted = false;       // stopped by SIGINT/SIGTERM (checkpoint saved)
   double final_pve_t_sc_mm = -1;  // last validation figures (-1: none)
   double final_mpjpe_sc_mm = -1;
+  double mean_shape_pve_t_sc_mm = -1;  // the trivial baseline (β = 0) on the same set
 };
 
 // Trains according to `options`, writing into `out_dir`. With `resume`, loads
