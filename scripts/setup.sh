@@ -58,4 +58,5 @@ if [ -x "$BUILD_DIR/bin/build_body_model" ]; then
     "$BUILD_DIR/bin/build_body_model" --out data/body_models/open_body_neutral.npz
   fi
 fi
+bash scripts/fetch_models.sh || echo "[setup] warning: detector models not fetched; the embedded front end (docs/detectors.md) needs them"
 echo "[setup] done: binaries in ${BUILD_DIR}/bin"
