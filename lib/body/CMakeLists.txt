@@ -8,4 +8,5 @@ mshape_library(body TORCH
     mesh_ops.cpp
     open_model.cpp
     open_model_shape.cpp
+    measure.cpp
   DEPS mshape::core mshape::io mshape::geometry spdlog::spdlog Eigen3::Eigen)
