@@ -1,0 +1,64 @@
+#pragma once
+// The embedded detectors, each a TFJS graph model run by proxy/tfjs_graph.h
+// (models: scripts/fetch_models.sh, docs/detectors.md):
+//  - MoveNet SinglePose (Thunder 256², Lightning 192²): 17 COCO keypoints with
+//    scores for the most prominent person of a square picture;
+//  - MediaPipe selfie segmentation (256²): per-pixel person probability.
+//
+// Pictures are cv::Mat CV_8UC3 RGB. Coordinates are the continuous pixel frame
+// of data/proxy.h (pixel (col,row) covers [col,col+1) x [row,row+1)).
+
+#include <array>
+#include <string>
+
+#include <ATen/core/Tensor.h>
+#include <opencv2/core.hpp>
+
+#include "data/proxy.h"
+#include "proxy/tfjs_graph.h"
+
+namespace mshape::proxy {
+
+// 17 x (x, y, score), COCO-17 order.
+using Keypoints = std::array<float, 17 * 3>;
+
+// The square region of `rgb` of side `side` (source pixels) centred at
+// (cx, cy), resampled to R x R (zero outside the picture). Large reductions
+// are area-averaged first (a plain bilinear warp would alias), so the crop
+// looks like a downsized photo. Returns the crop; *crop gets the transform.
+cv::Mat sample_square(const cv::Mat& rgb, double cx, double cy, double side, int R,
+                      data::CropTransform* crop);
+
+class MoveNet {
+ public:
+  // `json_path`: movenet-thunder.json or movenet-lightning.json.
+  explicit MoveNet(const std::string& json_path);
+  int resolution() const { return resolution_; }  // 256 (thunder) or 192 (lightning)
+
+  // Raw graph: [1,R,R,3] int32 RGB 0..255 -> [17,3] float32 (y, x, score),
+  // y and x normalised to the input.
+  at::Tensor run(const at::Tensor& input) const;
+  // `square`: CV_8UC3 RGB, resolution() x resolution(). Keypoints in its pixels.
+  Keypoints detect(const cv::Mat& square) const;
+
+ private:
+  TfjsGraph graph_;
+  int resolution_ = 0;
+};
+
+class SelfieSegmenter {
+ public:
+  explicit SelfieSegmenter(const std::string& json_path);  // selfie.json
+  int resolution() const { return resolution_; }           // 256
+
+  // Raw graph: [1,R,R,3] float32 RGB in [0,1] -> [R,R] float32 probability.
+  at::Tensor run(const at::Tensor& input) const;
+  // `square`: CV_8UC3 RGB, resolution() x resolution() -> CV_32FC1 [R,R] in [0,1].
+  cv::Mat segment(const cv::Mat& square) const;
+
+ private:
+  TfjsGraph graph_;
+  int resolution_ = 0;
+};
+
+}  // namespace mshape::proxy

@@ -1,0 +1,407 @@
+#include "proxy/front_end.h"
+
+#include <torch/torch.h>
+
+#include <spdlog/spdlog.h>
+#include <opencv2/imgproc.hpp>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <filesystem>
+#include <map>
+
+#include "io/image.h"
+#include "io/json.h"
+#include "proxy/detectors.h"
+
+namespace mshape::proxy {
+
+namespace fs = std::filesystem;
+using Keypoints17 = std::array<float, 17 * 3>;
+
+void EmbeddedOptions::check() const {
+  MSHAPE_CHECK(keypoint_model == "thunder" || keypoint_model == "lightning",
+               "front_end.embedded.keypoint_model: expected thunder or lightning, got '",
+               keypoint_model, "'");
+  MSHAPE_CHECK(refine_margin >= 1, "front_end.embedded.refine_margin: must be >= 1, got ",
+               refine_margin);
+  MSHAPE_CHECK(segment_margin >= 1, "front_end.embedded.segment_margin: must be >= 1, got ",
+               segment_margin);
+  MSHAPE_CHECK(mask_threshold > 0 && mask_threshold < 1,
+               "front_end.embedded.mask_threshold: expected 0..1, got ", mask_threshold);
+  MSHAPE_CHECK(person_score >= 0 && person_score <= 1,
+               "front_end.embedded.person_score: expected 0..1, got ", person_score);
+  MSHAPE_CHECK(min_keypoints >= 1 && min_keypoints <= 17,
+               "front_end.embedded.min_keypoints: expected 1..17, got ", min_keypoints);
+}
+
+void FilesOptions::check() const {
+  MSHAPE_CHECK(person_score >= 0 && person_score <= 1,
+               "front_end.files.person_score: expected 0..1, got ", person_score);
+}
+
+void FrontEndOptions::check() const {
+  MSHAPE_CHECK(type == "embedded" || type == "files",
+               "front_end.type: expected embedded or files, got '", type, "'");
+  proxy.check();
+  embedded.check();
+  files.check();
+  if (type == "files") {
+    MSHAPE_CHECK(!files.keypoints.empty(), "front_end.files.keypoints: required for type files");
+    MSHAPE_CHECK(!files.masks.empty(), "front_end.files.masks: required for type files");
+  }
+}
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+double ms_since(Clock::time_point t0) {
+  return std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
+}
+
+bool confident(const Keypoints17& kp, int j, double score, int w, int h) {
+  const float x = kp[3 * j], y = kp[3 * j + 1], s = kp[3 * j + 2];
+  return std::isfinite(x) && std::isfinite(y) && s >= score && x >= 0 && y >= 0 && x < w && y < h;
+}
+
+// Box of the confident keypoints; false if fewer than `min_count`.
+bool keypoint_box(const Keypoints17& kp, double score, int w, int h, int min_count, double* x0,
+                  double* y0, double* x1, double* y1) {
+  int n = 0;
+  *x0 = *y0 = 1e300;
+  *x1 = *y1 = -1e300;
+  for (int j = 0; j < 17; ++j) {
+    if (!confident(kp, j, score, w, h)) continue;
+    ++n;
+    *x0 = std::min<double>(*x0, kp[3 * j]);
+    *y0 = std::min<double>(*y0, kp[3 * j + 1]);
+    *x1 = std::max<double>(*x1, kp[3 * j]);
+    *y1 = std::max<double>(*y1, kp[3 * j + 1]);
+  }
+  return n >= min_count;
+}
+
+int count_confident(const Keypoints17& kp, double score, int w, int h) {
+  int n = 0;
+  for (int j = 0; j < 17; ++j) n += confident(kp, j, score, w, h);
+  return n;
+}
+
+// Keypoints found in the crop `c` (crop pixels) -> photo pixels.
+Keypoints17 from_crop(const Keypoints17& k, const data::CropTransform& c) {
+  Keypoints17 out = k;
+  for (int j = 0; j < 17; ++j) {
+    double u, v;
+    c.invert(k[3 * j], k[3 * j + 1], &u, &v);
+    out[3 * j] = float(u);
+    out[3 * j + 1] = float(v);
+  }
+  return out;
+}
+
+// Square (centre, side) around a box, side = max(w, h) * margin, at least `min_side`.
+void square_around(double x0, double y0, double x1, double y1, double margin, double min_side,
+                   double* cx, double* cy, double* side) {
+  *cx = 0.5 * (x0 + x1);
+  *cy = 0.5 * (y0 + y1);
+  *side = std::max(std::max(x1 - x0, y1 - y0) * margin, min_side);
+}
+
+std::string stem_of(const std::string& name) { return fs::path(name).stem().string(); }
+
+}  // namespace
+
+Keypoints17 openpose_to_coco17(const std::vector<double>& values, const std::string& name) {
+  // COCO-17: nose, l/r eye, l/r ear, l/r shoulder, l/r elbow, l/r wrist, l/r hip, l/r knee, l/r
+  // ankle.
+  static const int kBody25[17] = {0, 16, 15, 18, 17, 5, 2, 6, 3, 7, 4, 12, 9, 13, 10, 14, 11};
+  static const int kCoco18[17] = {0, 15, 14, 17, 16, 5, 2, 6, 3, 7, 4, 11, 8, 12, 9, 13, 10};
+  const int* map = nullptr;
+  if (values.size() == 75)
+    map = kBody25;
+  else if (values.size() == 54)
+    map = kCoco18;
+  else
+    MSHAPE_CHECK(values.size() == 51, name, ": pose_keypoints_2d has ", values.size(),
+                 " values; expected 75 (BODY_25), 54 (COCO-18) or 51 (COCO-17)");
+  Keypoints17 kp;
+  for (int j = 0; j < 17; ++j) {
+    const int src = map ? map[j] : j;
+    for (int k = 0; k < 3; ++k) kp[3 * j + k] = float(values[3 * src + k]);
+    // OpenPose writes (0, 0, 0) for a joint it did not find.
+    if (kp[3 * j + 2] <= 0) kp[3 * j + 2] = 0;
+  }
+  return kp;
+}
+
+FrontEndResult build_proxy(const cv::Mat& mask, double threshold, const Keypoints17& keypoints,
+                           double person_score, int min_keypoints,
+                           const data::ProxyOptions& options, const std::string& name) {
+  MSHAPE_CHECK(!mask.empty() && (mask.type() == CV_8UC1 || mask.type() == CV_32FC1), name,
+               ": mask must be CV_8UC1 or CV_32FC1");
+  const int W = mask.cols, H = mask.rows;
+  const int n_conf = count_confident(keypoints, person_score, W, H);
+  if (n_conf < min_keypoints)
+    throw NoPersonError(str_cat(name, ": no person found (", n_conf, " keypoints with score >= ",
+                                person_score, ", need ", min_keypoints, ")"));
+  cv::Mat binary;
+  if (mask.type() == CV_8UC1) {
+    double maxv = 0;
+    cv::minMaxLoc(mask, nullptr, &maxv);
+    cv::compare(mask, std::max(1.0, maxv) * threshold, binary, cv::CMP_GT);
+  } else {
+    cv::compare(mask, threshold, binary, cv::CMP_GT);
+  }
+  cv::Mat labels, stats, centroids;
+  const int n = cv::connectedComponentsWithStats(binary, labels, stats, centroids, 8, CV_32S);
+
+  // Keypoints per component: the label at the keypoint, else the nearest
+  // labelled pixel within a small radius (joints sit near silhouette edges).
+  std::vector<int> hits(n, 0);
+  const int r = std::max(2, int(0.02 * std::max(W, H)));
+  for (int j = 0; j < 17; ++j) {
+    if (!confident(keypoints, j, person_score, W, H)) continue;
+    const int x = int(keypoints[3 * j]), y = int(keypoints[3 * j + 1]);
+    int found = labels.at<int>(y, x);
+    for (int rr = 1; !found && rr <= r; rr = rr * 2)
+      for (int dy = -rr; !found && dy <= rr; dy += rr)
+        for (int dx = -rr; !found && dx <= rr; dx += rr) {
+          const int xx = x + dx, yy = y + dy;
+          if (xx >= 0 && yy >= 0 && xx < W && yy < H) found = labels.at<int>(yy, xx);
+        }
+    if (found) ++hits[found];
+  }
+  // Best: most keypoints, then largest and most central.
+  int best = -1;
+  double best_score = -1;
+  const double half_diag = 0.5 * std::hypot(W, H);
+  for (int l = 1; l < n; ++l) {
+    if (!hits[l]) continue;
+    const double d =
+        std::hypot(centroids.at<double>(l, 0) - 0.5 * W, centroids.at<double>(l, 1) - 0.5 * H);
+    const double s =
+        hits[l] * 1e12 + stats.at<int>(l, cv::CC_STAT_AREA) * (1 - 0.5 * d / half_diag);
+    if (s > best_score) best = l, best_score = s;
+  }
+  if (best < 0)
+    throw NoPersonError(
+        str_cat(name, ": no person found (no silhouette at the ", n_conf, " detected keypoints)"));
+  const int best_area = stats.at<int>(best, cv::CC_STAT_AREA);
+  std::vector<uint8_t> keep(n, 0);
+  for (int l = 1; l < n; ++l)
+    keep[l] = l == best || (hits[l] && stats.at<int>(l, cv::CC_STAT_AREA) >= 0.02 * best_area);
+
+  FrontEndResult res;
+  res.width = W;
+  res.height = H;
+  res.keypoints = keypoints;
+  res.mask = cv::Mat::zeros(H, W, CV_8UC1);
+  int x0 = W, y0 = H, x1 = -1, y1 = -1;
+  for (int y = 0; y < H; ++y) {
+    const int* lab = labels.ptr<int>(y);
+    uint8_t* out = res.mask.ptr<uint8_t>(y);
+    for (int x = 0; x < W; ++x)
+      if (keep[lab[x]] && lab[x]) {
+        out[x] = 255;
+        x0 = std::min(x0, x), x1 = std::max(x1, x), y0 = std::min(y0, y), y1 = std::max(y1, y);
+      }
+  }
+  double bx0 = x0, by0 = y0, bx1 = x1 + 1.0, by1 = y1 + 1.0;  // continuous frame
+  for (int j = 0; j < 17; ++j)
+    if (confident(keypoints, j, person_score, W, H)) {
+      bx0 = std::min<double>(bx0, keypoints[3 * j]), bx1 = std::max<double>(bx1, keypoints[3 * j]);
+      by0 = std::min<double>(by0, keypoints[3 * j + 1]),
+      by1 = std::max<double>(by1, keypoints[3 * j + 1]);
+    }
+  const double side = std::max(bx1 - bx0, by1 - by0) * options.bbox_scale;
+  const auto crop =
+      data::square_crop(0.5 * (bx0 + bx1), 0.5 * (by0 + by1), side, options.resolution);
+  res.proxy = data::make_proxy(res.mask, keypoints.data(), crop, options);
+  return res;
+}
+
+namespace {
+
+class EmbeddedFrontEnd : public ProxyFrontEnd {
+ public:
+  explicit EmbeddedFrontEnd(const FrontEndOptions& o)
+      : o_(o),
+        movenet_(model_path(o.embedded, "movenet-" + o.embedded.keypoint_model + ".json")),
+        selfie_(model_path(o.embedded, "selfie.json")) {}
+
+  std::string describe() const override {
+    return str_cat("embedded front end: MoveNet ", o_.embedded.keypoint_model, " (",
+                   movenet_.resolution(), "²", o_.embedded.refine ? ", refined on a crop" : "",
+                   ") + selfie segmentation (", selfie_.resolution(), "²) from ",
+                   o_.embedded.models_dir);
+  }
+
+  FrontEndResult process(const cv::Mat& rgb, const std::string& name) const override {
+    const auto t0 = Clock::now();
+    MSHAPE_CHECK(!rgb.empty() && rgb.type() == CV_8UC3, name, ": expected an 8-bit RGB picture");
+    const auto& e = o_.embedded;
+    const int W = rgb.cols, H = rgb.rows, S = std::max(W, H);
+    const int Rk = movenet_.resolution();
+
+    // 1. The whole photo, padded to a centred square.
+    data::CropTransform c;
+    Keypoints17 kp = from_crop(movenet_.detect(sample_square(rgb, 0.5 * W, 0.5 * H, S, Rk, &c)), c);
+    // 2. Refined on the person.
+    double x0, y0, x1, y1, cx, cy, side;
+    if (e.refine && keypoint_box(kp, e.person_score, W, H, e.min_keypoints, &x0, &y0, &x1, &y1)) {
+      square_around(x0, y0, x1, y1, e.refine_margin, 0.1 * S, &cx, &cy, &side);
+      const Keypoints17 kp2 =
+          from_crop(movenet_.detect(sample_square(rgb, cx, cy, side, Rk, &c)), c);
+      if (count_confident(kp2, e.person_score, W, H) >= e.min_keypoints) kp = kp2;
+    }
+    const double keypoint_ms = ms_since(t0);
+    if (!keypoint_box(kp, e.person_score, W, H, e.min_keypoints, &x0, &y0, &x1, &y1))
+      throw NoPersonError(
+          str_cat(name, ": no person found (", count_confident(kp, e.person_score, W, H),
+                  " keypoints with score >= ", e.person_score, ", need ", e.min_keypoints, ")"));
+    // 3. Silhouette on a crop around the person, back in photo pixels.
+    const auto t1 = Clock::now();
+    square_around(x0, y0, x1, y1, e.segment_margin, 0.1 * S, &cx, &cy, &side);
+    const cv::Mat prob_crop =
+        selfie_.segment(sample_square(rgb, cx, cy, side, selfie_.resolution(), &c));
+    const cv::Mat m = (cv::Mat_<double>(2, 3) << c.scale, 0.0, c.offset_x + 0.5 * c.scale - 0.5,
+                       0.0, c.scale, c.offset_y + 0.5 * c.scale - 0.5);
+    cv::Mat prob;
+    cv::warpAffine(prob_crop, prob, m, cv::Size(W, H), cv::INTER_LINEAR | cv::WARP_INVERSE_MAP,
+                   cv::BORDER_CONSTANT, cv::Scalar::all(0));
+    const double segment_ms = ms_since(t1);
+    // 4-5. Person selection and the proxy.
+    FrontEndResult res =
+        build_proxy(prob, e.mask_threshold, kp, e.person_score, e.min_keypoints, o_.proxy, name);
+    res.probability = prob;
+    res.keypoint_ms = keypoint_ms;
+    res.segment_ms = segment_ms;
+    res.total_ms = ms_since(t0);
+    return res;
+  }
+
+ private:
+  static std::string model_path(const EmbeddedOptions& e, const std::string& file) {
+    const std::string p = (fs::path(e.models_dir) / file).string();
+    MSHAPE_CHECK(fs::exists(p), p, ": detector model missing (run scripts/fetch_models.sh)");
+    return p;
+  }
+
+  FrontEndOptions o_;
+  MoveNet movenet_;
+  SelfieSegmenter selfie_;
+};
+
+class FilesFrontEnd : public ProxyFrontEnd {
+ public:
+  explicit FilesFrontEnd(const FrontEndOptions& o) : o_(o) {
+    const auto& f = o.files;
+    MSHAPE_CHECK(fs::is_directory(f.masks), f.masks, ": mask folder not found");
+    if (fs::is_directory(f.keypoints)) return;  // OpenPose: read per image
+    MSHAPE_CHECK(fs::exists(f.keypoints), f.keypoints, ": keypoint file or folder not found");
+    const io::Json j = io::load_json(f.keypoints);
+    MSHAPE_CHECK(j.is_object() && j.contains("images") && j.contains("annotations"), f.keypoints,
+                 ": expected a COCO keypoint file with 'images' and 'annotations'");
+    std::map<int64_t, std::string> names;
+    for (const auto& im : j.at("images").as_array())
+      names[im.at("id").as_int()] = fs::path(im.at("file_name").as_string()).filename().string();
+    for (const auto& a : j.at("annotations").as_array()) {
+      if (!a.contains("keypoints")) continue;
+      const auto it = names.find(a.at("image_id").as_int());
+      MSHAPE_CHECK(it != names.end(), f.keypoints, ": annotation for unknown image_id ",
+                   a.at("image_id").as_int());
+      const auto& v = a.at("keypoints").as_array();
+      MSHAPE_CHECK(v.size() == 51, f.keypoints, ": annotation of ", it->second, " has ", v.size(),
+                   " keypoint values, expected 51 (COCO-17)");
+      Keypoints17 kp;
+      bool flags = true;
+      for (int k = 0; k < 51; ++k) {
+        kp[k] = float(v[k].as_number());
+        if (k % 3 == 2) flags = flags && (kp[k] == 0 || kp[k] == 1 || kp[k] == 2);
+      }
+      coco_[it->second].push_back({kp, flags});
+    }
+    spdlog::info("{}: keypoints of {} images", f.keypoints, coco_.size());
+  }
+
+  std::string describe() const override {
+    return str_cat("files front end: keypoints ", o_.files.keypoints, ", masks ", o_.files.masks);
+  }
+
+  FrontEndResult process(const cv::Mat& rgb, const std::string& name) const override {
+    const auto t0 = Clock::now();
+    MSHAPE_CHECK(!rgb.empty(), name, ": empty picture");
+    const int W = rgb.cols, H = rgb.rows;
+    const std::string base = fs::path(name).filename().string(), stem = stem_of(name);
+    std::vector<Keypoints17> people;
+    if (fs::is_directory(o_.files.keypoints)) {
+      std::string file;
+      for (const auto& cand : {stem + "_keypoints.json", stem + ".json"})
+        if (fs::exists(fs::path(o_.files.keypoints) / cand))
+          file = (fs::path(o_.files.keypoints) / cand).string();
+      MSHAPE_CHECK(!file.empty(), name, ": no OpenPose file ", stem, "_keypoints.json in ",
+                   o_.files.keypoints);
+      const io::Json j = io::load_json(file);
+      MSHAPE_CHECK(j.is_object() && j.contains("people"), file, ": expected OpenPose 'people'");
+      for (const auto& p : j.at("people").as_array()) {
+        std::vector<double> v;
+        for (const auto& x : p.at("pose_keypoints_2d").as_array()) v.push_back(x.as_number());
+        people.push_back(openpose_to_coco17(v, file));
+      }
+    } else {
+      const auto it = coco_.find(base);
+      MSHAPE_CHECK(it != coco_.end(), name, ": no annotation for '", base, "' in ",
+                   o_.files.keypoints);
+      for (const auto& [kp, flags] : it->second) {
+        Keypoints17 k = kp;
+        if (flags)
+          for (int j = 0; j < 17; ++j) k[3 * j + 2] = k[3 * j + 2] > 0 ? 1.0f : 0.0f;
+        people.push_back(k);
+      }
+    }
+    // Person selection: the largest confident-keypoint box, then the most central.
+    const double score = o_.files.person_score;
+    int best = -1;
+    double best_val = -1;
+    for (size_t i = 0; i < people.size(); ++i) {
+      double x0, y0, x1, y1;
+      if (!keypoint_box(people[i], score, W, H, 2, &x0, &y0, &x1, &y1)) continue;
+      const double d = std::hypot(0.5 * (x0 + x1) - 0.5 * W, 0.5 * (y0 + y1) - 0.5 * H);
+      const double v = (x1 - x0) * (y1 - y0) + 1e-3 * (1 - d / std::hypot(W, H));
+      if (v > best_val) best = int(i), best_val = v;
+    }
+    if (best < 0)
+      throw NoPersonError(str_cat(name, ": no person found (", people.size(),
+                                  " people in the keypoint file, none with 2 keypoints >= ", score,
+                                  ")"));
+    const std::string mask_path = (fs::path(o_.files.masks) / (stem + ".png")).string();
+    MSHAPE_CHECK(fs::exists(mask_path), name, ": mask ", mask_path, " not found");
+    cv::Mat mask_rgb = io::load_image_rgb(mask_path), mask;
+    cv::extractChannel(mask_rgb, mask, 0);
+    MSHAPE_CHECK(mask.cols == W && mask.rows == H, name, ": mask ", mask_path, " is ", mask.cols,
+                 "x", mask.rows, ", the picture ", W, "x", H);
+    FrontEndResult res = build_proxy(mask, 0.5, people[best], score, 2, o_.proxy, name);
+    res.total_ms = ms_since(t0);
+    return res;
+  }
+
+ private:
+  FrontEndOptions o_;
+  std::map<std::string, std::vector<std::pair<Keypoints17, bool>>> coco_;
+};
+
+}  // namespace
+
+std::unique_ptr<ProxyFrontEnd> make_front_end(const FrontEndOptions& options) {
+  options.check();
+  std::unique_ptr<ProxyFrontEnd> fe;
+  if (options.type == "files")
+    fe = std::make_unique<FilesFrontEnd>(options);
+  else
+    fe = std::make_unique<EmbeddedFrontEnd>(options);
+  spdlog::info("{}", fe->describe());
+  return fe;
+}
+
+}  // namespace mshape::proxy
