@@ -1,17 +1,25 @@
 # The CPU recipe for this 2-core machine (target: about two hours of
 # training). 64² proxies keep the ResNet-18 affordable on two cores; every
 # augmentation keeps the paper's probability (sizes scale with resolution).
-# Measured here: 64², width 64, batch 32 trains at ~145 samples/s on two
-# threads (width 32: ~330), so 30000 steps of 32 take about two hours.
+# Measured here (quiet machine): 64², batch 32 trains at ~145 samples/s on
+# two threads at width 64 and ~330 at width 32; width 32 leaves room for
+# the machine to do other work and still runs 30000 steps in about two hours.
 runtime:
   threads: 2
   seed: 0
+network:
+  encoder:
+    width: 32
 synth:
   resolution: 64
+  # Soft silhouettes (4x4 samples per pixel): at 64² most shape differences
+  # are sub-pixel, and a 0/1 silhouette hides them (measured: no gain over
+  # the mean shape after 2500 steps).
+  supersample: 4
 batch_size: 32
 steps: 30000
 optim:
-  lr: 1.0e-4
+  lr: 3.0e-4  # the paper uses 1e-4 for ~9 M samples; this recipe sees ~1 M
 loss:
   num_samples: 4
 data_workers: 1

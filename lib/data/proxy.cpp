@@ -24,6 +24,8 @@ void ProxyOptions::check() const {
                heatmap_truncate);
   MSHAPE_CHECK(joint_threshold >= 0 && joint_threshold <= 1,
                "proxy: joint_threshold: expected 0..1, got ", joint_threshold);
+  MSHAPE_CHECK(supersample >= 1 && supersample <= 8, "proxy: supersample: expected 1..8, got ",
+               supersample);
 }
 
 CropTransform square_crop(double centre_x, double centre_y, double side, int resolution) {
@@ -77,15 +79,36 @@ Proxy make_proxy(const cv::Mat& silhouette, const float* joints17x3, const CropT
   } else {
     binary = cv::Mat::zeros(mask.size(), CV_32F);
   }
-  const cv::Mat warped = warp_crop(binary, crop, false);
-
-  const int R = options.resolution;
+  const int R = options.resolution, ss = options.supersample;
   synth::SampleFrame frame;
   frame.width = frame.height = R;
   frame.silhouette.resize(size_t(R) * R);
-  for (int r = 0; r < R; ++r) {
-    const float* row = warped.ptr<float>(r);
-    for (int c = 0; c < R; ++c) frame.silhouette[size_t(r) * R + c] = row[c] >= 0.5f ? 1 : 0;
+  if (ss == 1) {
+    const cv::Mat warped = warp_crop(binary, crop, false);
+    for (int r = 0; r < R; ++r) {
+      const float* row = warped.ptr<float>(r);
+      for (int c = 0; c < R; ++c) frame.silhouette[size_t(r) * R + c] = row[c] >= 0.5f ? 1 : 0;
+    }
+  } else {
+    // The synthetic generator's soft silhouette (synth.supersample): a 0/1
+    // crop on a grid ss times finer, then the covered fraction per pixel.
+    CropTransform fine = crop;
+    fine.scale *= ss;
+    fine.offset_x *= ss;
+    fine.offset_y *= ss;
+    fine.resolution = R * ss;
+    cv::Mat fine_mask = warp_crop(binary, fine, false);
+    cv::threshold(fine_mask, fine_mask, 0.5, 1.0, cv::THRESH_BINARY);
+    cv::Mat coverage;
+    cv::resize(fine_mask, coverage, cv::Size(R, R), 0, 0, cv::INTER_AREA);
+    frame.coverage.resize(size_t(R) * R);
+    for (int r = 0; r < R; ++r) {
+      const float* row = coverage.ptr<float>(r);
+      for (int c = 0; c < R; ++c) {
+        frame.coverage[size_t(r) * R + c] = row[c];
+        frame.silhouette[size_t(r) * R + c] = row[c] >= 0.5f ? 1 : 0;
+      }
+    }
   }
 
   Proxy p;

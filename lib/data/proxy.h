@@ -35,6 +35,10 @@ struct ProxyOptions {
   double heatmap_truncate = 4.0;   // heatmaps are zero beyond this many sigma (as synth)
   double joint_threshold = 0.025;  // confidence below this: joint dropped (paper, t = 0.025)
   bool drop_out_of_frame = true;   // joints outside the crop are dropped (training's rule (1))
+  // As synth.supersample (use the model's value): > 1 makes channel 0 the
+  // covered fraction of each pixel, from a 0/1 crop at supersample x the
+  // resolution, area-averaged; 1 = a 0/1 silhouette.
+  int supersample = 1;
   void visit(OptionsVisitor& v) {
     v.field("resolution", resolution);
     v.field("bbox_scale", bbox_scale);
@@ -42,6 +46,7 @@ struct ProxyOptions {
     v.field("heatmap_truncate", heatmap_truncate);
     v.field("joint_threshold", joint_threshold);
     v.field("drop_out_of_frame", drop_out_of_frame);
+    v.field("supersample", supersample);
   }
   void check() const;
 };

@@ -53,6 +53,7 @@ void occlude_parts(SampleFrame& s, double prob, Rng& rng) {
     const int32_t l = s.parts[i];
     if (l >= 0 && l < kNumParts && s.removed_parts[l]) {
       s.silhouette[i] = 0;
+      if (!s.coverage.empty()) s.coverage[i] = 0.f;
       s.parts[i] = -1;
     }
   }
@@ -67,6 +68,10 @@ void apply_occluder(SampleFrame& s, const Rect& r0) {
   if (r.x0 >= r.x1 || r.y0 >= r.y1) return;
   for (int y = r.y0; y < r.y1; ++y) {
     std::memset(&s.silhouette[size_t(y) * s.width + r.x0], 0, size_t(r.x1 - r.x0));
+    if (!s.coverage.empty()) {
+      std::fill(&s.coverage[size_t(y) * s.width + r.x0], &s.coverage[size_t(y) * s.width + r.x1],
+                0.f);
+    }
     std::fill(&s.parts[size_t(y) * s.width + r.x0], &s.parts[size_t(y) * s.width + r.x1], -1);
   }
   s.occluders.push_back(r);
@@ -184,7 +189,13 @@ void draw_proxy(const SampleFrame& s, double sigma, double truncate, float* out)
   MSHAPE_CHECK(sigma > 0, "synth: heatmap sigma must be > 0, got ", sigma);
   const int W = s.width, H = s.height;
   const size_t plane = size_t(W) * H;
-  for (size_t i = 0; i < plane; ++i) out[i] = float(s.silhouette[i]);
+  if (!s.coverage.empty()) {
+    MSHAPE_CHECK(s.coverage.size() == plane, "synth: coverage has ", s.coverage.size(),
+                 " pixels, expected ", plane);
+    std::copy(s.coverage.begin(), s.coverage.end(), out);
+  } else {
+    for (size_t i = 0; i < plane; ++i) out[i] = float(s.silhouette[i]);
+  }
   std::memset(out + plane, 0, plane * kNumCoco * sizeof(float));
   const double inv2s2 = 1.0 / (2.0 * sigma * sigma);
   const double reach = truncate * sigma;

@@ -60,7 +60,12 @@ struct Rect {
 // One sample while it is being corrupted.
 struct SampleFrame {
   int width = 0, height = 0;
-  std::vector<uint8_t> silhouette;                 // [H*W] 0/1
+  std::vector<uint8_t> silhouette;  // [H*W] 0/1
+  // [H*W] fraction of the pixel covered by the body, 0..1, when rendered
+  // supersampled (synth.supersample > 1); empty otherwise. Augmentations
+  // zero it wherever they zero the silhouette; the proxy's channel 0 is then
+  // this soft coverage instead of the 0/1 silhouette.
+  std::vector<float> coverage;
   std::vector<int32_t> parts;                      // [H*W] part label 0..23, -1 background
   std::array<float, kNumCoco * 2> joints{};        // targets, pixels (u, v)
   std::array<uint8_t, kNumCoco> visible{};         // ω targets
@@ -105,7 +110,8 @@ void lr_swap(SampleFrame& s, double prob, Rng& rng);
 // half-image occlusion, visibility, joint removal, joint noise, L/R swap.
 void augment(SampleFrame& s, const AugmentOptions& opt, Rng& rng);
 
-// Writes the proxy [18,H,W] float32 to `out`: channel 0 = silhouette (0/1),
+// Writes the proxy [18,H,W] float32 to `out`: channel 0 = silhouette (0/1,
+// or the soft coverage when s.coverage is set),
 // channels 1..17 = Gaussian heatmaps exp(-d^2 / (2 sigma^2)) of the input
 // joints evaluated at pixel centres, zero for invisible input joints and
 // beyond `truncate` sigmas (in x or y) from the joint. sigma in pixels at

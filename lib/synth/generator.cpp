@@ -132,6 +132,7 @@ void CropOptions::check() const {
 void SynthOptions::visit(OptionsVisitor& v) {
   v.field("seed", seed);
   v.field("resolution", resolution);
+  v.field("supersample", supersample);
   v.field("num_betas", num_betas);
   v.field("shape_var", shape_var);
   v.field("vertex_noise", vertex_noise);
@@ -148,6 +149,8 @@ void SynthOptions::visit(OptionsVisitor& v) {
 void SynthOptions::check() const {
   MSHAPE_CHECK(resolution >= 16 && resolution <= 4096,
                "synth.resolution: must be in [16,4096], got ", resolution);
+  MSHAPE_CHECK(supersample >= 1 && supersample <= 8, "synth.supersample: must be in [1,8], got ",
+               supersample);
   MSHAPE_CHECK(num_betas > 0, "synth.num_betas: must be > 0, got ", num_betas);
   MSHAPE_CHECK(shape_var >= 0, "synth.shape_var: must be >= 0, got ", shape_var);
   MSHAPE_CHECK(vertex_noise >= 0, "synth.vertex_noise: must be >= 0, got ", vertex_noise);
@@ -305,7 +308,18 @@ void SynthGenerator::run(int64_t first, int64_t count, int num_threads, SynthBat
       for (float& x : vcam) x = float(x + opt_.vertex_noise * rng.uniform(-1.0, 1.0));
     }
     render::cam_from_body(vcam.data(), V, t, vcam.data());
-    render::rasterize(cam, vcam.data(), V, faces_.data(), num_faces(), ropt, frags);
+    const int ss = opt_.supersample;
+    render::Camera cam_r = cam;
+    if (ss > 1) {
+      // The same camera on a grid ss times finer: pixel (c, r) of the proxy
+      // is exactly the block of sub-pixels [c·ss, (c+1)·ss) x [r·ss, (r+1)·ss).
+      cam_r.fx *= ss;
+      cam_r.fy *= ss;
+      cam_r.cx *= ss;
+      cam_r.cy *= ss;
+      cam_r.width = cam_r.height = R * ss;
+    }
+    render::rasterize(cam_r, vcam.data(), V, faces_.data(), num_faces(), ropt, frags);
 
     SampleRecord& rec = records ? (*records)[i] : scratch;
     SampleFrame& s = rec.frame;
@@ -316,10 +330,47 @@ void SynthGenerator::run(int64_t first, int64_t count, int num_threads, SynthBat
     s.width = s.height = R;
     s.silhouette.resize(size_t(R) * R);
     s.parts.resize(size_t(R) * R);
-    for (size_t p = 0; p < s.silhouette.size(); ++p) {
-      const int32_t f = frags.face_id[p];
-      s.silhouette[p] = f >= 0 ? 1 : 0;
-      s.parts[p] = f >= 0 ? face_labels_[f] : -1;
+    if (ss == 1) {
+      s.coverage.clear();
+      for (size_t p = 0; p < s.silhouette.size(); ++p) {
+        const int32_t f = frags.face_id[p];
+        s.silhouette[p] = f >= 0 ? 1 : 0;
+        s.parts[p] = f >= 0 ? face_labels_[f] : -1;
+      }
+    } else {
+      // Coverage = covered fraction of the block; the 0/1 silhouette (used by
+      // the augmentations' pixel counts) = coverage >= 1/2; the part label =
+      // the most frequent one among the block's covered sub-pixels.
+      s.coverage.resize(size_t(R) * R);
+      const int Rs = R * ss;
+      const float inv = 1.f / float(ss * ss);
+      int counts[kNumParts];
+      for (int r = 0; r < R; ++r) {
+        for (int c = 0; c < R; ++c) {
+          int covered = 0;
+          std::fill(counts, counts + kNumParts, 0);
+          for (int dy = 0; dy < ss; ++dy) {
+            const int32_t* row = frags.face_id.data() + size_t(r * ss + dy) * Rs + size_t(c) * ss;
+            for (int dx = 0; dx < ss; ++dx) {
+              if (row[dx] < 0) continue;
+              ++covered;
+              const int l = face_labels_[row[dx]];
+              if (l >= 0 && l < kNumParts) ++counts[l];
+            }
+          }
+          const size_t p = size_t(r) * R + c;
+          s.coverage[p] = float(covered) * inv;
+          s.silhouette[p] = 2 * covered >= ss * ss ? 1 : 0;
+          int best = -1;
+          for (int l = 0, most = 0; l < kNumParts; ++l) {
+            if (counts[l] > most) {
+              most = counts[l];
+              best = l;
+            }
+          }
+          s.parts[p] = covered > 0 ? best : -1;
+        }
+      }
     }
     if (records) rec.clean_silhouette = s.silhouette;
     for (int k = 0; k < kNumCoco; ++k) {

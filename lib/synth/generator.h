@@ -75,6 +75,12 @@ struct CropOptions {
 struct SynthOptions {
   uint64_t seed = 0;
   int resolution = 256;  // proxy H = W, pixels (paper: 256)
+  // Silhouette rendered at supersample² samples per pixel: channel 0 of the
+  // proxy becomes the covered fraction (0..1) instead of 0/1, which keeps the
+  // sub-pixel outline at low resolution (at 64² a pixel is ~3.5 cm of body,
+  // more than most shape differences). Matches a high-resolution 0/1 mask
+  // downscaled by area averaging (data/proxy.h does so). 1 = paper (0/1).
+  int supersample = 1;
   int num_betas = 10;
   double shape_var = 2.25;              // β ~ N(0, shape_var I) (paper's table)
   double vertex_noise = 0.01;           // metres, uniform ± per coordinate (paper: ±10 mm)

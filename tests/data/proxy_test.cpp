@@ -167,3 +167,29 @@ TEST_CASE("proxy: from the SSP-3D fixture's own silhouettes and joints", "[data]
   CHECK(dropped > 0);
   CHECK(drawn > 0);
 }
+
+TEST_CASE("proxy: supersample gives the covered fraction of a downscaled mask", "[data][proxy]") {
+  // A disc of radius 100 px in a 512² mask, cropped to 32² (scale 1/8).
+  cv::Mat mask = cv::Mat::zeros(512, 512, CV_8UC1);
+  cv::circle(mask, cv::Point(256, 256), 100, cv::Scalar(255), -1, cv::LINE_8);
+  ProxyOptions o;
+  o.resolution = 32;
+  o.supersample = 4;
+  const CropTransform crop = square_crop(256, 256, 256, 32);
+  std::array<float, 51> joints{};
+  Proxy p = make_proxy(mask, joints.data(), crop, o);
+  double area = 0;
+  int partial = 0;
+  for (int i = 0; i < 32 * 32; ++i) {
+    const float c = p.data[i];
+    REQUIRE(c >= 0.f);
+    REQUIRE(c <= 1.f);
+    area += c;
+    partial += c > 0.f && c < 1.f;
+  }
+  // π (100/8)² ≈ 490.9 crop pixels.
+  CHECK(area == Approx(490.9).epsilon(0.02));
+  CHECK(partial > 30);
+  o.supersample = 9;
+  CHECK_THROWS_WITH(make_proxy(mask, joints.data(), crop, o), Contains("supersample"));
+}

@@ -396,3 +396,28 @@ TEST_CASE("synth: augmentations fire at their configured rates", "[synth]") {
   CHECK(near(crop, N, 0.3));
   CHECK(near(extreme, N, 0.1));
 }
+
+TEST_CASE("synth: a supersampled silhouette is the covered fraction of each pixel", "[synth]") {
+  auto model = figure_model();
+  auto o1 = clean(small_options(32));
+  auto o4 = o1;
+  o4.supersample = 4;
+  s::SynthBatch hard = s::SynthGenerator(o1, model).generate(0, 3);
+  s::SynthBatch soft = s::SynthGenerator(o4, model).generate(0, 3);
+  // Same bodies, poses, cameras and targets; only channel 0 differs.
+  CHECK(same(hard.betas, soft.betas));
+  CHECK(same(hard.joints2d, soft.joints2d));
+  CHECK(torch::allclose(hard.proxy.slice(1, 1), soft.proxy.slice(1, 1)));
+  at::Tensor sh = hard.proxy.select(1, 0), ss = soft.proxy.select(1, 0);
+  CHECK(ss.min().item<float>() >= 0.f);
+  CHECK(ss.max().item<float>() <= 1.f);
+  // Fractions of 1/16 appear on the outline ...
+  at::Tensor partial = (ss > 0) & (ss < 1);
+  CHECK(partial.sum().item<int64_t>() > 20);
+  CHECK(((ss * 16).round() - ss * 16).abs().max().item<float>() < 1e-4f);
+  // ... and the covered area agrees with the 0/1 render's to a few per cent.
+  for (int i = 0; i < 3; ++i) {
+    const double a1 = sh[i].sum().item<double>(), a4 = ss[i].sum().item<double>();
+    CHECK(a4 == Approx(a1).epsilon(0.08));
+  }
+}
