@@ -10,6 +10,8 @@
 #include "data/proxy.h"
 #include "data/ssp3d.h"
 #include "io/image.h"
+#include <opencv2/imgproc.hpp>
+
 #include "test_util.h"
 
 using namespace mshape;
