@@ -5,3 +5,5 @@ mshape_app(synth_preview SOURCES synth_preview.cpp DEPS mshape::synth mshape::io
 mshape_app(train SOURCES train.cpp DEPS mshape::pipeline)
 mshape_app(bench SOURCES bench.cpp bench_body.cpp bench_synth.cpp bench_train.cpp
   DEPS mshape::body mshape::synth mshape::pipeline)
+mshape_app(eval SOURCES eval.cpp DEPS mshape::pipeline)
+mshape_app(export_model SOURCES export_model.cpp DEPS mshape::pipeline)

@@ -38,3 +38,10 @@ mshape_test(data TORCH DEPS mshape::data)
 mshape_test(eval TORCH DEPS mshape::eval mshape::geometry)
 mshape_test(proxy TORCH DEPS mshape::proxy)
 mshape_test(pipeline TORCH DEPS mshape::pipeline mshape::synth)
+
+# The evaluation tests also run the real binaries.
+if(TARGET tests_pipeline AND TARGET eval AND TARGET export_model)
+  target_compile_definitions(tests_pipeline PRIVATE MSHAPE_EVAL_BIN="$<TARGET_FILE:eval>"
+                                                    MSHAPE_EXPORT_MODEL_BIN="$<TARGET_FILE:export_model>")
+  add_dependencies(tests_pipeline eval export_model)
+endif()

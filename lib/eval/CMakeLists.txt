@@ -1,3 +1,3 @@
 mshape_library(eval TORCH
-  SOURCES metrics.cpp
+  SOURCES metrics.cpp calibration.cpp
   DEPS mshape::core)

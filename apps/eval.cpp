@@ -1,0 +1,58 @@
+// eval --dataset ssp3d|3dpw|synthetic --data-root DIR [--checkpoint F] [--out DIR]
+//      [--config F] [--set key=value ...]
+// Evaluates a trained model on the paper's benchmarks (lib/pipeline/evaluate.h)
+// and writes results.md, results.json, per_sample.csv, sorted_errors.png and
+// the resolved config into the output folder.
+
+#include <c10/util/Exception.h>
+#include <spdlog/spdlog.h>
+
+#include <exception>
+#include <string>
+#include <vector>
+
+#include "core/cli.h"
+#include "core/log.h"
+#include "io/config.h"
+#include "pipeline/evaluate.h"
+
+int main(int argc, char** argv) {
+  std::string config_path, dataset, data_root, checkpoint, out_dir;
+  std::vector<std::string> overrides;
+  mshape::ArgParser args("eval",
+                         "Evaluate a trained model: SSP-3D (Tables 2/4), 3DPW (Table 5) or the "
+                         "synthetic set (Table 1 + calibration).");
+  args.option("dataset", &dataset, "ssp3d, 3dpw or synthetic (default: synthetic)", "NAME");
+  args.option("data-root", &data_root,
+              "dataset folder (synthetic: written there first if missing; default "
+              "data/generated/synthetic_eval)",
+              "DIR");
+  args.option("checkpoint", &checkpoint,
+              "model file, training checkpoint or run folder (default data/checkpoints/default.pt)",
+              "F");
+  args.option("out", &out_dir, "output folder (default out/eval/<dataset>)", "DIR");
+  args.option("config", &config_path, "YAML config of EvalOptions (keys as in config.yaml)", "F");
+  args.repeated("set", &overrides, "override a config key, e.g. --set ssp3d.num_shuffles=5",
+                "KEY=VALUE");
+  args.parse(argc, argv);
+  try {
+    mshape::init_logging({});
+    // Command-line options are applied as overrides on top of the config file.
+    if (!dataset.empty()) overrides.push_back("dataset=" + dataset);
+    if (!data_root.empty()) overrides.push_back("data_root=\"" + data_root + "\"");
+    if (!checkpoint.empty()) overrides.push_back("checkpoint=\"" + checkpoint + "\"");
+    mshape::pipeline::EvalOptions options;
+    mshape::io::load_config(options, config_path, overrides);
+    mshape::init_logging({options.runtime.log_level, ""});
+    if (out_dir.empty()) out_dir = "out/eval/" + options.dataset;
+    auto result = mshape::pipeline::run_evaluation(options, out_dir);
+    std::printf("%s", result.markdown.c_str());
+    return 0;
+  } catch (const c10::Error& e) {
+    spdlog::error("{}", e.what_without_backtrace());
+    return 1;
+  } catch (const std::exception& e) {
+    spdlog::error("{}", e.what());
+    return 1;
+  }
+}

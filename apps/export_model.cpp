@@ -1,0 +1,42 @@
+// export_model --checkpoint RUN_OR_STEP.pt --out F [--fp16]
+// Turns a training checkpoint (or a run folder: its latest checkpoint) into a
+// self-describing model file (lib/pipeline/model_file.h).
+
+#include <c10/util/Exception.h>
+#include <spdlog/spdlog.h>
+
+#include <exception>
+#include <string>
+
+#include "core/cli.h"
+#include "core/device.h"
+#include "core/log.h"
+#include "pipeline/model_file.h"
+
+int main(int argc, char** argv) {
+  std::string checkpoint, out;
+  bool fp16 = false;
+  mshape::ArgParser args("export_model",
+                         "Write a trained-model file from a training checkpoint or run folder.");
+  args.option("checkpoint", &checkpoint, "RUN folder or RUN/checkpoints/step_XXXXXXXX.pt", "F");
+  args.option("out", &out, "model file to write, e.g. data/checkpoints/default.pt", "F");
+  args.flag("fp16", &fp16, "store weights as float16 (half the size; float32 again at load)");
+  args.parse(argc, argv);
+  try {
+    mshape::init_logging({});
+    if (checkpoint.empty() || out.empty()) {
+      spdlog::error("export_model: --checkpoint and --out are required");
+      return 2;
+    }
+    auto m = mshape::pipeline::load_model_file(checkpoint, c10::Device(c10::kCPU));
+    if (m.info.source.empty()) m.info.source = m.path;
+    mshape::pipeline::save_model_file(out, m.net, m.network, m.info, fp16);
+    return 0;
+  } catch (const c10::Error& e) {
+    spdlog::error("{}", e.what_without_backtrace());
+    return 1;
+  } catch (const std::exception& e) {
+    spdlog::error("{}", e.what());
+    return 1;
+  }
+}

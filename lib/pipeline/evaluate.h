@@ -1,0 +1,137 @@
+#pragma once
+// Evaluation of a trained model on the paper's three benchmarks (Sec. 4-5),
+// the logic behind `eval --dataset ssp3d|3dpw|synthetic` (apps/eval.cpp):
+//
+//  synthetic  Table 1 on the synthetic set (pipeline/synthetic_set.h; written
+//             into data_root first if it is not there): PVE-T-SC of single
+//             inputs, quadruplets (PC and Mean), pairs front+left / back+right
+//             and front+back / left+right (PC and Mean), clean and corrupted;
+//             plus calibration of the predicted Gaussians (fraction of true
+//             β and θ inside μ ± σ and μ ± 2σ, reliability diagram).
+//  ssp3d      Tables 2/4: PVE-T-SC for groups of at most N = group_sizes
+//             images per subject (seeded per-subject shuffles,
+//             data::make_eval_groups), PC and Mean; PVE-PA of single images
+//             (supplementary Table 6). Proxies from the dataset's own
+//             silhouettes and joints2D (data/proxy.h; the paper's "GT" inputs).
+//  3dpw       Table 5: 14-joint MPJPE-SC and MPJPE-PA (H36M regressor, a user
+//             file). Proxies: silhouette of the ground-truth mesh rendered
+//             with a camera fitted to the dataset's 2D joints (the paper's
+//             "GT synthetic" inputs, supplementary Table 6) and heatmaps of
+//             the dataset's 2D joints.
+//
+// Ground truth: PVE-T-SC and MPJPE compare the prediction posed with the
+// neutral body model (body_model) to the ground truth from that same model
+// (gender = "neutral") or from the subject's gendered model (gender =
+// "gendered": body_model_male / body_model_female, as the successor's
+// evaluation code does). Synthetic bodies are always from body_model.
+//
+// Group errors per sample: in SSP-3D every image is scored with the shape of
+// the group it belongs to, and the table reports the mean over images (for
+// N = 1 this is the single-image error); group means are in results.json too.
+//
+// Outputs in out_dir (all written atomically): results.md and results.json
+// (tables in the paper's layout with the paper's figures beside ours),
+// per_sample.csv, groups.csv (synthetic, ssp3d), sorted_errors.png (paper
+// Fig. 5), reliability.png (synthetic), config.yaml (resolved options),
+// log.txt.
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "core/options.h"
+#include "core/runtime.h"
+#include "io/json.h"
+#include "pipeline/predictor.h"
+#include "pipeline/synthetic_set.h"
+
+namespace mshape::pipeline {
+
+constexpr const char* kDefaultCheckpoint = "data/checkpoints/default.pt";
+constexpr const char* kDefaultSyntheticRoot = "data/generated/synthetic_eval";
+
+struct Ssp3dEvalOptions {
+  std::string grouping = "shapes";                 // subjects: "shapes" or "fname_prefix"
+  std::vector<int> group_sizes = {1, 2, 3, 4, 5};  // max group sizes N (Table 2)
+  uint64_t group_seed = 0;                         // seed of the per-subject shuffles
+  int num_shuffles = 1;                            // > 1: mean (and std) over seeds group_seed + s
+  double bbox_scale = 1.2;                         // crop side = bbox_whs * bbox_scale
+  double joint_threshold = 0.025;                  // paper's t
+  void visit(OptionsVisitor& v) {
+    v.field("grouping", grouping);
+    v.field("group_sizes", group_sizes);
+    v.field("group_seed", group_seed);
+    v.field("num_shuffles", num_shuffles);
+    v.field("bbox_scale", bbox_scale);
+    v.field("joint_threshold", joint_threshold);
+  }
+  void check() const;
+};
+
+struct Pw3dEvalOptions {
+  std::string npz;  // SPIN-style npz; "" = <data_root>/3dpw_test.npz
+  std::string regressor = "data/J_regressor_h36m.npy";  // [17,V] H36M regressor (user file)
+  std::string joints2d = "auto";  // "auto", "part" or "openpose" (data/pw3d.h)
+  bool check_files = false;       // require every image (proxies do not read them)
+  double focal_length = 5000.0;   // px at a 224² crop (SPIN's), scaled to the model resolution
+  double joint_threshold = 0.025;
+  void visit(OptionsVisitor& v) {
+    v.field("npz", npz);
+    v.field("regressor", regressor);
+    v.field("joints2d", joints2d);
+    v.field("check_files", check_files);
+    v.field("focal_length", focal_length);
+    v.field("joint_threshold", joint_threshold);
+  }
+  void check() const;
+};
+
+struct EvalOptions {
+  RuntimeOptions runtime;
+  std::string dataset = "synthetic";  // "synthetic", "ssp3d" or "3dpw"
+  std::string data_root;              // dataset folder ("" = kDefaultSyntheticRoot for synthetic)
+  std::string checkpoint = kDefaultCheckpoint;  // model file, trainer checkpoint or run folder
+  std::string body_model;          // neutral body model of the predictions; "" = the model's own
+  std::string gender = "neutral";  // ground-truth bodies: "neutral" or "gendered"
+  std::string body_model_male;     // gendered ground truth (gender = gendered)
+  std::string body_model_female;
+  PredictorOptions predictor;
+  int64_t max_samples = 0;                 // > 0: only the first samples (bodies for synthetic)
+  std::vector<double> calibration_levels;  // reliability diagram levels; empty = default
+  SyntheticSetOptions synthetic;
+  Ssp3dEvalOptions ssp3d;
+  Pw3dEvalOptions pw3d;
+  void visit(OptionsVisitor& v) {
+    v.field("runtime", runtime);
+    v.field("dataset", dataset);
+    v.field("data_root", data_root);
+    v.field("checkpoint", checkpoint);
+    v.field("body_model", body_model);
+    v.field("gender", gender);
+    v.field("body_model_male", body_model_male);
+    v.field("body_model_female", body_model_female);
+    v.field("predictor", predictor);
+    v.field("max_samples", max_samples);
+    v.field("calibration_levels", calibration_levels);
+    v.field("synthetic", synthetic);
+    v.field("ssp3d", ssp3d);
+    v.field("pw3d", pw3d);
+  }
+  void check() const;
+};
+
+struct EvalResult {
+  io::Json results;      // what results.json holds
+  std::string markdown;  // what results.md holds
+  std::string out_dir;
+};
+
+// Runs the evaluation of options.dataset and writes the outputs into out_dir.
+// Throws mshape::Error (one line) on a missing model, dataset file or
+// regressor, naming the file and where it comes from.
+EvalResult run_evaluation(const EvalOptions& options, const std::string& out_dir);
+
+// The paper's figures (mm) quoted beside ours (REFERENCE.md "Paper figures").
+io::Json paper_figures();
+
+}  // namespace mshape::pipeline

@@ -1,0 +1,86 @@
+#pragma once
+// Trained-model files: one self-describing file holding the network's
+// weights, its architecture (model::NetworkOptions) and what its inputs must
+// look like (ModelInfo: proxy resolution, heatmap σ, ...), so eval and the
+// demo need nothing but the file.
+//
+// Format (a LibTorch serialize archive, i.e. a zip file, version 1):
+//   format         uint8 bytes "mshape-model-v1"
+//   network_yaml   uint8 bytes: resolved YAML of model::NetworkOptions
+//   info_yaml      uint8 bytes: resolved YAML of ModelInfo
+//   weights/<name> one tensor per parameter and buffer of the network
+//                  (named_parameters() / named_buffers() names); floating
+//                  tensors are float32, or float16 when saved with fp16 = true
+//                  (converted back to float32 at load; integer buffers as is).
+//
+// load_model_file() also accepts the trainer's outputs (pipeline/trainer.h):
+//   <run>/checkpoints/step_XXXXXXXX.pt   architecture from <run>/config.yaml
+//                                       (io::load_config into TrainOptions)
+//   <run>                                a run folder: checkpoints/latest
+// Errors are one line and name the file: missing file, "not a model file or
+// training checkpoint", a config.yaml that cannot be found or read, and
+// parameter shape mismatches (which tensor, file shape vs network shape).
+
+#include <cstdint>
+#include <string>
+
+#include <c10/core/Device.h>
+
+#include "core/options.h"
+#include "model/head.h"
+
+namespace mshape::pipeline {
+
+struct TrainOptions;
+
+constexpr const char* kModelFileFormat = "mshape-model-v1";
+
+// What the network expects and where it came from.
+struct ModelInfo {
+  int resolution = 256;           // proxy H = W, pixels
+  double heatmap_sigma = 4.0;     // heatmap σ in pixels at 256² (scaled by resolution/256)
+  double heatmap_truncate = 4.0;  // heatmaps are zero beyond this many σ
+  int num_betas = 10;
+  std::string body_model;   // body model file the network was trained with
+  int64_t step = 0;         // training step of the weights
+  std::string source;       // checkpoint the weights came from
+  std::string config_hash;  // io::config_hash of the training config ("" if unknown)
+  void visit(OptionsVisitor& v) {
+    v.field("resolution", resolution);
+    v.field("heatmap_sigma", heatmap_sigma);
+    v.field("heatmap_truncate", heatmap_truncate);
+    v.field("num_betas", num_betas);
+    v.field("body_model", body_model);
+    v.field("step", step);
+    v.field("source", source);
+    v.field("config_hash", config_hash);
+  }
+  void check() const;
+};
+
+// The info a network trained with `options` needs (resolution, σ, β count, body model).
+ModelInfo model_info_from_training(const TrainOptions& options);
+
+struct LoadedModel {
+  model::DistributionNetwork net{nullptr};  // eval mode, float32, on the requested device
+  model::NetworkOptions network;
+  ModelInfo info;
+  std::string path;  // the file read (a run folder resolves to its latest checkpoint)
+  std::string kind;  // "model_file" or "checkpoint"
+};
+
+// Writes the model file atomically (core/fs.h). fp16 stores floating tensors
+// as float16 (about half the size: ~23 MB for the width-64 ResNet-18).
+// Checks that info.num_betas matches the network's head.
+void save_model_file(const std::string& path, model::DistributionNetwork& net,
+                     const model::NetworkOptions& network, const ModelInfo& info,
+                     bool fp16 = false);
+
+// A model file, a training checkpoint or a run folder (see above).
+LoadedModel load_model_file(const std::string& path, const c10::Device& device);
+
+// A run folder -> the checkpoint named by <run>/checkpoints/latest; any other
+// path is returned unchanged. Throws if the folder has no pointer.
+std::string resolve_model_path(const std::string& path);
+
+}  // namespace mshape::pipeline

@@ -1,0 +1,126 @@
+#include "pipeline/predictor.h"
+
+#include <torch/torch.h>
+
+#include "core/error.h"
+#include "geometry/rotation.h"
+
+namespace mshape::pipeline {
+
+void PredictorOptions::check() const {
+  MSHAPE_CHECK(batch_size >= 1, "batch_size must be >= 1, got ", batch_size);
+  MSHAPE_CHECK(resize == "bilinear" || resize == "reject",
+               "resize: expected 'bilinear' or 'reject', got '", resize, "'");
+}
+
+Predictor::Predictor(LoadedModel model, body::BodyModel body, const c10::Device& device,
+                     PredictorOptions options)
+    : model_(std::move(model)), body_(std::move(body)), device_(device), options_(options) {
+  options_.check();
+  MSHAPE_CHECK(!model_.net.is_empty(), "Predictor: no network");
+  MSHAPE_CHECK(body_->num_betas() == model_.info.num_betas, "Predictor: the body model has ",
+               body_->num_betas(), " betas but the network predicts ", model_.info.num_betas);
+  model_.net->to(device_);
+  model_.net->eval();
+  body_->to(device_, torch::kFloat);
+}
+
+at::Tensor Predictor::prepare(const at::Tensor& proxies) const {
+  const int64_t C = model_.network.encoder.in_channels;
+  TORCH_CHECK(proxies.dim() == 4 && proxies.size(1) == C && proxies.size(0) >= 1,
+              "Predictor: proxies must be [N,", C, ",H,W] with N >= 1, got ", proxies.sizes());
+  TORCH_CHECK(proxies.scalar_type() == torch::kFloat, "Predictor: proxies must be float32, got ",
+              proxies.scalar_type());
+  const int64_t R = model_.info.resolution;
+  if (proxies.size(2) == R && proxies.size(3) == R) return proxies;
+  MSHAPE_CHECK(options_.resize == "bilinear", "Predictor: proxies are ", proxies.size(2), "x",
+               proxies.size(3), " but the model expects ", R, "x", R,
+               " (set predictor.resize=bilinear to resample them)");
+  namespace F = torch::nn::functional;
+  const bool shrink = proxies.size(2) > R || proxies.size(3) > R;
+  auto out = F::interpolate(proxies, F::InterpolateFuncOptions()
+                                         .size(std::vector<int64_t>{R, R})
+                                         .mode(torch::kBilinear)
+                                         .align_corners(false)
+                                         .antialias(shrink));
+  out.select(1, 0).copy_((out.select(1, 0) >= 0.5).to(out.scalar_type()));
+  return out;
+}
+
+model::Prediction Predictor::predict(const at::Tensor& proxies_in) {
+  const at::Tensor proxies = prepare(proxies_in);
+  torch::NoGradGuard no_grad;
+  std::vector<model::Prediction> parts;
+  const int64_t n = proxies.size(0);
+  for (int64_t i = 0; i < n; i += options_.batch_size) {
+    const int64_t e = std::min(n, i + options_.batch_size);
+    parts.push_back(model_.net->forward(proxies.slice(0, i, e).to(device_)));
+  }
+  auto cat = [&](torch::Tensor model::Prediction::*field) {
+    std::vector<torch::Tensor> ts;
+    for (auto& p : parts) ts.push_back((p.*field).to(torch::kCPU));
+    return torch::cat(ts, 0);
+  };
+  model::Prediction out;
+  out.pose_mean = cat(&model::Prediction::pose_mean);
+  out.pose_log_var = cat(&model::Prediction::pose_log_var);
+  out.shape_mean = cat(&model::Prediction::shape_mean);
+  out.shape_log_var = cat(&model::Prediction::shape_log_var);
+  out.global_rotmat = cat(&model::Prediction::global_rotmat);
+  out.global_raw = cat(&model::Prediction::global_raw);
+  out.cam = cat(&model::Prediction::cam);
+  return out;
+}
+
+Distributions Predictor::distributions(const model::Prediction& p) {
+  Distributions d;
+  d.shape_mean = p.shape_mean.to(torch::kCPU);
+  d.shape_var = p.shape_var().to(torch::kCPU);
+  d.pose_mean = p.pose_mean.to(torch::kCPU);
+  d.pose_var = p.pose_var().to(torch::kCPU);
+  d.global_orient = p.global_orient().to(torch::kCPU);
+  d.cam = p.cam.to(torch::kCPU);
+  return d;
+}
+
+Distributions Predictor::predict_distributions(const at::Tensor& proxies) {
+  return distributions(predict(proxies));
+}
+
+at::Tensor Predictor::tpose_vertices(const at::Tensor& betas) {
+  TORCH_CHECK(betas.dim() == 2, "tpose_vertices: betas must be [N,NB], got ", betas.sizes());
+  torch::NoGradGuard no_grad;
+  std::vector<torch::Tensor> out;
+  const int64_t n = betas.size(0), step = std::max(1, options_.batch_size);
+  for (int64_t i = 0; i < n; i += step) {
+    const auto b = betas.slice(0, i, std::min(n, i + step)).to(device_, torch::kFloat);
+    out.push_back(body_->tpose(b).vertices.to(torch::kCPU));
+  }
+  return torch::cat(out, 0);
+}
+
+at::Tensor Predictor::posed_vertices(const at::Tensor& betas, const at::Tensor& body_pose,
+                                     const at::Tensor& global_orient) {
+  TORCH_CHECK(betas.dim() == 2 && body_pose.dim() == 2 && global_orient.dim() == 2 &&
+                  betas.size(0) == body_pose.size(0) && betas.size(0) == global_orient.size(0),
+              "posed_vertices: expected [N,NB], [N,69], [N,3], got ", betas.sizes(), ", ",
+              body_pose.sizes(), ", ", global_orient.sizes());
+  torch::NoGradGuard no_grad;
+  std::vector<torch::Tensor> out;
+  const int64_t n = betas.size(0), step = std::max(1, options_.batch_size);
+  for (int64_t i = 0; i < n; i += step) {
+    const int64_t e = std::min(n, i + step);
+    auto to = [&](const at::Tensor& t) { return t.slice(0, i, e).to(device_, torch::kFloat); };
+    out.push_back(
+        body_->forward(to(betas), to(body_pose), to(global_orient)).vertices.to(torch::kCPU));
+  }
+  return torch::cat(out, 0);
+}
+
+at::Tensor camera_frame_orient(const at::Tensor& global_orient_body) {
+  const auto r = geometry::axis_angle_to_matrix(global_orient_body);
+  const auto flip = torch::tensor({1.0, -1.0, -1.0}, r.options()).view({1, 3, 1});
+  return geometry::matrix_to_axis_angle(r * flip);
+}
+
+}  // namespace mshape::pipeline

@@ -1,0 +1,98 @@
+#pragma once
+// Predictor: the trained network and the body model on one device, proxy
+// representations in, per-image distributions out. Shared by `eval` and the
+// demo.
+//
+//   auto model = mshape::pipeline::load_model_file("data/checkpoints/default.pt", device);
+//   mshape::pipeline::Predictor p(std::move(model), body, device);
+//   auto d = p.predict_distributions(proxies);   // [N,18,R,R] -> CPU tensors
+//   d.shape_mean;  // [N,10]
+//
+// Batching: predict() runs the network on slices of at most
+// options.batch_size proxies (eval mode, no grad) and concatenates; the
+// results equal one big batch (batch norm uses its running statistics).
+//
+// Proxies at another resolution than the model's (ModelInfo::resolution):
+// with resize = "bilinear" (default) they are resampled to R x R by bilinear
+// interpolation (align_corners = false, i.e. pixel-centre aligned as the crop
+// convention of data/proxy.h; antialiased when shrinking), then the silhouette
+// channel is re-binarised at 0.5. Heatmaps keep their shape because the
+// training σ is itself proportional to the resolution (σ = heatmap_sigma·R/256).
+// With resize = "reject" such proxies are an error naming both sizes.
+
+#include <cstdint>
+#include <string>
+
+#include <ATen/core/Tensor.h>
+#include <c10/core/Device.h>
+
+#include "body/body_model.h"
+#include "core/options.h"
+#include "model/head.h"
+#include "pipeline/model_file.h"
+
+namespace mshape::pipeline {
+
+struct PredictorOptions {
+  int batch_size = 32;              // proxies per network forward
+  std::string resize = "bilinear";  // "bilinear" or "reject" (see above)
+  void visit(OptionsVisitor& v) {
+    v.field("batch_size", batch_size);
+    v.field("resize", resize);
+  }
+  void check() const;
+};
+
+// Per-image distributions, CPU float32.
+struct Distributions {
+  at::Tensor shape_mean;     // [N,NB] μβ
+  at::Tensor shape_var;      // [N,NB] σ²β
+  at::Tensor pose_mean;      // [N,69] μθ, axis-angle of joints 1..23
+  at::Tensor pose_var;       // [N,69] σ²θ
+  at::Tensor global_orient;  // [N,3] axis-angle γ, body frame (camera via render/camera.h's flip)
+  at::Tensor cam;            // [N,3] weak-perspective (s, tx, ty)
+  int64_t size() const { return shape_mean.defined() ? shape_mean.size(0) : 0; }
+};
+
+class Predictor {
+ public:
+  // `body` is the (neutral) body model predictions are posed with; it is
+  // moved to `device` (float32). Its β count must equal the model's.
+  Predictor(LoadedModel model, body::BodyModel body, const c10::Device& device,
+            PredictorOptions options = {});
+
+  // proxies: [N,18,H,W] float32 (any device), N >= 1. Outputs on the CPU.
+  model::Prediction predict(const at::Tensor& proxies);
+  Distributions predict_distributions(const at::Tensor& proxies);
+  static Distributions distributions(const model::Prediction& prediction);
+
+  // Zero-pose vertices of betas [N,NB] (CPU or device) -> [N,V,3] CPU float32, metres.
+  at::Tensor tpose_vertices(const at::Tensor& betas);
+  // Posed vertices: betas [N,NB], body_pose [N,69], global_orient [N,3] -> [N,V,3] CPU.
+  at::Tensor posed_vertices(const at::Tensor& betas, const at::Tensor& body_pose,
+                            const at::Tensor& global_orient);
+
+  // The proxies resampled to the model's resolution (or checked, see above).
+  at::Tensor prepare(const at::Tensor& proxies) const;
+
+  const ModelInfo& info() const { return model_.info; }
+  const model::NetworkOptions& network_options() const { return model_.network; }
+  const LoadedModel& model() const { return model_; }
+  body::BodyModel& body() { return body_; }
+  const c10::Device& device() const { return device_; }
+  const PredictorOptions& options() const { return options_; }
+  int resolution() const { return model_.info.resolution; }
+
+ private:
+  LoadedModel model_;
+  body::BodyModel body_;
+  c10::Device device_;
+  PredictorOptions options_;
+};
+
+// γ (body frame, [N,3]) -> the root rotation in the camera frame of
+// render/camera.h, diag(1,-1,-1)·R(γ), as axis-angle [N,3] (the frame SSP-3D
+// and 3DPW store their global orientation in).
+at::Tensor camera_frame_orient(const at::Tensor& global_orient_body);
+
+}  // namespace mshape::pipeline

@@ -1,0 +1,83 @@
+#pragma once
+// Shared fixtures of the evaluation tests: a temporary folder, a small body
+// model file and a randomly initialised small network saved as a model file.
+
+#include <stdlib.h>
+#include <torch/torch.h>
+#include <unistd.h>
+
+#include <filesystem>
+#include <string>
+
+#include "body/body_model.h"
+#include "body/model_data.h"
+#include "model/head.h"
+#include "pipeline/model_file.h"
+#include "synth/figure_model.h"
+
+namespace mshape::pipeline::test {
+
+struct TempDir {
+  std::string path;
+  TempDir() {
+    char tmpl[] = "/tmp/mshape_eval_XXXXXX";
+    const char* p = ::mkdtemp(tmpl);
+    path = p ? p : "";
+  }
+  ~TempDir() {
+    std::error_code ec;
+    std::filesystem::remove_all(path, ec);
+  }
+  std::string sub(const std::string& name) const { return path + "/" + name; }
+};
+
+// One folder for the whole test executable (fixtures shared across cases).
+inline const TempDir& shared_dir() {
+  static TempDir d;
+  return d;
+}
+
+// 1500-vertex capsule figure as an SMPL-format npz.
+inline const std::string& body_file() {
+  static const std::string path = [] {
+    synth::FigureModelOptions fo;
+    fo.num_vertices = 1500;
+    const std::string f = shared_dir().sub("figure.npz");
+    body::save_body_model(f, synth::make_figure_model(fo));
+    return f;
+  }();
+  return path;
+}
+
+inline body::BodyModel load_body() {
+  body::BodyModelOptions bo;
+  bo.model_path = body_file();
+  return body::BodyModel(bo);
+}
+
+inline model::NetworkOptions tiny_network() {
+  model::NetworkOptions n;
+  n.encoder.width = 8;
+  return n;
+}
+
+inline ModelInfo tiny_info() {
+  ModelInfo info;
+  info.resolution = 32;
+  info.body_model = body_file();
+  return info;
+}
+
+// A randomly initialised width-8 network at 32², saved once.
+inline const std::string& model_file() {
+  static const std::string path = [] {
+    torch::manual_seed(7);
+    model::DistributionNetwork net(tiny_network());
+    const std::string f = shared_dir().sub("tiny_model.pt");
+    save_model_file(f, net, tiny_network(), tiny_info());
+    return f;
+  }();
+  return path;
+}
+
+}  // namespace mshape::pipeline::test

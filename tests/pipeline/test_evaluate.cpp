@@ -1,0 +1,269 @@
+#include <torch/torch.h>
+#include <catch2/catch.hpp>
+
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
+#include "core/error.h"
+#include "core/fs.h"
+#include "data/fixtures.h"
+#include "eval_fixtures.h"
+#include "io/json.h"
+#include "pipeline/evaluate.h"
+#include "pipeline/model_file.h"
+#include "pipeline/trainer.h"
+
+namespace fs = std::filesystem;
+namespace p = mshape::pipeline;
+namespace t = mshape::pipeline::test;
+using Catch::Contains;
+
+namespace {
+
+p::EvalOptions base_options(const std::string& dataset, const std::string& root) {
+  p::EvalOptions o;
+  o.runtime.threads = 1;
+  o.runtime.device = "cpu";
+  o.runtime.log_level = "warn";
+  o.dataset = dataset;
+  o.data_root = root;
+  o.checkpoint = t::model_file();
+  o.body_model = t::body_file();
+  o.synthetic.num_bodies = 3;
+  o.synthetic.threads = 1;
+  o.synthetic.synth.resolution = 64;
+  return o;
+}
+
+const std::string& ssp3d_root() {
+  static const std::string root = [] {
+    auto body = t::load_body();
+    mshape::data::Ssp3dFixtureOptions fo;
+    fo.images_per_subject = {3, 6};
+    fo.seed = 4;
+    const std::string r = t::shared_dir().sub("ssp3d");
+    mshape::data::write_ssp3d_fixture(r, body, fo);
+    return r;
+  }();
+  return root;
+}
+
+const mshape::data::Pw3dFixture& pw3d_fixture() {
+  static const mshape::data::Pw3dFixture fx = [] {
+    auto body = t::load_body();
+    mshape::data::Pw3dFixtureOptions fo;
+    fo.num_samples = 5;
+    fo.seed = 2;
+    return mshape::data::write_pw3d_fixture(t::shared_dir().sub("pw3d"), body, fo);
+  }();
+  return fx;
+}
+
+std::string error_of(const std::function<void()>& fn) {
+  try {
+    fn();
+  } catch (const std::exception& e) {
+    return e.what();
+  }
+  return "";
+}
+
+void check_outputs(const std::string& out, bool groups, bool reliability) {
+  for (const char* f : {"results.md", "results.json", "per_sample.csv", "sorted_errors.png",
+                        "config.yaml", "log.txt"})
+    CHECK(fs::exists(out + "/" + f));
+  CHECK(fs::exists(out + "/groups.csv") == groups);
+  CHECK(fs::exists(out + "/reliability.png") == reliability);
+}
+
+int count_lines(const std::string& path) {
+  std::ifstream in(path);
+  int n = 0;
+  std::string line;
+  while (std::getline(in, line)) ++n;
+  return n;
+}
+
+#ifdef MSHAPE_EVAL_BIN
+// Runs a binary; returns its exit status and output (stdout + stderr).
+int run(const std::string& cmd, std::string* output) {
+  const std::string full = cmd + " 2>&1";
+  FILE* pipe = ::popen(full.c_str(), "r");
+  REQUIRE(pipe != nullptr);
+  char buf[4096];
+  output->clear();
+  while (size_t n = std::fread(buf, 1, sizeof buf, pipe)) output->append(buf, n);
+  const int status = ::pclose(pipe);
+  return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+}
+std::string common_args() {
+  return " --checkpoint " + t::model_file() + " --set body_model=" + t::body_file() +
+         " --set runtime.threads=1 --set runtime.device=cpu --set runtime.log_level=warn";
+}
+#endif
+
+}  // namespace
+
+TEST_CASE("eval synthetic: Table 1 and calibration on a generated tiny set",
+          "[pipeline][evaluate]") {
+  t::TempDir dir;
+  const auto o = base_options("synthetic", dir.sub("set"));
+  const auto r = p::run_evaluation(o, dir.sub("out"));
+  CHECK(fs::exists(dir.sub("set/meta.json")));  // generated on first use
+  check_outputs(dir.sub("out"), true, true);
+  const auto& table = r.results.at("table1_pve_t_sc_mm");
+  REQUIRE(table.size() == 7);
+  for (size_t i = 0; i < table.size(); ++i) {
+    CHECK(table.at(i).at("clean").as_number() > 0);
+    CHECK(table.at(i).at("corrupted").as_number() > 0);
+  }
+  CHECK(table.at(0).at("paper_clean").as_number() == 14.4);
+  CHECK(table.at(2).at("paper_corrupted").as_number() == 12.8);
+  CHECK(table.at(0).at("num_groups").as_int() == 12);
+  CHECK(table.at(1).at("num_groups").as_int() == 3);
+  CHECK(table.at(3).at("num_groups").as_int() == 6);
+  const auto& cal = r.results.at("calibration");
+  REQUIRE(cal.size() == 6);
+  for (size_t i = 0; i < cal.size(); ++i) {
+    const double c1 = cal.at(i).at("within_1sigma").as_number();
+    const double c2 = cal.at(i).at("within_2sigma").as_number();
+    CHECK(c1 >= 0);
+    CHECK(c1 <= c2);
+    CHECK(c2 <= 1);
+  }
+  CHECK(count_lines(dir.sub("out/per_sample.csv")) == 1 + 2 * 12);
+  CHECK_THAT(r.markdown, Contains("| Single-Input | Ours |"));
+  // results.json on disk is what was returned.
+  CHECK(mshape::io::load_json(dir.sub("out/results.json")).at("table1_pve_t_sc_mm") == table);
+
+  // Reusing the set: same figures (the set and the model are deterministic).
+  const auto r2 = p::run_evaluation(o, dir.sub("out2"));
+  CHECK(r2.results.at("table1_pve_t_sc_mm") == table);
+}
+
+TEST_CASE("eval ssp3d: groups of N = 1..5, PC and Mean, on the rendered fixture",
+          "[pipeline][evaluate]") {
+  t::TempDir dir;
+  const auto o = base_options("ssp3d", ssp3d_root());
+  const auto r = p::run_evaluation(o, dir.sub("out"));
+  check_outputs(dir.sub("out"), true, false);
+  const auto& table = r.results.at("table2_pve_t_sc_mm");
+  REQUIRE(table.size() == 9);  // N = 1 (single) + N = 2..5 x {Mean, PC}
+  const double single = r.results.at("single_pve_t_sc_mm").as_number();
+  CHECK(table.at(0).at("max_group_size").as_int() == 1);
+  CHECK(table.at(0).at("pve_t_sc_mm").as_number() == Approx(single).epsilon(1e-9));
+  CHECK(table.at(0).at("paper").as_number() == 15.2);
+  CHECK(r.results.at("num_subjects").as_int() == 2);
+  CHECK(r.results.at("single_pve_pa_mm").as_number() > 0);
+  for (size_t i = 0; i < table.size(); ++i) CHECK(table.at(i).at("pve_t_sc_mm").as_number() > 0);
+  CHECK(count_lines(dir.sub("out/per_sample.csv")) == 1 + 9);
+
+  // Gendered ground truth with the neutral file for both genders: same figures.
+  auto og = o;
+  og.gender = "gendered";
+  og.body_model_male = og.body_model_female = t::body_file();
+  const auto rg = p::run_evaluation(og, dir.sub("out_gendered"));
+  const auto& tg = rg.results.at("table2_pve_t_sc_mm");
+  REQUIRE(tg.size() == table.size());
+  for (size_t i = 0; i < tg.size(); ++i)
+    CHECK(tg.at(i).at("pve_t_sc_mm").as_number() ==
+          Approx(table.at(i).at("pve_t_sc_mm").as_number()).epsilon(1e-5));
+  og.body_model_female.clear();
+  CHECK_THAT(error_of([&] { p::run_evaluation(og, dir.sub("x")); }),
+             Contains("gender=gendered needs body_model_male and body_model_female"));
+
+  // Several shuffles: N = 1 does not depend on the shuffle.
+  auto os = o;
+  os.ssp3d.num_shuffles = 3;
+  const auto rs = p::run_evaluation(os, dir.sub("out_shuffles"));
+  CHECK(rs.results.at("table2_pve_t_sc_mm").at(0).at("pve_t_sc_mm").as_number() ==
+        Approx(single).epsilon(1e-9));
+}
+
+TEST_CASE("eval 3dpw: 14-joint MPJPE-SC and MPJPE-PA on the rendered fixture",
+          "[pipeline][evaluate]") {
+  t::TempDir dir;
+  const auto& fx = pw3d_fixture();
+  auto o = base_options("3dpw", fx.root);
+  o.pw3d.regressor = fx.regressor_path;
+  const auto r = p::run_evaluation(o, dir.sub("out"));
+  check_outputs(dir.sub("out"), false, false);
+  const auto& t5 = r.results.at("table5");
+  const double sc = t5.at("mpjpe_sc_mm").as_number(), pa = t5.at("mpjpe_pa_mm").as_number();
+  CHECK(sc > 0);
+  CHECK(pa > 0);
+  CHECK(t5.at("paper_predicted_inputs").at("mpjpe_sc_mm").as_number() == 90.9);
+  CHECK(r.results.at("num_samples").as_int() == 5);
+  CHECK(count_lines(dir.sub("out/per_sample.csv")) == 1 + 5);
+
+  o.pw3d.regressor = dir.sub("J_regressor_h36m.npy");
+  const auto err = error_of([&] { p::run_evaluation(o, dir.sub("x")); });
+  CHECK_THAT(err, Contains("J_regressor_h36m.npy: H36M joint regressor not found"));
+  CHECK_THAT(err, Contains("SPIN"));
+}
+
+TEST_CASE("eval: missing model and dataset files are one-line errors", "[pipeline][evaluate]") {
+  t::TempDir dir;
+  auto o = base_options("ssp3d", dir.sub("no_ssp3d"));
+  const auto e1 = error_of([&] { p::run_evaluation(o, dir.sub("out")); });
+  CHECK_THAT(e1, Contains("no_ssp3d"));
+  CHECK_THAT(e1, Contains("github.com/akashsengupta1997/SSP-3D"));
+  CHECK(e1.find('\n') == std::string::npos);
+  o.checkpoint = dir.sub("default.pt");
+  CHECK_THAT(error_of([&] { p::run_evaluation(o, dir.sub("out")); }),
+             Contains("default.pt: model not found"));
+  auto o3 = base_options("3dpw", dir.sub("no_3dpw"));
+  o3.pw3d.regressor = pw3d_fixture().regressor_path;
+  CHECK_THAT(error_of([&] { p::run_evaluation(o3, dir.sub("out")); }),
+             Contains("no_3dpw/3dpw_test.npz"));
+}
+
+#ifdef MSHAPE_EVAL_BIN
+TEST_CASE("the eval and export_model binaries", "[pipeline][evaluate][app]") {
+  t::TempDir dir;
+  std::string out;
+  // synthetic (generated on first use), ssp3d, 3dpw.
+  CHECK(run(std::string(MSHAPE_EVAL_BIN) + " --dataset synthetic --data-root " + dir.sub("set") +
+                " --out " + dir.sub("o_syn") + common_args() +
+                " --set synthetic.num_bodies=2 --set synthetic.synth.resolution=32",
+            &out) == 0);
+  CHECK_THAT(out, Contains("Single-Input"));
+  CHECK(fs::exists(dir.sub("o_syn/results.json")));
+  CHECK(run(std::string(MSHAPE_EVAL_BIN) + " --dataset ssp3d --data-root " + ssp3d_root() +
+                " --out " + dir.sub("o_ssp") + common_args(),
+            &out) == 0);
+  CHECK(fs::exists(dir.sub("o_ssp/results.md")));
+  CHECK(run(std::string(MSHAPE_EVAL_BIN) + " --dataset 3dpw --data-root " + pw3d_fixture().root +
+                " --out " + dir.sub("o_pw") + common_args() +
+                " --set pw3d.regressor=" + pw3d_fixture().regressor_path,
+            &out) == 0);
+  CHECK(fs::exists(dir.sub("o_pw/sorted_errors.png")));
+  // A missing dataset: non-zero exit, one line naming the file.
+  CHECK(run(std::string(MSHAPE_EVAL_BIN) + " --dataset ssp3d --data-root " + dir.sub("none") +
+                " --out " + dir.sub("o_none") + common_args(),
+            &out) != 0);
+  CHECK_THAT(out, Contains("none: SSP-3D folder not found; SSP-3D comes from https://"));
+  // export_model: a model file from a run folder, fp16, usable by eval.
+  p::TrainOptions to;
+  to.body_model = t::body_file();
+  to.runtime.threads = 1;
+  to.runtime.device = "cpu";
+  to.network.encoder.width = 8;
+  to.synth.resolution = 32;
+  to.batch_size = 2;
+  to.steps = 1;
+  to.val_every = 0;
+  to.val_samples = 2;
+  to.loss.num_samples = 2;
+  p::train(to, dir.sub("run"), false);
+  CHECK(run(std::string(MSHAPE_EXPORT_MODEL_BIN) + " --checkpoint " + dir.sub("run") + " --out " +
+                dir.sub("exported.pt") + " --fp16",
+            &out) == 0);
+  auto m = p::load_model_file(dir.sub("exported.pt"), torch::kCPU);
+  CHECK(m.kind == "model_file");
+  CHECK(m.info.step == 1);
+}
+#endif
