@@ -1,5 +1,8 @@
 // train --config FILE [--set key=value ...] [--resume] [--out DIR]
+//       [--world-size N --rank R --master HOST:PORT]
 // Trains the distribution network on synthetic proxies (lib/pipeline/trainer.h).
+// Multi-process: start one process per rank with the same config and output
+// folder (scripts/train_multiproc.sh does it on one machine).
 
 #include <c10/util/Exception.h>
 #include <spdlog/spdlog.h>
@@ -26,6 +29,11 @@ int main(int argc, char** argv) {
   args.repeated("set", &overrides, "override a config key, e.g. --set optim.lr=3e-4", "KEY=VALUE");
   args.flag("resume", &resume, "continue from OUT/checkpoints/latest");
   args.option("out", &out_dir, "output folder", "DIR");
+  mshape::pipeline::DistributedOptions dist;
+  args.option("world-size", &dist.world_size, "number of training processes (data parallel)", "N");
+  args.option("rank", &dist.rank, "this process's rank, 0..N-1 (rank 0 writes the outputs)", "R");
+  args.option("master", &dist.master, "rank 0's rendezvous address", "HOST:PORT");
+  args.option("dist-timeout", &dist.timeout_s, "seconds a silent rank is waited for", "S");
   args.parse(argc, argv);
   try {
     mshape::init_logging({});
@@ -33,7 +41,7 @@ int main(int argc, char** argv) {
     mshape::io::load_config(options, config_path, overrides);
     mshape::init_logging({options.runtime.log_level, ""});
     mshape::pipeline::install_stop_handlers();
-    auto result = mshape::pipeline::train(options, out_dir, resume);
+    auto result = mshape::pipeline::train(options, out_dir, resume, dist);
     if (result.interrupted) {
       spdlog::info("interrupted: resume with --resume --out {}", out_dir);
     }

@@ -1,5 +1,5 @@
 mshape_library(pipeline TORCH
-  SOURCES objective.cpp trainer.cpp
+  SOURCES distributed.cpp objective.cpp trainer.cpp
           model_file.cpp predictor.cpp synthetic_set.cpp evaluate.cpp
   DEPS mshape::core mshape::io mshape::geometry mshape::body mshape::synth mshape::model mshape::eval
        mshape::data mshape::render)

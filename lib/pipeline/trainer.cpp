@@ -75,8 +75,8 @@ struct ValFigures {
 
 // PVE-T-SC and MPJPE-SC (mm) of the mean prediction on the validation set,
 // and PVE-T-SC of always predicting the mean shape (the bar a model must beat).
-ValFigures validate(model::DistributionNetwork& net, body::BodyModelImpl& body,
-                                   const ValSet& val, const torch::Device& device, int batch) {
+ValFigures validate(model::DistributionNetwork& net, body::BodyModelImpl& body, const ValSet& val,
+                    const torch::Device& device, int batch) {
   torch::NoGradGuard no_grad;
   net->eval();
   std::vector<torch::Tensor> pve, mpjpe, base;
@@ -238,6 +238,7 @@ void OptimOptions::check() const {
 void TrainOptions::check() const {
   MSHAPE_CHECK(!body_model.empty(), "body_model: path to an SMPL-format npz is required");
   MSHAPE_CHECK(batch_size >= 1, "batch_size must be >= 1, got ", batch_size);
+  MSHAPE_CHECK(micro_batches >= 1, "micro_batches must be >= 1, got ", micro_batches);
   MSHAPE_CHECK(steps >= 0, "steps must be >= 0, got ", steps);
   MSHAPE_CHECK(data_workers >= 1, "data_workers must be >= 1, got ", data_workers);
   MSHAPE_CHECK(prefetch >= 1, "prefetch must be >= 1, got ", prefetch);
@@ -261,17 +262,25 @@ void install_stop_handlers() {
 }
 void request_stop() { g_stop.store(true); }
 
-TrainResult train(const TrainOptions& options, const std::string& out_dir, bool resume) {
+TrainResult train(const TrainOptions& options, const std::string& out_dir, bool resume,
+                  const DistributedOptions& dist) {
   options.check();
+  dist.check();
   g_stop.store(false);
+  const int rank = dist.rank, world = dist.world_size, micro = options.micro_batches;
+  const bool lead = rank == 0;  // the rank that writes outputs and validates
   make_dirs(out_dir);
   const std::string ckpt_dir = out_dir + "/checkpoints";
-  make_dirs(ckpt_dir);
-  add_log_file(out_dir + "/log.txt");
-  TrainOptions resolved = options;
-  io::write_resolved_config(out_dir, resolved);
+  if (lead) make_dirs(ckpt_dir);
+  add_log_file(lead ? out_dir + "/log.txt" : str_cat(out_dir, "/log_rank", rank, ".txt"));
+  if (lead) {
+    TrainOptions resolved = options;
+    io::write_resolved_config(out_dir, resolved);
+  }
   const std::string hash = trajectory_hash(options);
   const torch::Device device = apply_runtime(options.runtime);
+  std::unique_ptr<ProcessGroup> group;
+  if (dist.enabled()) group = std::make_unique<ProcessGroup>(dist);
 
   body::BodyModelOptions bo;
   bo.model_path = options.body_model;
@@ -301,58 +310,100 @@ TrainResult train(const TrainOptions& options, const std::string& out_dir, bool 
     spdlog::info("resumed from {} at step {}", path, step);
   }
 
-  const uint64_t seed = static_cast<uint64_t>(options.runtime.seed);
-  auto gen = std::make_shared<synth::SynthGenerator>(options.synth, body);
-  synth::ProducerOptions po;
-  po.batch_size = options.batch_size;
-  po.num_workers = options.data_workers;
-  po.prefetch = options.prefetch;
-  po.first_batch = step;
-  po.num_batches = std::max<int64_t>(0, options.steps - step);
-  synth::SynthProducer producer(gen, po);
-  const ValSet val = make_val_set(options, body);
-
-  CsvLog metrics(out_dir + "/metrics.csv", "step,loss,nll,glob,j2d,lr,samples_per_s,data_wait_ms",
-                 step);
-  CsvLog val_log(out_dir + "/val.csv", "step,pve_t_sc_mm,mpjpe_sc_mm,mean_shape_pve_t_sc_mm",
-                 step);
-  Curves curves;
-  // On resume, the curves continue from the rows kept in the CSV files.
-  auto columns = [](const std::string& row) {
-    std::vector<double> v;
-    std::stringstream ss(row);
-    std::string cell;
-    while (std::getline(ss, cell, ',')) v.push_back(std::strtod(cell.c_str(), nullptr));
-    return v;
-  };
-  for (const auto& row : metrics.kept()) {
-    const auto c = columns(row);
-    if (c.size() < 5) continue;
-    curves.step.push_back(c[0]);
-    curves.total.push_back(c[1]);
-    curves.nll.push_back(c[2]);
-    curves.glob.push_back(c[3]);
-    curves.j2d.push_back(c[4]);
+  // Every rank starts from rank 0's weights (and, on resume, checks that all
+  // ranks read the same step).
+  std::vector<torch::Tensor> params = net->parameters();
+  std::vector<torch::Tensor> float_buffers, other_buffers;
+  for (auto& b : net->buffers()) {
+    (b.is_floating_point() ? float_buffers : other_buffers).push_back(b);
   }
-  for (const auto& row : val_log.kept()) {
-    const auto c = columns(row);
-    if (c.size() < 3) continue;
-    curves.val_step.push_back(c[0]);
-    curves.val_pve.push_back(c[1]);
-    curves.val_mpjpe.push_back(c[2]);
+  if (group) {
+    torch::NoGradGuard no_grad;
+    std::vector<torch::Tensor> state = params;
+    state.insert(state.end(), float_buffers.begin(), float_buffers.end());
+    auto buf = flatten_to_buffer(state);
+    group->broadcast(buf, 0);
+    unflatten_from_buffer(buf, state);
+    auto s = torch::tensor({double(step)}, torch::kFloat64);
+    auto s_max = s.clone(), s_min = -s;
+    group->all_reduce_max(s_max);
+    group->all_reduce_max(s_min);
+    MSHAPE_CHECK(s_max.item<double>() == -s_min.item<double>(),
+                 "distributed resume: ranks loaded different checkpoints (steps ",
+                 -s_min.item<double>(), " .. ", s_max.item<double>(),
+                 "); every rank must see the same output folder");
+  }
+
+  // One synthetic stream per micro-batch of this rank (header: "Streams").
+  const uint64_t seed = static_cast<uint64_t>(options.runtime.seed);
+  auto stream_of = [&](int m) { return static_cast<uint64_t>(rank) * micro + m; };
+  std::vector<std::unique_ptr<synth::SynthProducer>> producers;
+  for (int m = 0; m < micro; ++m) {
+    synth::SynthOptions so = options.synth;
+    const uint64_t g = stream_of(m);
+    if (g > 0) so.seed = derive_seed(options.synth.seed, stream_id("data-stream"), g);
+    auto gen = std::make_shared<synth::SynthGenerator>(so, body);
+    synth::ProducerOptions po;
+    po.batch_size = options.batch_size;
+    po.num_workers = options.data_workers;
+    po.prefetch = options.prefetch;
+    po.first_batch = step;
+    po.num_batches = std::max<int64_t>(0, options.steps - step);
+    producers.push_back(std::make_unique<synth::SynthProducer>(gen, po));
+  }
+  auto loss_generator = [&](int m, int64_t s) {
+    const uint64_t g = stream_of(m);
+    const uint64_t sd = g == 0 ? seed : derive_seed(seed, stream_id("loss-stream"), g);
+    return make_cpu_generator(sd, stream_id("loss"), static_cast<uint64_t>(s));
+  };
+  const ValSet val = lead ? make_val_set(options, body) : ValSet{};
+
+  std::unique_ptr<CsvLog> metrics, val_log;
+  Curves curves;
+  if (lead) {
+    metrics = std::make_unique<CsvLog>(
+        out_dir + "/metrics.csv", "step,loss,nll,glob,j2d,lr,samples_per_s,data_wait_ms", step);
+    val_log = std::make_unique<CsvLog>(out_dir + "/val.csv",
+                                       "step,pve_t_sc_mm,mpjpe_sc_mm,mean_shape_pve_t_sc_mm", step);
+    // On resume, the curves continue from the rows kept in the CSV files.
+    auto columns = [](const std::string& row) {
+      std::vector<double> v;
+      std::stringstream ss(row);
+      std::string cell;
+      while (std::getline(ss, cell, ',')) v.push_back(std::strtod(cell.c_str(), nullptr));
+      return v;
+    };
+    for (const auto& row : metrics->kept()) {
+      const auto c = columns(row);
+      if (c.size() < 5) continue;
+      curves.step.push_back(c[0]);
+      curves.total.push_back(c[1]);
+      curves.nll.push_back(c[2]);
+      curves.glob.push_back(c[3]);
+      curves.j2d.push_back(c[4]);
+    }
+    for (const auto& row : val_log->kept()) {
+      const auto c = columns(row);
+      if (c.size() < 3) continue;
+      curves.val_step.push_back(c[0]);
+      curves.val_pve.push_back(c[1]);
+      curves.val_mpjpe.push_back(c[2]);
+    }
   }
 
   auto checkpoint = [&](int64_t s) {
     const std::string name = checkpoint_name(s);
+    result.last_checkpoint = ckpt_dir + "/" + name;
+    if (!lead) return;
     save_checkpoint(ckpt_dir + "/" + name, net, opt, s, hash);
     write_file_atomic(latest_path, name + "\n");
     prune_checkpoints(ckpt_dir, options.keep_checkpoints);
-    result.last_checkpoint = ckpt_dir + "/" + name;
   };
   auto run_validation = [&](int64_t s) {
+    if (!lead) return;
     const ValFigures f = validate(net, *body_dev, val, device, options.batch_size);
     const double pve = f.pve_t_sc_mm, mpjpe = f.mpjpe_sc_mm;
-    val_log.row(str_cat(s, ",", pve, ",", mpjpe, ",", f.mean_shape_mm));
+    val_log->row(str_cat(s, ",", pve, ",", mpjpe, ",", f.mean_shape_mm));
     curves.val_step.push_back(double(s));
     curves.val_pve.push_back(pve);
     curves.val_mpjpe.push_back(mpjpe);
@@ -362,78 +413,179 @@ TrainResult train(const TrainOptions& options, const std::string& out_dir, bool 
     spdlog::info(
         "step {}: validation PVE-T-SC {:.1f} mm (mean-shape baseline {:.1f} mm, {:+.0f} %), "
         "MPJPE-SC {:.1f} mm ({} samples)",
-        s, pve, f.mean_shape_mm, 100.0 * (pve / f.mean_shape_mm - 1.0), mpjpe,
-        options.val_samples);
+        s, pve, f.mean_shape_mm, 100.0 * (pve / f.mean_shape_mm - 1.0), mpjpe, options.val_samples);
   };
 
-  ProgressBar bar(options.steps, "train");
-  bar.tick(step);
+  std::unique_ptr<ProgressBar> bar;
+  if (lead) {
+    bar = std::make_unique<ProgressBar>(options.steps, "train");
+    bar->tick(step);
+  }
+  const int64_t samples_per_step = int64_t(options.batch_size) * micro * world;
   auto window_start = Clock::now();
   double data_wait = 0;
   int64_t window_steps = 0;
+  bool stop_all = false;  // distributed: some rank asked to stop during the last step
   synth::SynthBatch batch;
   while (step < options.steps) {
-    if (g_stop.load()) {
+    if (group ? stop_all : g_stop.load()) {
       spdlog::warn("stop requested at step {}: saving a checkpoint", step);
       checkpoint(step);
       result.interrupted = true;
       break;
     }
-    auto t0 = Clock::now();
-    if (!producer.next(batch)) break;
-    data_wait += since(t0);
-    Targets t{batch.pose.to(device), batch.betas.to(device), batch.global_orient.to(device),
-              batch.joints2d.to(device), batch.visibility.to(device)};
     opt.zero_grad();
-    auto pred = net->forward(batch.proxy.to(device));
-    auto loss_gen = make_cpu_generator(seed, stream_id("loss"), static_cast<uint64_t>(step));
-    auto terms = compute_objective(pred, t, *body_dev, options.loss, loss_gen);
-    const double total = terms.total.item<double>();
-    if (!std::isfinite(total)) {
-      const std::string msg =
-          str_cat("step ", step, ": loss is not finite (total ", total, ", nll ",
-                  terms.nll.item<double>(), ", glob ", terms.glob.item<double>(), ", 2D ",
-                  terms.j2d.item<double>(), "); stopping. Last good checkpoint: ",
-                  result.last_checkpoint.empty() ? std::string("none") : result.last_checkpoint);
+    // Micro-batches: gradients of loss/M accumulate; BatchNorm statistics are
+    // averaged over the micro-batches (each starts from the same state), as
+    // they are over ranks below.
+    std::vector<torch::Tensor> bn_start, bn_sum;
+    if (micro > 1) {
+      for (auto& b : float_buffers) bn_start.push_back(b.detach().clone());
+      for (auto& b : other_buffers) bn_start.push_back(b.detach().clone());
+    }
+    // [total, nll, glob, 2D] summed over micro-batches, then the flags.
+    double terms_sum[4] = {0, 0, 0, 0};
+    bool finite = true;
+    std::string bad_terms;
+    bool exhausted = false;
+    for (int m = 0; m < micro && finite; ++m) {
+      if (m > 0) {
+        torch::NoGradGuard no_grad;
+        size_t k = 0;
+        for (auto& b : float_buffers) b.copy_(bn_start[k++]);
+        for (auto& b : other_buffers) b.copy_(bn_start[k++]);
+      }
+      auto t0 = Clock::now();
+      if (!producers[m]->next(batch)) {
+        exhausted = true;
+        break;
+      }
+      data_wait += since(t0);
+      Targets t{batch.pose.to(device), batch.betas.to(device), batch.global_orient.to(device),
+                batch.joints2d.to(device), batch.visibility.to(device)};
+      auto pred = net->forward(batch.proxy.to(device));
+      auto loss_gen = loss_generator(m, step);
+      auto terms = compute_objective(pred, t, *body_dev, options.loss, loss_gen);
+      const double v[4] = {terms.total.item<double>(), terms.nll.item<double>(),
+                           terms.glob.item<double>(), terms.j2d.item<double>()};
+      if (!std::isfinite(v[0])) {
+        finite = false;
+        bad_terms = str_cat("total ", v[0], ", nll ", v[1], ", glob ", v[2], ", 2D ", v[3],
+                            world > 1 ? str_cat(", rank ", rank) : std::string());
+        break;
+      }
+      for (int i = 0; i < 4; ++i) terms_sum[i] += v[i];
+      (micro > 1 ? terms.total / double(micro) : terms.total).backward();
+      if (micro > 1) {
+        torch::NoGradGuard no_grad;
+        for (size_t i = 0; i < float_buffers.size(); ++i) {
+          if (m == 0) {
+            bn_sum.push_back(float_buffers[i].detach().clone());
+          } else {
+            bn_sum[i].add_(float_buffers[i]);
+          }
+        }
+      }
+    }
+    if (exhausted) break;
+    if (micro > 1 && finite) {
+      torch::NoGradGuard no_grad;
+      for (size_t i = 0; i < float_buffers.size(); ++i) float_buffers[i].copy_(bn_sum[i] / micro);
+    }
+    if (group) {
+      // One all-reduce per step: [grads | BN statistics | 4 loss terms |
+      // stop flag | non-finite flag].
+      torch::NoGradGuard no_grad;
+      std::vector<torch::Tensor> grads;
+      for (auto& p : params) {
+        if (!p.grad().defined()) p.mutable_grad() = torch::zeros_like(p);
+        if (!finite) p.mutable_grad().zero_();
+        grads.push_back(p.mutable_grad());
+      }
+      auto buf = torch::cat(
+          {flatten_to_buffer(grads), flatten_to_buffer(float_buffers),
+           torch::tensor({float(terms_sum[0]), float(terms_sum[1]), float(terms_sum[2]),
+                          float(terms_sum[3]), g_stop.load() ? 1.0f : 0.0f, finite ? 0.0f : 1.0f})
+               .to(device)});
+      group->all_reduce_sum(buf);
+      const int64_t ng = buf.numel() - 6;
+      auto tail = buf.slice(0, ng).cpu();
+      stop_all = tail[4].item<float>() > 0;
+      if (tail[5].item<float>() > 0 && finite) {
+        finite = false;
+        bad_terms = "on another rank";
+      }
+      if (finite) {
+        buf.slice(0, 0, ng).div_(double(world));
+        auto body_part = buf.slice(0, 0, ng);
+        std::vector<torch::Tensor> state = grads;
+        state.insert(state.end(), float_buffers.begin(), float_buffers.end());
+        unflatten_from_buffer(body_part, state);
+        for (int i = 0; i < 4; ++i) terms_sum[i] = tail[i].item<float>() / world;
+      }
+    } else {
+      for (double& x : terms_sum) x /= micro;
+    }
+    if (!finite) {
+      const std::string msg = str_cat(
+          "step ", step, ": loss is not finite (", bad_terms, "); stopping. Last good checkpoint: ",
+          result.last_checkpoint.empty() ? std::string("none") : result.last_checkpoint);
       spdlog::error("{}", msg);
-      bar.finish();
+      if (bar) bar->finish();
       fail(msg);
     }
-    terms.total.backward();
     if (options.optim.grad_clip > 0) {
       torch::nn::utils::clip_grad_norm_(net->parameters(), options.optim.grad_clip);
     }
     opt.step();
     ++step;
     ++window_steps;
-    bar.tick();
+    if (bar) bar->tick();
     result.last_step = step;
 
-    if (step % options.log_every == 0 || step == options.steps) {
+    if (lead && (step % options.log_every == 0 || step == options.steps)) {
       const double elapsed = since(window_start);
-      const double sps = window_steps * options.batch_size / std::max(elapsed, 1e-9);
-      metrics.row(str_cat(step, ",", total, ",", terms.nll.item<double>(), ",",
-                          terms.glob.item<double>(), ",", terms.j2d.item<double>(), ",",
-                          options.optim.lr, ",", sps, ",", 1000.0 * data_wait / window_steps));
+      const double sps = window_steps * samples_per_step / std::max(elapsed, 1e-9);
+      const double total = terms_sum[0];
+      metrics->row(str_cat(step, ",", total, ",", terms_sum[1], ",", terms_sum[2], ",",
+                           terms_sum[3], ",", options.optim.lr, ",", sps, ",",
+                           1000.0 * data_wait / window_steps));
       curves.step.push_back(double(step));
       curves.total.push_back(total);
-      curves.nll.push_back(terms.nll.item<double>());
-      curves.glob.push_back(terms.glob.item<double>());
-      curves.j2d.push_back(terms.j2d.item<double>());
-      bar.set_postfix(fmt::format("loss {:.3f} | {:.1f} samples/s", total, sps));
+      curves.nll.push_back(terms_sum[1]);
+      curves.glob.push_back(terms_sum[2]);
+      curves.j2d.push_back(terms_sum[3]);
+      bar->set_postfix(fmt::format("loss {:.3f} | {:.1f} samples/s", total, sps));
       window_start = Clock::now();
       window_steps = 0;
       data_wait = 0;
     }
     if (options.val_every > 0 && step % options.val_every == 0) run_validation(step);
-    if (step % options.plot_every == 0) plot_curves(out_dir, curves);
+    if (lead && step % options.plot_every == 0) plot_curves(out_dir, curves);
     if (step % options.checkpoint_every == 0 || step == options.steps) checkpoint(step);
   }
-  bar.finish();
+  if (bar) bar->finish();
   if (!result.interrupted && (options.val_every == 0 || step % options.val_every != 0)) {
     run_validation(step);
   }
-  plot_curves(out_dir, curves);
+  if (lead) plot_curves(out_dir, curves);
+  if (group) {
+    // The ranks must end with identical weights: compare with rank 0's.
+    torch::NoGradGuard no_grad;
+    std::vector<torch::Tensor> state = params;
+    state.insert(state.end(), float_buffers.begin(), float_buffers.end());
+    auto mine = flatten_to_buffer(state);
+    auto lead_copy = mine.clone();
+    group->broadcast(lead_copy, 0);
+    auto diff = (mine - lead_copy).abs().max().to(torch::kFloat64).reshape({1});
+    group->all_reduce_max(diff);
+    result.rank_divergence = diff.item<double>();
+    spdlog::info("distributed: ranks end with a max parameter difference of {:.3g}",
+                 result.rank_divergence);
+    MSHAPE_CHECK(result.rank_divergence == 0.0,
+                 "distributed: ranks diverged (max parameter difference ", result.rank_divergence,
+                 ")");
+  }
   spdlog::info("{} at step {}; checkpoint {}", result.interrupted ? "stopped" : "finished", step,
                result.last_checkpoint.empty() ? std::string("none") : result.last_checkpoint);
   return result;

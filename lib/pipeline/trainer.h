@@ -18,6 +18,17 @@
 // generator, and the reparameterisation noise of step k comes from a
 // generator seeded by (seed, "loss", k). A checkpoint therefore needs no RNG
 // state beyond the step, and --resume continues bit for bit.
+//
+// Streams: micro-batch m of rank r reads stream g = r·micro_batches + m;
+// stream 0 is the single-process stream (synth.seed as given), stream g > 0
+// derives its data and noise seeds from g. Hence W ranks with micro_batches 1
+// train the same trajectory (to rounding) as one process with micro_batches W.
+//
+// Distributed runs: only rank 0 writes the config, CSVs, plots and
+// checkpoints and validates; rank R > 0 logs to log_rank<R>.txt in the same
+// folder. --resume reads out_dir/checkpoints on every rank (same machine or
+// a shared filesystem). A stop request or non-finite loss on any rank stops
+// every rank at the same step.
 
 #include <cstdint>
 #include <string>
@@ -26,6 +37,7 @@
 #include "core/runtime.h"
 #include "model/head.h"
 #include "model/losses.h"
+#include "pipeline/distributed.h"
 #include "synth/generator.h"
 
 namespace mshape::pipeline {
@@ -49,7 +61,12 @@ struct TrainOptions {
   model::LossOptions loss;
   OptimOptions optim;
   synth::SynthOptions synth;
-  int batch_size = 32;
+  int batch_size = 32;  // per micro-batch and rank
+  // Gradient accumulation: each step averages the gradients (and BatchNorm
+  // statistics) of this many batches, each from its own synthetic stream, so
+  // one process reproduces a multi-process run (world W, micro_batches 1)
+  // with micro_batches W. Effective batch = batch_size x micro_batches x W.
+  int micro_batches = 1;
   int64_t steps = 1000;
   int data_workers = 1;      // synthetic-data worker threads
   int prefetch = 4;          // batches generated ahead
@@ -67,6 +84,7 @@ struct TrainOptions {
     v.field("optim", optim);
     v.field("synth", synth);
     v.field("batch_size", batch_size);
+    v.field("micro_batches", micro_batches);
     v.field("steps", steps);
     v.field("data_workers", data_workers);
     v.field("prefetch", prefetch);
@@ -87,6 +105,8 @@ struct TrainResult {
   double final_pve_t_sc_mm = -1;  // last validation figures (-1: none)
   double final_mpjpe_sc_mm = -1;
   double mean_shape_pve_t_sc_mm = -1;  // the trivial baseline (β = 0) on the same set
+  // Distributed: max |parameter - rank 0's| at the end (0 = the ranks are in sync).
+  double rank_divergence = -1;
 };
 
 // Trains according to `options`, writing into `out_dir`. With `resume`, loads
@@ -94,7 +114,8 @@ struct TrainResult {
 // must match, except for `steps` and the logging cadence). Throws
 // mshape::Error on bad inputs, and on a non-finite loss (after logging the
 // step, the terms and the last good checkpoint, which is kept untouched).
-TrainResult train(const TrainOptions& options, const std::string& out_dir, bool resume);
+TrainResult train(const TrainOptions& options, const std::string& out_dir, bool resume,
+                  const DistributedOptions& dist = {});
 
 // Installs SIGINT/SIGTERM handlers that ask a running train() to save a
 // checkpoint and return (apps call this; tests may call request_stop()).

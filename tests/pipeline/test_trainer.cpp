@@ -15,71 +15,18 @@
 #include "model/head.h"
 #include "pipeline/trainer.h"
 #include "synth/figure_model.h"
+#include "trainer_fixtures.h"
 
 namespace fs = std::filesystem;
 namespace p = mshape::pipeline;
 
+using mshape::test::csv_rows;
+using mshape::test::temp_dir;
+using mshape::test::tiny;
+
 namespace {
-std::string temp_dir(const std::string& name) {
-  auto d =
-      fs::temp_directory_path() / ("mshape_trainer_" + name + "_" + std::to_string(::getpid()));
-  fs::remove_all(d);
-  fs::create_directories(d);
-  return d.string();
-}
-
-const std::string& body_file() {
-  static const std::string path = [] {
-    mshape::synth::FigureModelOptions fo;
-    fo.num_vertices = 1500;
-    auto data = mshape::synth::make_figure_model(fo);
-    const std::string f = temp_dir("body") + "/figure.npz";
-    mshape::body::save_body_model(f, data);
-    return f;
-  }();
-  return path;
-}
-
-p::TrainOptions tiny(int64_t steps) {
-  p::TrainOptions o;
-  o.body_model = body_file();
-  o.runtime.threads = 1;
-  o.runtime.device = "cpu";
-  o.runtime.seed = 3;
-  o.network.encoder.width = 8;
-  o.synth.resolution = 32;
-  o.batch_size = 2;
-  o.steps = steps;
-  o.log_every = 1;
-  o.plot_every = 2;
-  o.checkpoint_every = 2;
-  o.keep_checkpoints = 2;
-  o.val_every = 2;
-  o.val_samples = 4;
-  o.loss.num_samples = 2;
-  return o;
-}
-
-std::vector<std::string> csv_rows(const std::string& path) {
-  std::ifstream in(path);
-  std::vector<std::string> rows;
-  std::string line;
-  std::getline(in, line);
-  while (std::getline(in, line))
-    rows.push_back(line.substr(0, line.rfind(',', line.rfind(',') - 1)));
-  return rows;  // without the timing columns (samples/s, data wait)
-}
-
 std::vector<torch::Tensor> checkpoint_params(const std::string& path) {
-  torch::serialize::InputArchive a, m;
-  a.load_from(path);
-  a.read("model", m);
-  mshape::model::DistributionNetwork net(tiny(1).network);
-  net->load(m);
-  std::vector<torch::Tensor> out;
-  for (const auto& t : net->parameters()) out.push_back(t.detach().clone());
-  for (const auto& t : net->buffers()) out.push_back(t.detach().clone());
-  return out;
+  return mshape::test::checkpoint_params(path, tiny(1).network);
 }
 }  // namespace
 
