@@ -18,10 +18,15 @@ namespace mshape::model {
 struct LossOptions {
   double lambda_glob = 1.0;  // weight of L_glob (paper: unspecified)
   double lambda_2d = 1.0;    // weight of L_2D (paper: unspecified)
-  int num_samples = 8;       // B reparameterised samples for L_2D (successor: 8)
+  // Weight of the β part of L_NLL (paper: 1, one NLL over θ and β). Once the
+  // 69 pose variances shrink, their 1/σ² terms dominate the shared encoder's
+  // gradient and the 10 shape dimensions learn slowly; > 1 rebalances.
+  double lambda_shape = 1.0;
+  int num_samples = 8;  // B reparameterised samples for L_2D (successor: 8)
   void visit(OptionsVisitor& v) {
     v.field("lambda_glob", lambda_glob);
     v.field("lambda_2d", lambda_2d);
+    v.field("lambda_shape", lambda_shape);
     v.field("num_samples", num_samples);
   }
   void check() const;

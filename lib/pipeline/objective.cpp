@@ -34,9 +34,10 @@ LossTerms compute_objective(const model::Prediction& pred, const Targets& target
                             body::BodyModelImpl& body, const model::LossOptions& options,
                             c10::optional<at::Generator> generator) {
   LossTerms t;
-  // Eqn. 5 over θ (69) and β (10).
+  // Eqn. 5 over θ (69) and β (10); the β part weighted by λ_shape (1 = paper).
   t.nll = (model::gaussian_nll(pred.pose_mean, pred.pose_log_var, targets.pose) +
-           model::gaussian_nll(pred.shape_mean, pred.shape_log_var, targets.betas))
+           options.lambda_shape *
+               model::gaussian_nll(pred.shape_mean, pred.shape_log_var, targets.betas))
               .mean();
   // Eqn. 6.
   t.glob = model::rotation_frobenius_loss(pred.global_rotmat,
