@@ -22,6 +22,9 @@ optim:
   lr: 3.0e-4  # the paper uses 1e-4 for ~9 M samples; this recipe sees ~1 M
 loss:
   num_samples: 4
+  # Measured at step 2500 (PVE-T-SC vs the mean-shape baseline's 15.4 mm):
+  # λ_shape 1 (paper) 15.28 mm, λ_shape 20 14.10 mm.
+  lambda_shape: 20
 data_workers: 1
 prefetch: 4
 log_every: 20
