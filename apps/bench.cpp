@@ -14,6 +14,7 @@
 #include <vector>
 
 #include "bench_body.h"
+#include "bench_proxy.h"
 #include "bench_synth.h"
 #include "bench_train.h"
 #include "core/error.h"
@@ -31,6 +32,7 @@ const Subcommand kSubcommands[] = {
     {"body", "body layer: bodies/s, forward and forward+backward", bench_body_main},
     {"synth", "synthetic training data: samples/s, all augmentations on", bench_synth_main},
     {"train", "training step: samples/s with a per-stage breakdown", bench_train_main},
+    {"proxy", "embedded detectors: ms per image (models, front end)", bench_proxy_main},
 };
 
 void print_usage(FILE* to) {

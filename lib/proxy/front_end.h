@@ -53,8 +53,8 @@ struct EmbeddedOptions {
   std::string keypoint_model = "thunder";            // "thunder" (256²) or "lightning" (192²)
   bool refine = true;           // second MoveNet pass on a crop around the first pass's joints
   double refine_margin = 1.5;   // refine crop side = keypoint box side * this
-  double segment_margin = 1.6;  // segmentation crop side = keypoint box side * this
-  double mask_threshold = 0.5;  // person probability above this is silhouette
+  double segment_margin = 1.3;  // segmentation crop side = keypoint box side * this
+  double mask_threshold = 0.4;  // person probability above this is silhouette
   double person_score = 0.2;    // keypoints at least this confident locate the person
   int min_keypoints = 4;        // fewer such keypoints: NoPersonError
   void visit(OptionsVisitor& v) {

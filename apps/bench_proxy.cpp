@@ -1,0 +1,56 @@
+// `bench proxy`: milliseconds per image of the embedded detectors, each TFJS
+// graph alone and the whole embedded front end (docs/detectors.md).
+//
+//   bench proxy [--threads 2] [--models DIR] [--image PATH] [--repeats 10] [--warmup 2]
+//
+// Output: a "# machine" line, then one line per row, key=value:
+//   proxy model=thunder threads=2 median_ms=180.2 min_ms=171.0 cpu_ms=350.1
+
+#include "bench_proxy.h"
+
+#include <cstdio>
+#include <fstream>
+
+#include "core/cli.h"
+#include "core/threads.h"
+#include "proxy/benchmark.h"
+
+namespace {
+
+std::string load_average() {
+  std::ifstream in("/proc/loadavg");
+  std::string a, b, c;
+  in >> a >> b >> c;
+  return a + " " + b + " " + c;
+}
+
+}  // namespace
+
+int bench_proxy_main(const std::vector<std::string>& args) {
+  mshape::ArgParser cli("bench proxy", "Embedded detector front end: ms per image.");
+  mshape::proxy::DetectorBenchOptions o;
+  int threads = 2;
+  cli.option("threads", &threads, "torch threads (default 2)");
+  cli.option("models", &o.models_dir, "detector model folder", "DIR");
+  cli.option("image", &o.image, "photo for the front-end rows ('' = graphs only)", "PATH");
+  cli.option("repeats", &o.repeats, "timed runs per row (median reported)");
+  cli.option("warmup", &o.warmup, "untimed runs first");
+  std::string err;
+  const auto r = cli.try_parse(args, &err);
+  if (r == mshape::ArgParser::Result::kHelp) {
+    std::printf("%s", cli.help().c_str());
+    return 0;
+  }
+  if (r == mshape::ArgParser::Result::kError) {
+    std::fprintf(stderr, "bench proxy: %s\n%s", err.c_str(), cli.usage().c_str());
+    return 2;
+  }
+  threads = mshape::set_num_threads(threads);
+  std::printf("# machine: cores=%d loadavg=\"%s\"\n", mshape::hardware_threads(),
+              load_average().c_str());
+  for (const auto& t : mshape::proxy::bench_detectors(o))
+    std::printf("proxy model=%s threads=%d median_ms=%.1f min_ms=%.1f cpu_ms=%.1f\n",
+                t.name.c_str(), threads, t.median_ms, t.min_ms, t.cpu_ms);
+  std::printf("# loadavg after: \"%s\"\n", load_average().c_str());
+  return 0;
+}

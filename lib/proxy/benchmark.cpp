@@ -1,0 +1,80 @@
+#include "proxy/benchmark.h"
+
+#include <torch/torch.h>
+
+#include <spdlog/spdlog.h>
+
+#include <algorithm>
+#include <chrono>
+#include <ctime>
+#include <functional>
+
+#include "core/error.h"
+#include "io/image.h"
+#include "proxy/detectors.h"
+#include "proxy/front_end.h"
+
+namespace mshape::proxy {
+
+namespace {
+
+double cpu_now_ms() {
+  timespec t{};
+  clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &t);
+  return t.tv_sec * 1e3 + t.tv_nsec * 1e-6;
+}
+
+DetectorTiming time_it(const std::string& name, const DetectorBenchOptions& o,
+                       const std::function<void()>& f) {
+  for (int i = 0; i < o.warmup; ++i) f();
+  std::vector<double> wall;
+  const double c0 = cpu_now_ms();
+  for (int i = 0; i < o.repeats; ++i) {
+    const auto t0 = std::chrono::steady_clock::now();
+    f();
+    wall.push_back(
+        std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
+  }
+  DetectorTiming t;
+  t.name = name;
+  t.cpu_ms = (cpu_now_ms() - c0) / o.repeats;
+  std::sort(wall.begin(), wall.end());
+  t.min_ms = wall.front();
+  t.median_ms = wall[wall.size() / 2];
+  spdlog::info("bench proxy: {} median {:.1f} ms, min {:.1f} ms, cpu {:.1f} ms", name, t.median_ms,
+               t.min_ms, t.cpu_ms);
+  return t;
+}
+
+}  // namespace
+
+std::vector<DetectorTiming> bench_detectors(const DetectorBenchOptions& o) {
+  MSHAPE_CHECK(o.repeats >= 1 && o.warmup >= 0, "bench proxy: repeats >= 1 and warmup >= 0");
+  std::vector<DetectorTiming> out;
+  const std::string dir = o.models_dir + "/";
+  for (const char* name : {"thunder", "lightning"}) {
+    const MoveNet net(dir + "movenet-" + name + ".json");
+    const int R = net.resolution();
+    const at::Tensor x = torch::randint(0, 256, {1, R, R, 3}, torch::kInt);
+    out.push_back(time_it(name, o, [&] { net.run(x); }));
+  }
+  {
+    const SelfieSegmenter net(dir + "selfie.json");
+    const at::Tensor x = torch::rand({1, 256, 256, 3});
+    out.push_back(time_it("selfie", o, [&] { net.run(x); }));
+  }
+  if (!o.image.empty()) {
+    const cv::Mat photo = io::load_image_rgb(o.image);
+    for (const char* name : {"thunder", "lightning"}) {
+      FrontEndOptions fo;
+      fo.embedded.models_dir = o.models_dir;
+      fo.embedded.keypoint_model = name;
+      const auto fe = make_front_end(fo);
+      out.push_back(
+          time_it(std::string("front_end_") + name, o, [&] { fe->process(photo, o.image); }));
+    }
+  }
+  return out;
+}
+
+}  // namespace mshape::proxy
