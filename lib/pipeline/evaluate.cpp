@@ -224,6 +224,7 @@ EvalResult evaluate_synthetic(Context& c) {
   po.resolution = c.predictor->resolution();
   po.heatmap_sigma = c.predictor->info().heatmap_sigma;
   po.heatmap_truncate = c.predictor->info().heatmap_truncate;
+  po.supersample = c.predictor->info().supersample;
 
   const char* variant_key[2] = {"clean", "corrupted"};
   // errors[variant][group kind][method] per group, in group order.
@@ -463,6 +464,7 @@ EvalResult evaluate_ssp3d(Context& c) {
   po.heatmap_sigma = c.predictor->info().heatmap_sigma;
   po.heatmap_truncate = c.predictor->info().heatmap_truncate;
   po.joint_threshold = o.ssp3d.joint_threshold;
+  po.supersample = c.predictor->info().supersample;
   GroundTruthBodies gt(o, c.body_model_path, NB, c.device);
 
   std::vector<Distributions> parts;
@@ -709,7 +711,11 @@ EvalResult evaluate_pw3d(Context& c) {
   po.heatmap_sigma = c.predictor->info().heatmap_sigma;
   po.heatmap_truncate = c.predictor->info().heatmap_truncate;
   po.joint_threshold = o.pw3d.joint_threshold;
+  po.supersample = c.predictor->info().supersample;
   const double f = o.pw3d.focal_length * R / 224.0;
+  // The silhouette is rendered at R·supersample (the camera scaled with it);
+  // make_proxy area-averages it to R when supersample > 1.
+  const int ss = po.supersample, Rf = R * ss;
   const at::Tensor faces_t = body->faces().to(torch::kCPU).to(torch::kInt).contiguous();
   const int32_t* faces = faces_t.data_ptr<int32_t>();
   const int64_t F = faces_t.size(0);
@@ -746,13 +752,13 @@ EvalResult evaluate_pw3d(Context& c) {
       const int64_t row = i + k;
       const data::CropTransform crop = data::pw3d_crop(d, row, po);
       const float* j = d.joints2d_coco.data_ptr<float>() + row * data::kNumCoco * 3;
-      float j3[data::kNumCoco * 3], uv[data::kNumCoco * 2];
+      float j3[data::kNumCoco * 3], uv[data::kNumCoco * 2];  // j3: render-grid pixels
       uint8_t use[data::kNumCoco];
       for (int q = 0; q < data::kNumCoco; ++q) {
         double u, v;
         crop.apply(j[3 * q], j[3 * q + 1], &u, &v);
-        j3[3 * q] = float(u);
-        j3[3 * q + 1] = float(v);
+        j3[3 * q] = float(u * ss);
+        j3[3 * q + 1] = float(v * ss);
         j3[3 * q + 2] = j[3 * q + 2];
         uv[2 * q] = float(u);
         uv[2 * q + 1] = float(v);
@@ -765,10 +771,11 @@ EvalResult evaluate_pw3d(Context& c) {
       for (int64_t q = 0; q < V; ++q)
         for (int a = 0; a < 3; ++a) vc[size_t(q * 3 + a)] += float(t[a]);
       render::Fragments fr;
-      render::rasterize(render::Camera::centred(f, R, R), vc.data(), V, faces, F, ropt, fr);
-      cv::Mat sil(R, R, CV_8UC1);
-      for (int p = 0; p < R * R; ++p) sil.data[p] = fr.face_id[size_t(p)] >= 0 ? 1 : 0;
-      proxies[size_t(k)] = data::make_proxy(sil, j3, data::square_crop(0.5 * R, 0.5 * R, R, R), po);
+      render::rasterize(render::Camera::centred(f * ss, Rf, Rf), vc.data(), V, faces, F, ropt, fr);
+      cv::Mat sil(Rf, Rf, CV_8UC1);
+      for (int p = 0; p < Rf * Rf; ++p) sil.data[p] = fr.face_id[size_t(p)] >= 0 ? 1 : 0;
+      proxies[size_t(k)] =
+          data::make_proxy(sil, j3, data::square_crop(0.5 * Rf, 0.5 * Rf, Rf, R), po);
     });
     const Distributions p = c.predictor->predict_distributions(data::stack_proxies(proxies));
     const auto vp = c.predictor->posed_vertices(p.shape_mean, p.pose_mean,

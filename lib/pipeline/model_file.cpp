@@ -134,6 +134,8 @@ void ModelInfo::check() const {
   MSHAPE_CHECK(heatmap_sigma > 0, "heatmap_sigma must be > 0, got ", heatmap_sigma);
   MSHAPE_CHECK(heatmap_truncate > 0, "heatmap_truncate must be > 0, got ", heatmap_truncate);
   MSHAPE_CHECK(num_betas >= 1, "num_betas must be >= 1, got ", num_betas);
+  MSHAPE_CHECK(supersample >= 1 && supersample <= 8, "supersample must be in [1,8], got ",
+               supersample);
 }
 
 ModelInfo model_info_from_training(const TrainOptions& options) {
@@ -141,6 +143,7 @@ ModelInfo model_info_from_training(const TrainOptions& options) {
   info.resolution = options.synth.resolution;
   info.heatmap_sigma = options.synth.heatmap_sigma;
   info.heatmap_truncate = options.synth.heatmap_truncate;
+  info.supersample = options.synth.supersample;
   info.num_betas = options.network.head.num_betas;
   info.body_model = options.body_model;
   TrainOptions copy = options;

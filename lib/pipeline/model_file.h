@@ -40,6 +40,9 @@ struct ModelInfo {
   int resolution = 256;           // proxy H = W, pixels
   double heatmap_sigma = 4.0;     // heatmap σ in pixels at 256² (scaled by resolution/256)
   double heatmap_truncate = 4.0;  // heatmaps are zero beyond this many σ
+  // Silhouette channel: 1 = 0/1 mask (paper); > 1 = covered fraction of each
+  // pixel at supersample² samples (synth.supersample; data::ProxyOptions).
+  int supersample = 1;
   int num_betas = 10;
   std::string body_model;   // body model file the network was trained with
   int64_t step = 0;         // training step of the weights
@@ -49,6 +52,7 @@ struct ModelInfo {
     v.field("resolution", resolution);
     v.field("heatmap_sigma", heatmap_sigma);
     v.field("heatmap_truncate", heatmap_truncate);
+    v.field("supersample", supersample);
     v.field("num_betas", num_betas);
     v.field("body_model", body_model);
     v.field("step", step);
@@ -58,7 +62,8 @@ struct ModelInfo {
   void check() const;
 };
 
-// The info a network trained with `options` needs (resolution, σ, β count, body model).
+// The info a network trained with `options` needs (resolution, σ, supersampling, β count,
+// body model).
 ModelInfo model_info_from_training(const TrainOptions& options);
 
 struct LoadedModel {

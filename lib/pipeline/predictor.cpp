@@ -43,7 +43,8 @@ at::Tensor Predictor::prepare(const at::Tensor& proxies) const {
                                          .mode(torch::kBilinear)
                                          .align_corners(false)
                                          .antialias(shrink));
-  out.select(1, 0).copy_((out.select(1, 0) >= 0.5).to(out.scalar_type()));
+  if (model_.info.supersample == 1)
+    out.select(1, 0).copy_((out.select(1, 0) >= 0.5).to(out.scalar_type()));
   return out;
 }
 

@@ -16,7 +16,9 @@
 // with resize = "bilinear" (default) they are resampled to R x R by bilinear
 // interpolation (align_corners = false, i.e. pixel-centre aligned as the crop
 // convention of data/proxy.h; antialiased when shrinking), then the silhouette
-// channel is re-binarised at 0.5. Heatmaps keep their shape because the
+// channel is re-binarised at 0.5 — unless the model takes soft silhouettes
+// (ModelInfo::supersample > 1), whose resampled coverage is kept as it is
+// (antialiased shrinking is the area average they are). Heatmaps keep their shape because the
 // training σ is itself proportional to the resolution (σ = heatmap_sigma·R/256).
 // With resize = "reject" such proxies are an error naming both sizes.
 

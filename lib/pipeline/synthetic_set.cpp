@@ -358,6 +358,7 @@ at::Tensor make_synthetic_proxies(const SyntheticSet& set, int variant, int64_t 
   po.resolution = R;
   po.heatmap_sigma = options.heatmap_sigma;
   po.heatmap_truncate = options.heatmap_truncate;
+  po.supersample = options.supersample;
   po.joint_threshold = 0.5;      // confidence = stored 0/1 "drawn" flag
   po.drop_out_of_frame = false;  // as the generator: noised joints near the border still draw
   const data::CropTransform crop = data::square_crop(0.5 * S, 0.5 * S, S, R);

@@ -103,7 +103,21 @@ TEST_CASE("synthetic set: proxies at the stored and at other resolutions",
       }
     }
   }
+  // Soft silhouettes (supersample 2 from the 64² store at 32²): each pixel is
+  // the covered fraction of its 2x2 block, exactly.
   po.resolution = 32;
+  po.supersample = 2;
+  const auto soft = p::make_synthetic_proxies(s, 0, 0, 12, po);
+  for (int64_t i = 0; i < 12; ++i) {
+    const auto sil = p::synthetic_silhouette(s, 0, i);
+    const auto full =
+        torch::from_blob(const_cast<uint8_t*>(sil.data()), {1, 1, 64, 64}, torch::kUInt8)
+            .to(torch::kFloat);
+    const auto want = torch::avg_pool2d(full, 2).view({32, 32});
+    CHECK(torch::allclose(soft[i][0], want, 0, 1e-6));
+  }
+  CHECK(((soft.select(1, 0) > 0) & (soft.select(1, 0) < 1)).any().item<bool>());
+  po.supersample = 1;
   const auto half = p::make_synthetic_proxies(s, 1, 0, 12, po);
   CHECK(half.sizes() == torch::IntArrayRef({12, 18, 32, 32}));
   CHECK(half.select(1, 0).sum().item<float>() > 0);
