@@ -8,4 +8,5 @@ mshape_library(io TORCH
     json.cpp
     config.cpp
     plot.cpp
+    mesh.cpp
   DEPS mshape::core ZLIB::ZLIB yaml-cpp ${OpenCV_LIBS})
