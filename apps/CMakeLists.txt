@@ -7,3 +7,4 @@ mshape_app(bench SOURCES bench.cpp bench_body.cpp bench_synth.cpp bench_train.cp
   DEPS mshape::body mshape::synth mshape::pipeline mshape::proxy)
 mshape_app(eval SOURCES eval.cpp DEPS mshape::pipeline)
 mshape_app(export_model SOURCES export_model.cpp DEPS mshape::pipeline)
+mshape_app(make_samples SOURCES make_samples.cpp DEPS mshape::demo)

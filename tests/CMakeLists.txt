@@ -38,6 +38,7 @@ mshape_test(data TORCH DEPS mshape::data)
 mshape_test(eval TORCH DEPS mshape::eval mshape::geometry)
 mshape_test(proxy TORCH DEPS mshape::proxy)
 mshape_test(pipeline TORCH DEPS mshape::pipeline mshape::synth)
+mshape_test(demo TORCH DEPS mshape::demo)
 if(TARGET tests_pipeline)
   # The multi-process and kill tests run the real train app.
   target_compile_definitions(tests_pipeline PRIVATE MSHAPE_TRAIN_BIN="$<TARGET_FILE:train>")

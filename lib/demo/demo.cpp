@@ -1,0 +1,486 @@
+#include "demo/demo.h"
+
+#include <torch/torch.h>
+
+#include <ATen/CPUGeneratorImpl.h>
+
+#include <spdlog/spdlog.h>
+
+#include <algorithm>
+#include <cctype>
+#include <chrono>
+#include <cmath>
+#include <filesystem>
+#include <map>
+
+#include <opencv2/imgproc.hpp>
+
+#include "core/error.h"
+#include "core/fs.h"
+#include "demo/figures.h"
+#include "io/image.h"
+#include "io/json.h"
+#include "io/mesh.h"
+#include "model/combine.h"
+#include "model/losses.h"
+
+namespace mshape::demo {
+
+namespace fs = std::filesystem;
+
+void DemoOptions::check() const {
+  images.check();
+  MSHAPE_CHECK(uncertainty_samples >= 2 && uncertainty_samples <= 10000,
+               "demo.uncertainty_samples must be in [2, 10000], got ", uncertainty_samples);
+  MSHAPE_CHECK(uncertainty_max_cm >= 0, "demo.uncertainty_max_cm must be >= 0 (0 = automatic)");
+  MSHAPE_CHECK(max_output_side >= 64, "demo.max_output_side must be >= 64, got ", max_output_side);
+  MSHAPE_CHECK(view_size >= 64 && view_size <= 4096, "demo.view_size must be in [64, 4096]");
+  MSHAPE_CHECK(overlay_opacity >= 0 && overlay_opacity <= 1,
+               "demo.overlay_opacity must be in [0, 1]");
+  MSHAPE_CHECK(height_cm >= 0 && height_cm < 300, "demo.height_cm must be in [0, 300) cm, got ",
+               height_cm);
+  MSHAPE_CHECK(batch_size >= 1, "demo.batch_size must be >= 1");
+  MSHAPE_CHECK(combine == "pc" || combine == "mean", "demo.combine must be 'pc' or 'mean', got '",
+               combine, "'");
+}
+
+std::string DemoResult::timing_summary() const {
+  const double t = times.total();
+  return str_cat(
+      usable, " image(s) in ", fmt::format("{:.2f}", wall_seconds), " s (",
+      fmt::format("{:.2f}", wall_seconds > 0 ? usable / wall_seconds : 0.0), " images/s): decode ",
+      fmt::format("{:.3f}", times.decode), " s, front end ", fmt::format("{:.3f}", times.front_end),
+      " s, network ", fmt::format("{:.3f}", times.network), " s, uncertainty ",
+      fmt::format("{:.3f}", times.uncertainty), " s, outputs ",
+      fmt::format("{:.3f}", times.outputs), " s (stages ", fmt::format("{:.2f}", t), " s)");
+}
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+double since(Clock::time_point t0) {
+  return std::chrono::duration<double>(Clock::now() - t0).count();
+}
+
+struct Record {
+  std::string path, stem;
+  int width = 0, height = 0;  // decoded photo
+  cv::Mat photo;              // downscaled for pictures
+  double photo_scale = 1;     // picture pixels per photo pixel
+  data::Proxy proxy;
+  std::vector<float> pose_mean, pose_var, shape_mean, shape_var, orient, rotmat, cam;
+  std::vector<float> vertices;     // [V,3] mean-parameter posed mesh, body frame
+  std::vector<float> uncertainty;  // [V] metres
+  double unc_mean_cm = 0, unc_max_cm = 0;
+};
+
+std::vector<float> to_vec(const at::Tensor& t) {
+  auto c = t.detach().to(torch::kCPU, torch::kFloat32).contiguous();
+  return std::vector<float>(c.data_ptr<float>(), c.data_ptr<float>() + c.numel());
+}
+
+io::Json json_array(const std::vector<float>& v) {
+  io::Json::Array a;
+  a.reserve(v.size());
+  for (float x : v) a.emplace_back(std::isfinite(x) ? double(x) : 0.0);
+  return io::Json(std::move(a));
+}
+
+// Mean distance of each vertex from its mean over the samples: [S,V,3] -> [V].
+at::Tensor per_vertex_uncertainty(const at::Tensor& samples) {
+  const auto mean = samples.mean(0, true);
+  return (samples - mean).norm(2, -1).mean(0);
+}
+
+std::string html_escape(const std::string& s) {
+  std::string o;
+  for (char c : s) {
+    if (c == '<')
+      o += "&lt;";
+    else if (c == '>')
+      o += "&gt;";
+    else if (c == '&')
+      o += "&amp;";
+    else if (c == '"')
+      o += "&quot;";
+    else
+      o += c;
+  }
+  return o;
+}
+
+std::string unique_stem(const std::string& path, std::map<std::string, int>& used) {
+  std::string stem = fs::path(path).stem().string();
+  for (char& c : stem)
+    if (!(std::isalnum(static_cast<unsigned char>(c)) || c == '-' || c == '_' || c == '.')) c = '_';
+  if (stem.empty()) stem = "image";
+  const int n = used[stem]++;
+  return n == 0 ? stem : str_cat(stem, "_", n + 1);
+}
+
+// Two renders (front as the camera sees it, and the side) of one body-frame
+// mesh with the same scale, each fitted and centred.
+// A posed mesh is in the camera-aligned body frame, so its front view is the
+// camera's view.
+std::vector<cv::Mat> front_and_side(const std::vector<float>& vb, const std::vector<int32_t>& faces,
+                                    int size, const MeshStyle& style) {
+  const int64_t nv = int64_t(vb.size() / 3), nf = int64_t(faces.size() / 3);
+  const auto front = body_to_camera(vb.data(), nv, 0), side = body_to_camera(vb.data(), nv, 90);
+  auto fv = fit_view(front.data(), nv, size, size), sv = fit_view(side.data(), nv, size, size);
+  const double k = std::min(fv.k, sv.k);
+  auto rescale = [k](OrthoView v) {
+    const double cu = (0.5 * v.width - v.u0) / v.k, cv = (0.5 * v.height - v.v0) / v.k;
+    v.k = k;
+    v.u0 = 0.5 * v.width - k * cu;
+    v.v0 = 0.5 * v.height - k * cv;
+    return v;
+  };
+  return {render_mesh(rescale(fv), front.data(), nv, faces.data(), nf, style),
+          render_mesh(rescale(sv), side.data(), nv, faces.data(), nf, style)};
+}
+
+}  // namespace
+
+DemoResult run_demo(const std::vector<std::string>& inputs, const std::string& out_dir,
+                    const DemoOptions& opt, body::BodyModelImpl& body, const ProxyFn& front_end,
+                    const PredictFn& predict, const std::string& header) {
+  opt.check();
+  MSHAPE_CHECK(!out_dir.empty(), "demo: --out must name a folder");
+  MSHAPE_CHECK(body.dtype() == torch::kFloat32 && body.device().is_cpu(),
+               "demo: the body model must be float32 on the CPU");
+  const auto wall0 = Clock::now();
+  torch::NoGradGuard no_grad;
+  DemoResult res;
+  res.out_dir = out_dir;
+  make_dirs(out_dir);
+  const int64_t nv = body.num_vertices();
+  const auto faces_t = body.faces().to(torch::kCPU, torch::kInt32).contiguous();
+  const std::vector<int32_t> faces(faces_t.data_ptr<int32_t>(),
+                                   faces_t.data_ptr<int32_t>() + faces_t.numel());
+  const int64_t nf = int64_t(faces.size() / 3);
+
+  auto skip = [&](const std::string& path, const std::string& why) {
+    spdlog::warn("skipping {}", why.rfind(path, 0) == 0 ? why : path + ": " + why);
+    res.skipped.emplace_back(path, why);
+  };
+
+  // 1-2. Decode and front end, one image at a time (photos are kept only as
+  // downscaled copies for the pictures).
+  std::vector<std::string> problems;
+  const auto paths = list_inputs(inputs, &problems);
+  for (const auto& p : problems) {
+    spdlog::warn("skipping {}", p);
+    res.skipped.emplace_back(p.substr(0, p.find(": ")), p);
+  }
+  res.inputs = int(paths.size());
+  std::vector<Record> recs;
+  std::map<std::string, int> stems;
+  for (const auto& path : paths) {
+    auto t0 = Clock::now();
+    InputImage img;
+    std::string why;
+    const bool ok = load_input_image(path, opt.images, &img, &why);
+    res.times.decode += since(t0);
+    if (!ok) {
+      skip(path, why);
+      continue;
+    }
+    t0 = Clock::now();
+    Record r;
+    bool found = false;
+    try {
+      found = front_end(img.rgb, path, &r.proxy, &why);
+      if (found && (r.proxy.resolution <= 0 ||
+                    r.proxy.data.size() != size_t(18) * r.proxy.resolution * r.proxy.resolution))
+        fail("front end returned a malformed proxy");
+      if (found && !recs.empty() && r.proxy.resolution != recs.front().proxy.resolution)
+        fail("front end changed the proxy resolution");
+    } catch (const std::exception& e) {
+      found = false;
+      why = e.what();
+    }
+    res.times.front_end += since(t0);
+    if (!found) {
+      skip(path, why.empty() ? "no person found" : why);
+      continue;
+    }
+    t0 = Clock::now();
+    r.path = path;
+    r.stem = unique_stem(path, stems);
+    r.width = img.rgb.cols;
+    r.height = img.rgb.rows;
+    r.photo_scale = std::min(1.0, double(opt.max_output_side) / std::max(r.width, r.height));
+    if (r.photo_scale < 1)
+      cv::resize(img.rgb, r.photo,
+                 cv::Size(std::max(1, int(std::lround(r.width * r.photo_scale))),
+                          std::max(1, int(std::lround(r.height * r.photo_scale)))),
+                 0, 0, cv::INTER_AREA);
+    else
+      r.photo = img.rgb;
+    res.times.decode += since(t0);
+    recs.push_back(std::move(r));
+  }
+  res.usable = int(recs.size());
+  if (recs.empty()) {
+    spdlog::error("no usable image among {} input(s)", res.inputs);
+    res.wall_seconds = since(wall0);
+    return res;
+  }
+
+  // 3. Network, batched.
+  auto t0 = Clock::now();
+  for (size_t b0 = 0; b0 < recs.size(); b0 += size_t(opt.batch_size)) {
+    const size_t b1 = std::min(recs.size(), b0 + size_t(opt.batch_size));
+    std::vector<data::Proxy> batch;
+    for (size_t i = b0; i < b1; ++i) batch.push_back(recs[i].proxy);
+    const auto pred = predict(data::stack_proxies(batch));
+    MSHAPE_CHECK(pred.pose_mean.defined() && pred.pose_mean.size(0) == int64_t(b1 - b0),
+                 "demo: the predictor returned ",
+                 pred.pose_mean.defined() ? pred.pose_mean.size(0) : 0, " rows for ", b1 - b0,
+                 " proxies");
+    const auto pv = pred.pose_var(), sv = pred.shape_var(), go = pred.global_orient();
+    for (size_t i = b0; i < b1; ++i) {
+      const int64_t k = int64_t(i - b0);
+      auto& r = recs[i];
+      r.pose_mean = to_vec(pred.pose_mean[k]);
+      r.pose_var = to_vec(pv[k]);
+      r.shape_mean = to_vec(pred.shape_mean[k]);
+      r.shape_var = to_vec(sv[k]);
+      r.orient = to_vec(go[k]);
+      r.rotmat = to_vec(pred.global_rotmat[k]);
+      r.cam = to_vec(pred.cam[k]);
+    }
+  }
+  const int64_t nb = int64_t(recs.front().shape_mean.size());
+  MSHAPE_CHECK(nb == body.num_betas(), "demo: the network predicts ", nb,
+               " shape coefficients but the body model uses ", body.num_betas());
+  res.times.network += since(t0);
+
+  // 4. Meshes and uncertainty: 100 samples of (θ, β) per image through the
+  // body model, mean distance of each vertex from the sample mean
+  // (supplementary, "Uncertainty Visualisation").
+  t0 = Clock::now();
+  auto gen = at::make_generator<at::CPUGeneratorImpl>(uint64_t(opt.seed));
+  const int S = opt.uncertainty_samples;
+  auto row = [](const std::vector<float>& v) {
+    return torch::from_blob(const_cast<float*>(v.data()), {1, int64_t(v.size())}, torch::kFloat32)
+        .clone();
+  };
+  for (auto& r : recs) {
+    const auto pm = row(r.pose_mean), sm = row(r.shape_mean), go = row(r.orient);
+    r.vertices = to_vec(body.forward(sm, pm, go).vertices[0]);
+    const auto pose_s = model::sample_gaussian(pm, row(r.pose_var).log(), S, gen).view({S, -1});
+    const auto shape_s = model::sample_gaussian(sm, row(r.shape_var).log(), S, gen).view({S, -1});
+    const auto vs = body.forward(shape_s, pose_s, go.expand({S, 3}).contiguous()).vertices;
+    const auto u = per_vertex_uncertainty(vs);
+    r.uncertainty = to_vec(u);
+    r.unc_mean_cm = 100 * u.mean().item<double>();
+    r.unc_max_cm = 100 * u.max().item<double>();
+  }
+  // Group shape (Eqn. 4, or the plain mean as the baseline).
+  std::vector<float> all_m, all_v;
+  for (const auto& r : recs) {
+    all_m.insert(all_m.end(), r.shape_mean.begin(), r.shape_mean.end());
+    all_v.insert(all_v.end(), r.shape_var.begin(), r.shape_var.end());
+  }
+  const int64_t N = int64_t(recs.size());
+  const auto means = torch::from_blob(all_m.data(), {N, nb}, torch::kFloat32).clone();
+  const auto vars = torch::from_blob(all_v.data(), {N, nb}, torch::kFloat32).clone();
+  const auto pc = model::combine_product_of_gaussians(means, vars);
+  const auto mc = model::combine_mean(means, vars);
+  const auto& fused = opt.combine == "pc" ? pc : mc;
+  res.fused_shape_mean = to_vec(fused.mean);
+  res.fused_shape_var = to_vec(fused.var);
+  const auto fused_m = fused.mean.to(torch::kFloat32).view({1, nb});
+  const auto tp = body.tpose(fused_m);
+  const std::vector<float> tpose_v = to_vec(tp.vertices[0]);
+  const auto shape_samples =
+      model::sample_gaussian(fused_m, fused.var.to(torch::kFloat32).view({1, nb}).log(), S, gen)
+          .view({S, nb});
+  const auto tpose_u = per_vertex_uncertainty(body.tpose(shape_samples).vertices);
+  const std::vector<float> tpose_unc = to_vec(tpose_u);
+  // Tape measurements on the zero-pose mesh (REFERENCE.md, Metrics).
+  {
+    const auto V64 = tp.vertices[0].to(torch::kFloat64).contiguous();
+    const auto J64 = tp.joints[0].to(torch::kFloat64).contiguous();
+    Eigen::MatrixXd V = Eigen::Map<const Eigen::Matrix<double, -1, 3, Eigen::RowMajor>>(
+        V64.data_ptr<double>(), nv, 3);
+    Eigen::MatrixXd J = Eigen::Map<const Eigen::Matrix<double, -1, 3, Eigen::RowMajor>>(
+        J64.data_ptr<double>(), J64.size(0), 3);
+    Eigen::MatrixXi F(nf, 3);
+    for (int64_t i = 0; i < nf; ++i)
+      for (int c = 0; c < 3; ++c) F(i, c) = faces[3 * i + c];
+    body::TapeOptions topt;
+    topt.height_cm = opt.height_cm;
+    try {
+      res.measurements = body::tape_measurements(V, F, J, topt);
+    } catch (const std::exception& e) {
+      spdlog::warn("tape measurements not available: {}", e.what());
+    }
+  }
+  res.times.uncertainty += since(t0);
+
+  // 5. Outputs.
+  t0 = Clock::now();
+  const std::string img_dir = out_dir + "/images", mesh_dir = out_dir + "/meshes";
+  MeshStyle skin;
+  skin.shade.colour = {0.72f, 0.76f, 0.86f};
+  io::Json::Array images_json;
+  for (size_t i = 0; i < recs.size(); ++i) {
+    const auto& r = recs[i];
+    // Proxy.
+    io::save_png(img_dir + "/" + r.stem + "_proxy.png", proxy_picture(r.proxy, 256));
+    // Mean mesh over the photo through the network's weak-perspective camera.
+    const auto vc = camera_from_body(r.vertices.data(), nv);
+    const auto view = weak_perspective_view(r.cam.data(), r.proxy.crop, r.photo_scale, r.photo.cols,
+                                            r.photo.rows);
+    MeshStyle over = skin;
+    over.opacity = float(opt.overlay_opacity);
+    const cv::Mat photo = r.photo.isContinuous() ? r.photo : r.photo.clone();
+    io::save_png(img_dir + "/" + r.stem + "_mesh.png",
+                 hconcat({photo, render_mesh(view, vc.data(), nv, faces.data(), nf, over, photo)}));
+    // Uncertainty: the camera view and the side, coloured, with a colour bar in cm.
+    std::vector<float> cm(r.uncertainty.size());
+    for (size_t v = 0; v < cm.size(); ++v) cm[v] = 100 * r.uncertainty[v];
+    const double vmax =
+        opt.uncertainty_max_cm > 0 ? opt.uncertainty_max_cm : nice_ceiling(r.unc_max_cm);
+    const auto colours = colour_map(cm, vmax);
+    MeshStyle unc;
+    unc.vertex_rgb = colours.data();
+    const auto views = front_and_side(r.vertices, faces, 384, unc);
+    io::save_png(img_dir + "/" + r.stem + "_uncertainty.png",
+                 with_colour_bar(hconcat({views[0], views[1]}), vmax, "cm"));
+    // Posed mesh files.
+    const io::MeshView mv{r.vertices.data(), nv, faces.data(), nf, nullptr};
+    const std::string comment = "mshape demo: mean posed mesh of " + r.path;
+    io::save_obj(mesh_dir + "/" + r.stem + "_posed.obj", mv, comment);
+    io::save_ply(mesh_dir + "/" + r.stem + "_posed.ply", mv, comment);
+
+    io::Json j;
+    j["path"] = r.path;
+    j["stem"] = r.stem;
+    j["width"] = r.width;
+    j["height"] = r.height;
+    j["crop"]["scale"] = r.proxy.crop.scale;
+    j["crop"]["offset_x"] = r.proxy.crop.offset_x;
+    j["crop"]["offset_y"] = r.proxy.crop.offset_y;
+    j["crop"]["resolution"] = r.proxy.crop.resolution;
+    j["joints2d_crop"] =
+        json_array(std::vector<float>(r.proxy.joints.begin(), r.proxy.joints.end()));
+    j["joint_confidence"] =
+        json_array(std::vector<float>(r.proxy.confidence.begin(), r.proxy.confidence.end()));
+    std::vector<float> vis(r.proxy.visible.begin(), r.proxy.visible.end());
+    j["joint_visible"] = json_array(vis);
+    j["pose_mean"] = json_array(r.pose_mean);
+    j["pose_var"] = json_array(r.pose_var);
+    j["shape_mean"] = json_array(r.shape_mean);
+    j["shape_var"] = json_array(r.shape_var);
+    j["global_orient"] = json_array(r.orient);
+    j["global_rotmat"] = json_array(r.rotmat);
+    j["camera"] = json_array(r.cam);
+    j["uncertainty_mean_cm"] = r.unc_mean_cm;
+    j["uncertainty_max_cm"] = r.unc_max_cm;
+    j["files"]["proxy"] = "images/" + r.stem + "_proxy.png";
+    j["files"]["mesh"] = "images/" + r.stem + "_mesh.png";
+    j["files"]["uncertainty"] = "images/" + r.stem + "_uncertainty.png";
+    j["files"]["obj"] = "meshes/" + r.stem + "_posed.obj";
+    j["files"]["ply"] = "meshes/" + r.stem + "_posed.ply";
+    images_json.push_back(j);
+  }
+  // Group shape: files and renders.
+  {
+    const io::MeshView mv{tpose_v.data(), nv, faces.data(), nf, nullptr};
+    const std::string comment = "mshape demo: fused shape (" + opt.combine + ") in the T-pose";
+    io::save_obj(out_dir + "/shape_tpose.obj", mv, comment);
+    io::save_ply(out_dir + "/shape_tpose.ply", mv, comment);
+    const auto views = front_and_side(tpose_v, faces, opt.view_size, skin);
+    io::save_png(out_dir + "/shape_front.png", views[0]);
+    io::save_png(out_dir + "/shape_side.png", views[1]);
+    std::vector<float> cm(tpose_unc.size());
+    double mx = 0;
+    for (size_t v = 0; v < cm.size(); ++v) mx = std::max(mx, double(cm[v] = 100 * tpose_unc[v]));
+    const double vmax = opt.uncertainty_max_cm > 0 ? opt.uncertainty_max_cm : nice_ceiling(mx);
+    const auto colours = colour_map(cm, vmax);
+    MeshStyle unc;
+    unc.vertex_rgb = colours.data();
+    const auto uviews = front_and_side(tpose_v, faces, opt.view_size, unc);
+    io::save_png(out_dir + "/shape_uncertainty.png",
+                 with_colour_bar(hconcat({uviews[0], uviews[1]}), vmax, "cm"));
+  }
+  io::Json root;
+  root["images"] = io::Json(std::move(images_json));
+  io::Json::Array sk;
+  for (const auto& [p, why] : res.skipped) {
+    io::Json s;
+    s["path"] = p;
+    s["reason"] = why;
+    sk.push_back(s);
+  }
+  root["skipped"] = io::Json(std::move(sk));
+  root["shape"]["combination"] = opt.combine;
+  root["shape"]["mean"] = json_array(res.fused_shape_mean);
+  root["shape"]["var"] = json_array(res.fused_shape_var);
+  root["shape"]["pc_mean"] = json_array(to_vec(pc.mean));
+  root["shape"]["pc_var"] = json_array(to_vec(pc.var));
+  root["shape"]["mean_of_means"] = json_array(to_vec(mc.mean));
+  root["shape"]["files"]["obj"] = "shape_tpose.obj";
+  root["shape"]["files"]["ply"] = "shape_tpose.ply";
+  for (const auto& [k, v] : res.measurements.named()) root["measurements"][k] = v;
+  root["measurements"]["mesh_height_cm"] = res.measurements.mesh_height_cm;
+  root["measurements"]["scale"] = res.measurements.scale;
+  root["measurements"]["scaled_to_height"] = opt.height_cm > 0;
+  root["timings_s"]["decode"] = res.times.decode;
+  root["timings_s"]["front_end"] = res.times.front_end;
+  root["timings_s"]["network"] = res.times.network;
+  root["timings_s"]["uncertainty"] = res.times.uncertainty;
+  root["timings_s"]["outputs"] = res.times.outputs;
+  root["timings_s"]["wall"] = since(wall0);
+  root["header"] = header;
+  root["uncertainty_samples"] = S;
+  io::save_json(out_dir + "/results.json", root);
+  res.times.outputs += since(t0);
+  res.wall_seconds = since(wall0);
+
+  // index.html.
+  std::string h =
+      "<!DOCTYPE html>\n<html><head><meta charset=\"utf-8\"><title>mshape demo</title>\n"
+      "<style>body{font-family:sans-serif;margin:20px}img{max-width:100%;height:auto}"
+      "table{border-collapse:collapse}td,th{border:1px solid #ccc;padding:4px 8px}"
+      ".row{display:flex;gap:12px;align-items:flex-start;margin-bottom:18px}"
+      ".row img{max-height:420px}</style></head><body>\n"
+      "<h1>Body shape and pose from " +
+      std::to_string(recs.size()) + " image(s)</h1>\n<p>" + html_escape(header) + "</p>\n";
+  h +=
+      "<h2>Fused shape (" +
+      std::string(opt.combine == "pc" ? "probabilistic combination" : "mean") +
+      ", T-pose)</h2>\n<div class=\"row\"><img src=\"shape_front.png\"><img src=\"shape_side.png\">"
+      "<img src=\"shape_uncertainty.png\"></div>\n<p>Meshes: <a href=\"shape_tpose.obj\">OBJ</a>, "
+      "<a href=\"shape_tpose.ply\">PLY</a>; all parameters: <a "
+      "href=\"results.json\">results.json</a>"
+      "</p>\n<h2>Tape measurements</h2>\n<table><tr><th>measurement</th><th>cm</th></tr>\n";
+  for (const auto& [k, v] : res.measurements.named())
+    h += "<tr><td>" + k.substr(0, k.size() - 3) + "</td><td>" + fmt::format("{:.1f}", v) +
+         "</td></tr>\n";
+  h += std::string("</table>\n<p>") +
+       (opt.height_cm > 0 ? fmt::format("Scaled so that the height is {:.1f} cm.", opt.height_cm)
+                          : std::string("Not scaled (no --height-cm): the model's own metres.")) +
+       "</p>\n<h2>Images</h2>\n";
+  for (const auto& r : recs) {
+    h += "<h3>" + html_escape(r.path) + "</h3>\n<div class=\"row\"><img src=\"images/" + r.stem +
+         "_proxy.png\"><img src=\"images/" + r.stem + "_mesh.png\"><img src=\"images/" + r.stem +
+         "_uncertainty.png\"></div>\n<p>Posed mesh: <a href=\"meshes/" + r.stem +
+         "_posed.obj\">OBJ</a>, <a href=\"meshes/" + r.stem + "_posed.ply\">PLY</a>; mean vertex " +
+         fmt::format("uncertainty {:.2f} cm (max {:.2f} cm)", r.unc_mean_cm, r.unc_max_cm) +
+         "</p>\n";
+  }
+  if (!res.skipped.empty()) {
+    h += "<h2>Skipped</h2>\n<ul>\n";
+    for (const auto& s : res.skipped) h += "<li>" + html_escape(s.second) + "</li>\n";
+    h += "</ul>\n";
+  }
+  h += "<h2>Timing</h2>\n<p>" + html_escape(res.timing_summary()) + "</p>\n</body></html>\n";
+  write_file_atomic(out_dir + "/index.html", h);
+  return res;
+}
+
+}  // namespace mshape::demo

@@ -1,0 +1,107 @@
+#pragma once
+// The demo on a group of photos of one person (paper Figure 2): proxy per
+// image, shape and pose distributions per image, the group's shape by
+// probabilistic combination (Eqn. 4), per-vertex uncertainty from 100
+// samples, tape measurements, and files + pictures + an index.html.
+//
+//   run_demo(inputs, out_dir, options, body, front_end, predict)
+//
+// Stages (each timed): decode -> front end (photo -> proxy) -> network (batched)
+// -> uncertainty (samples through the body model) -> outputs.
+// Bad input never stops the group: an image that cannot be decoded, is too
+// small, or in which the front end finds no person is skipped with a one-line
+// warning naming it; the result says how many were usable.
+//
+// Outputs in out_dir (all written atomically: temporary name + rename):
+//   images/<stem>_proxy.png        the proxy (silhouette + heatmaps)
+//   images/<stem>_mesh.png         the predicted (mean) posed mesh over the photo
+//   images/<stem>_uncertainty.png  per-vertex uncertainty (mean distance of 100
+//                                  samples from their mean), colour bar in cm
+//   meshes/<stem>_posed.obj|.ply   the posed mesh (body frame, metres, γ applied)
+//   shape_tpose.obj|.ply           the group's fused shape (PC) in the T-pose
+//   shape_front.png, shape_side.png, shape_uncertainty.png
+//   results.json                   every parameter, variance, camera, crop,
+//                                  fused shape, measurements, skipped images, timings
+//   index.html                     all of it on one page
+
+#include <functional>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include <opencv2/core.hpp>
+
+#include "body/body_model.h"
+#include "body/measure.h"
+#include "core/options.h"
+#include "data/proxy.h"
+#include "demo/inputs.h"
+#include "model/head.h"
+
+namespace mshape::demo {
+
+struct DemoOptions {
+  ImageInputOptions images;
+  int uncertainty_samples = 100;  // paper supplementary: 100 samples
+  double uncertainty_max_cm = 0;  // colour-bar top; 0 = automatic (per picture)
+  int max_output_side = 1024;     // photo-sized pictures are downscaled to this longer side
+  int view_size = 512;            // front / side renders of the fused shape, pixels
+  double overlay_opacity = 0.7;   // mesh over the photo
+  double height_cm = 0;           // subject's height for the tape measurements (0: unscaled)
+  int batch_size = 8;             // proxies per network call
+  int64_t seed = 0;               // uncertainty sampling
+  std::string combine = "pc";     // group shape: "pc" (product of Gaussians) or "mean"
+  void visit(OptionsVisitor& v) {
+    v.field("images", images);
+    v.field("uncertainty_samples", uncertainty_samples);
+    v.field("uncertainty_max_cm", uncertainty_max_cm);
+    v.field("max_output_side", max_output_side);
+    v.field("view_size", view_size);
+    v.field("overlay_opacity", overlay_opacity);
+    v.field("height_cm", height_cm);
+    v.field("batch_size", batch_size);
+    v.field("seed", seed);
+    v.field("combine", combine);
+  }
+  void check() const;
+};
+
+// Photo (CV_8UC3 RGB) -> proxy at the network's resolution. Returns false with
+// a one-line reason (e.g. "no person found") to skip the image. `path` names
+// the image (for sidecar files and messages).
+using ProxyFn = std::function<bool(const cv::Mat& rgb, const std::string& path, data::Proxy* out,
+                                   std::string* why)>;
+// Proxies [B,18,R,R] float32 CPU -> the network's prediction (any device; the
+// demo moves it to the CPU).
+using PredictFn = std::function<model::Prediction(const at::Tensor& proxies)>;
+
+struct StageTimes {
+  double decode = 0, front_end = 0, network = 0, uncertainty = 0, outputs = 0;  // seconds
+  double total() const { return decode + front_end + network + uncertainty + outputs; }
+};
+
+struct DemoResult {
+  int inputs = 0;                                            // candidate files
+  int usable = 0;                                            // images predicted
+  std::vector<std::pair<std::string, std::string>> skipped;  // (path, one-line reason)
+  StageTimes times;
+  double wall_seconds = 0;
+  body::TapeMeasurements measurements;
+  std::vector<float> fused_shape_mean, fused_shape_var;  // [10]
+  std::string out_dir;
+  // One-line per-stage summary, e.g. "4 images in 2.1 s (1.9 images/s): decode 0.05 s, ...".
+  std::string timing_summary() const;
+};
+
+// Runs the whole demo. `inputs` are folders and/or files (list_inputs). `body`
+// is the body model the network was trained with (float32, CPU). Never throws
+// for a bad image; throws mshape::Error for bad options or an unwritable
+// out_dir. `header` is shown at the top of index.html (e.g. the checkpoint).
+DemoResult run_demo(const std::vector<std::string>& inputs, const std::string& out_dir,
+                    const DemoOptions& options, body::BodyModelImpl& body, const ProxyFn& front_end,
+                    const PredictFn& predict, const std::string& header = "");
+
+// 0 when at least one image was usable, else 1 (the app's exit status).
+inline int exit_code(const DemoResult& r) { return r.usable > 0 ? 0 : 1; }
+
+}  // namespace mshape::demo

@@ -1,0 +1,365 @@
+// The demo end to end on the project's sample renders with a small randomly
+// initialised network, plus every kind of bad input: each is skipped with a
+// one-line message naming it, the rest goes on, and the exit status is
+// non-zero only when no image is usable.
+#include <catch2/catch.hpp>
+
+#include <torch/torch.h>
+
+#include <filesystem>
+#include <fstream>
+#include <map>
+
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include "body/body_model.h"
+#include "body/model_data.h"
+#include "body/open_model.h"
+#include "core/fs.h"
+#include "data/proxy.h"
+#include "demo/demo.h"
+#include "demo/figures.h"
+#include "demo/samples.h"
+#include "io/image.h"
+#include "io/json.h"
+#include "io/mesh.h"
+#include "model/head.h"
+
+namespace fs = std::filesystem;
+
+namespace {
+
+fs::path temp_dir(const std::string& name) {
+  const auto d = fs::temp_directory_path() / ("mshape_test_demo_" + name);
+  fs::remove_all(d);
+  fs::create_directories(d);
+  return d;
+}
+
+mshape::body::BodyModel& body_model() {
+  static mshape::body::BodyModel model = [] {
+    const auto dir = temp_dir("model");
+    const auto path = (dir / "open.npz").string();
+    mshape::body::save_open_body_model(path, mshape::body::build_open_body_model());
+    mshape::body::BodyModel m(mshape::body::load_body_model(path, 10),
+                              mshape::body::BodyModelOptions());
+    return m;
+  }();
+  return model;
+}
+
+const std::vector<mshape::demo::SampleRender>& samples() {
+  static const auto s = mshape::demo::render_sample_group(*body_model());
+  return s;
+}
+
+// A small random network at 64² (the demo's machinery does not depend on the weights).
+mshape::model::DistributionNetwork& network() {
+  static mshape::model::DistributionNetwork net = [] {
+    torch::manual_seed(3);
+    mshape::model::NetworkOptions o;
+    o.encoder.width = 8;
+    mshape::model::DistributionNetwork n(o);
+    n->eval();
+    return n;
+  }();
+  return net;
+}
+
+mshape::demo::PredictFn predictor() {
+  return [](const at::Tensor& x) { return network()->forward(x); };
+}
+
+// Test front end: the render's own mask and keypoints (looked up by file
+// stem), a square crop of 1.2 x the mask's bounding box, data::make_proxy.
+// Images whose size differs from the render get mask and joints resampled.
+mshape::demo::ProxyFn mask_front_end(
+    std::map<std::string, const mshape::demo::SampleRender*> by_stem) {
+  return [by_stem](const cv::Mat& rgb, const std::string& path, mshape::data::Proxy* out,
+                   std::string* why) {
+    const auto it = by_stem.find(fs::path(path).stem().string());
+    if (it == by_stem.end()) {
+      *why = path + ": no person found";
+      return false;
+    }
+    const auto& s = *it->second;
+    const double fx = double(rgb.cols) / s.rgb.cols, fy = double(rgb.rows) / s.rgb.rows;
+    cv::Mat mask;
+    cv::resize(s.mask, mask, rgb.size(), 0, 0, cv::INTER_NEAREST);
+    std::array<float, 51> j = s.joints;
+    for (int k = 0; k < 17; ++k) {
+      j[3 * k] *= float(fx);
+      j[3 * k + 1] *= float(fy);
+      j[3 * k + 2] = j[3 * k + 2] > 0 ? 0.9f : 0.f;
+    }
+    const cv::Rect box = cv::boundingRect(mask);
+    mshape::data::ProxyOptions po;
+    po.resolution = 64;
+    const auto crop =
+        mshape::data::square_crop(box.x + 0.5 * box.width, box.y + 0.5 * box.height,
+                                  1.2 * std::max(box.width, box.height), po.resolution);
+    *out = mshape::data::make_proxy(mask, j.data(), crop, po);
+    return true;
+  };
+}
+
+std::map<std::string, const mshape::demo::SampleRender*> stems_of(
+    const std::vector<mshape::demo::SampleRender>& s, const std::string& suffix = "") {
+  std::map<std::string, const mshape::demo::SampleRender*> m;
+  for (const auto& r : s) m[r.name + suffix] = &r;
+  return m;
+}
+
+// A minimal EXIF APP1 segment holding only the orientation tag (little-endian TIFF).
+std::vector<uchar> exif_orientation_segment(uint16_t orientation) {
+  const std::vector<uchar> tiff = {'I',
+                                   'I',
+                                   42,
+                                   0,
+                                   8,
+                                   0,
+                                   0,
+                                   0,  // header, IFD at 8
+                                   1,
+                                   0,  // one entry
+                                   0x12,
+                                   0x01,
+                                   3,
+                                   0,
+                                   1,
+                                   0,
+                                   0,
+                                   0,  // tag 0x0112 SHORT x1
+                                   uchar(orientation),
+                                   0,
+                                   0,
+                                   0,  // value
+                                   0,
+                                   0,
+                                   0,
+                                   0};  // no next IFD
+  std::vector<uchar> seg = {0xFF, 0xE1, 0, 0, 'E', 'x', 'i', 'f', 0, 0};
+  seg.insert(seg.end(), tiff.begin(), tiff.end());
+  const size_t len = seg.size() - 2;
+  seg[2] = uchar(len >> 8);
+  seg[3] = uchar(len & 0xFF);
+  return seg;
+}
+
+int count_temp_files(const fs::path& dir) {
+  int n = 0;
+  for (const auto& e : fs::recursive_directory_iterator(dir))
+    n += e.path().filename().string().find(".tmp.") != std::string::npos;
+  return n;
+}
+
+}  // namespace
+
+TEST_CASE("sample renders show a person with exact masks and keypoints", "[demo]") {
+  const auto& s = samples();
+  REQUIRE(s.size() == 4);
+  for (const auto& r : s) {
+    INFO(r.name);
+    CHECK(r.rgb.cols == 360);
+    CHECK(r.rgb.rows == 480);
+    const double fill = cv::countNonZero(r.mask) / double(r.mask.total());
+    CHECK(fill > 0.05);
+    CHECK(fill < 0.4);
+    // Keypoints in frame, and the hips inside the mask.
+    for (int k = 0; k < 17; ++k) CHECK(r.joints[3 * k + 2] == 2.f);
+    for (int k : {11, 12})
+      CHECK(r.mask.at<uint8_t>(int(r.joints[3 * k + 1]), int(r.joints[3 * k])) == 255);
+    // The person differs in colour from the background (a detector's cue).
+    const cv::Scalar in = cv::mean(r.rgb, r.mask), out = cv::mean(r.rgb, 255 - r.mask);
+    CHECK(std::abs(in[0] - out[0]) + std::abs(in[1] - out[1]) + std::abs(in[2] - out[2]) > 40);
+  }
+  // Deterministic.
+  const auto again = mshape::demo::render_sample_group(*body_model());
+  CHECK(cv::norm(again[2].rgb, s[2].rgb, cv::NORM_INF) == 0);
+}
+
+TEST_CASE("weak-perspective overlay lands on the projected joints", "[demo]") {
+  // A camera (s, tx, ty) and crop: a body-frame point p projects to crop
+  // normalised s·(diag(1,-1)p_xy + t); the photo view maps it to photo pixels.
+  const float cam[3] = {0.8f, 0.1f, -0.2f};
+  const auto crop = mshape::data::square_crop(300, 200, 250, 64);
+  const auto view = mshape::demo::weak_perspective_view(cam, crop, 0.5, 320, 240);
+  const float p[3] = {0.3f, 0.5f, 0.1f};
+  const auto pc = mshape::demo::camera_from_body(p, 1);
+  const double nx = cam[0] * (pc[0] + cam[1]), ny = cam[0] * (pc[1] + cam[2]);
+  double u, v;
+  crop.invert((nx + 1) * 32, (ny + 1) * 32, &u, &v);
+  CHECK(view.k * pc[0] + view.u0 == Approx(0.5 * u));
+  CHECK(view.k * pc[1] + view.v0 == Approx(0.5 * v));
+}
+
+TEST_CASE("demo end to end on the sample group writes every output", "[demo]") {
+  const auto dir = temp_dir("e2e");
+  const auto in = dir / "photos";
+  const auto paths = mshape::demo::write_sample_group(in.string(), samples());
+  REQUIRE(paths.size() == 4);
+  // The files front end's sidecars are in subfolders: only the photos are inputs.
+  CHECK(fs::exists(in / "masks" / "sample_1_front.png"));
+  CHECK(fs::exists(in / "annotations" / "keypoints.json"));
+  mshape::demo::DemoOptions opt;
+  opt.uncertainty_samples = 20;
+  opt.view_size = 256;
+  opt.height_cm = 175;
+  const auto out = dir / "out";
+  const auto res = mshape::demo::run_demo({in.string()}, out.string(), opt, *body_model(),
+                                          mask_front_end(stems_of(samples())), predictor(), "test");
+  CHECK(res.inputs == 4);
+  CHECK(res.usable == 4);
+  CHECK(res.skipped.empty());
+  CHECK(mshape::demo::exit_code(res) == 0);
+  for (const auto& r : samples())
+    for (const char* suffix : {"_proxy.png", "_mesh.png", "_uncertainty.png"}) {
+      const auto f = out / "images" / (r.name + suffix);
+      INFO(f);
+      REQUIRE(fs::exists(f));
+      CHECK(mshape::io::load_image_rgb(f.string()).cols >= 64);
+    }
+  const auto posed = mshape::io::load_obj((out / "meshes" / "sample_3_side_posed.obj").string());
+  CHECK(posed.num_vertices() == body_model()->num_vertices());
+  const auto tpose = mshape::io::load_ply((out / "shape_tpose.ply").string());
+  CHECK(tpose.num_faces() == body_model()->faces().size(0));
+  for (const char* f : {"shape_tpose.obj", "shape_front.png", "shape_side.png",
+                        "shape_uncertainty.png", "index.html", "results.json"})
+    CHECK(fs::exists(out / f));
+  CHECK(count_temp_files(out) == 0);
+  // The JSON holds every parameter; the measurements are scaled to the height.
+  const auto j = mshape::io::load_json((out / "results.json").string());
+  REQUIRE(j.at("images").size() == 4);
+  const auto& im = j.at("images").at(0);
+  CHECK(im.at("pose_mean").size() == 69);
+  CHECK(im.at("pose_var").size() == 69);
+  CHECK(im.at("shape_var").size() == 10);
+  CHECK(im.at("camera").size() == 3);
+  CHECK(im.at("global_rotmat").size() == 9);
+  CHECK(j.at("shape").at("mean").size() == 10);
+  CHECK(j.at("measurements").at("height_cm").as_number() == Approx(175));
+  CHECK(res.measurements.chest_cm > 40);
+  CHECK(res.measurements.chest_cm < 200);
+  CHECK(im.at("uncertainty_mean_cm").as_number() > 0);
+  // PC of four images has a smaller variance than any one of them.
+  for (int k = 0; k < 10; ++k) {
+    double mn = 1e30;
+    for (size_t i = 0; i < 4; ++i)
+      mn = std::min(mn, j.at("images").at(i).at("shape_var").at(k).as_number());
+    CHECK(res.fused_shape_var[k] < mn);
+  }
+  const auto html = mshape::read_text_file((out / "index.html").string());
+  CHECK(html.find("images/sample_4_back_uncertainty.png") != std::string::npos);
+  CHECK(html.find("chest") != std::string::npos);
+  CHECK(res.timing_summary().find("images/s") != std::string::npos);
+  CHECK(res.times.network > 0);
+}
+
+TEST_CASE("bad inputs are skipped one line each and the rest is processed", "[demo]") {
+  const auto dir = temp_dir("bad");
+  const auto in = dir / "photos";
+  fs::create_directories(in);
+  const auto& s = samples();
+  auto bgr = [](const cv::Mat& rgb) {
+    cv::Mat b;
+    cv::cvtColor(rgb, b, cv::COLOR_RGB2BGR);
+    return b;
+  };
+  // Usable variants of the renders: grayscale, alpha, 16-bit, another size.
+  cv::Mat gray, rgba, deep, big;
+  cv::cvtColor(s[0].rgb, gray, cv::COLOR_RGB2GRAY);
+  cv::imwrite((in / "gray.png").string(), gray);
+  cv::cvtColor(bgr(s[1].rgb), rgba, cv::COLOR_BGR2BGRA);
+  cv::imwrite((in / "alpha.png").string(), rgba);
+  bgr(s[2].rgb).convertTo(deep, CV_16UC3, 257);
+  cv::imwrite((in / "deep16.png").string(), deep);
+  cv::resize(bgr(s[3].rgb), big, cv::Size(540, 720));
+  cv::imwrite((in / "bigger.jpg").string(), big);
+  // A phone-style JPEG stored sideways with EXIF orientation 6 (rotate 90° clockwise).
+  {
+    cv::Mat sideways;
+    cv::rotate(bgr(s[0].rgb), sideways, cv::ROTATE_90_COUNTERCLOCKWISE);
+    std::vector<uchar> jpg;
+    cv::imencode(".jpg", sideways, jpg, {cv::IMWRITE_JPEG_QUALITY, 95});
+    const auto seg = exif_orientation_segment(6);
+    jpg.insert(jpg.begin() + 2, seg.begin(), seg.end());
+    std::ofstream((in / "exif.jpg").string(), std::ios::binary)
+        .write(reinterpret_cast<const char*>(jpg.data()), std::streamsize(jpg.size()));
+  }
+  // Unusable: corrupt JPEG, text, empty file, tiny image, no person.
+  std::vector<uchar> jpg;
+  cv::imencode(".jpg", bgr(s[0].rgb), jpg);
+  std::ofstream((in / "corrupt.jpg").string(), std::ios::binary)
+      .write(reinterpret_cast<const char*>(jpg.data()), 40);
+  std::ofstream((in / "notes.txt").string()) << "not an image\n";
+  std::ofstream((in / "empty.png").string());
+  cv::imwrite((in / "tiny.png").string(), cv::Mat(12, 20, CV_8UC3, cv::Scalar(1, 2, 3)));
+  cv::imwrite((in / "nobody.png").string(), cv::Mat(100, 100, CV_8UC3, cv::Scalar(9, 9, 9)));
+
+  std::map<std::string, const mshape::demo::SampleRender*> stems = {
+      {"gray", &s[0]}, {"alpha", &s[1]}, {"deep16", &s[2]}, {"bigger", &s[3]}, {"exif", &s[0]}};
+  mshape::demo::DemoOptions opt;
+  opt.uncertainty_samples = 8;
+  opt.view_size = 128;
+  const auto out = dir / "out";
+  const auto res =
+      mshape::demo::run_demo({in.string(), (dir / "missing.jpg").string()}, out.string(), opt,
+                             *body_model(), mask_front_end(stems), predictor());
+  CHECK(res.usable == 5);
+  CHECK(mshape::demo::exit_code(res) == 0);
+  std::map<std::string, std::string> why;
+  for (const auto& [p, w] : res.skipped) why[fs::path(p).filename().string()] = w;
+  REQUIRE(why.size() == 6);
+  for (const auto& [name, w] : why) {
+    INFO(name << ": " << w);
+    CHECK(w.find(name) != std::string::npos);  // names the image
+    CHECK(w.find('\n') == std::string::npos);  // one line
+  }
+  CHECK_THAT(why["tiny.png"], Catch::Contains("too small"));
+  CHECK_THAT(why["empty.png"], Catch::Contains("empty"));
+  CHECK_THAT(why["nobody.png"], Catch::Contains("no person"));
+  CHECK_THAT(why["missing.jpg"], Catch::Contains("no such file"));
+  CHECK(why.count("corrupt.jpg"));
+  CHECK(why.count("notes.txt"));
+  // The decoded variants are full-size RGB, so their pictures exist.
+  for (const char* stem : {"gray", "alpha", "deep16", "bigger", "exif"})
+    CHECK(fs::exists(out / "images" / (std::string(stem) + "_mesh.png")));
+  // The EXIF image was used upright: photo | render, each 360 x 480.
+  const auto exif_pic = mshape::io::load_image_rgb((out / "images" / "exif_mesh.png").string());
+  CHECK(exif_pic.rows == 480);
+  CHECK(exif_pic.cols == 2 * 360 + 6);
+  const auto j = mshape::io::load_json((out / "results.json").string());
+  CHECK(j.at("skipped").size() == 6);
+
+  // Nothing usable: non-zero exit, no group outputs; an empty folder too.
+  const auto none = mshape::demo::run_demo(
+      {(in / "notes.txt").string(), (in / "tiny.png").string()}, (dir / "out2").string(), opt,
+      *body_model(), mask_front_end(stems), predictor());
+  CHECK(none.usable == 0);
+  CHECK(mshape::demo::exit_code(none) == 1);
+  CHECK_FALSE(fs::exists(dir / "out2" / "results.json"));
+  fs::create_directories(dir / "empty_folder");
+  const auto empty =
+      mshape::demo::run_demo({(dir / "empty_folder").string()}, (dir / "out3").string(), opt,
+                             *body_model(), mask_front_end(stems), predictor());
+  CHECK(mshape::demo::exit_code(empty) == 1);
+  REQUIRE(empty.skipped.size() == 1);
+  CHECK_THAT(empty.skipped[0].second, Catch::Contains("folder has no files"));
+}
+
+TEST_CASE("colour bar and nice ceilings", "[demo]") {
+  CHECK(mshape::demo::nice_ceiling(3.2) == Approx(5));
+  CHECK(mshape::demo::nice_ceiling(0.7) == Approx(1));
+  CHECK(mshape::demo::nice_ceiling(1.0) == Approx(1));
+  CHECK(mshape::demo::nice_ceiling(11) == Approx(20));
+  CHECK(mshape::demo::nice_ceiling(24) == Approx(25));
+  const cv::Mat img(200, 100, CV_8UC3, cv::Scalar(0, 0, 0));
+  const auto bar = mshape::demo::with_colour_bar(img, 5, "cm");
+  CHECK(bar.rows == 200);
+  CHECK(bar.cols > 100);
+  // Top of the bar is the map's high end (yellow-ish), bottom its low end.
+  const auto top = bar.at<cv::Vec3b>(20, 100 + 12 + 9),
+             bottom = bar.at<cv::Vec3b>(160, 100 + 12 + 9);
+  CHECK(int(top[0]) + top[1] > int(bottom[0]) + bottom[1]);
+}
