@@ -15,6 +15,7 @@
 
 #include "bench_body.h"
 #include "bench_proxy.h"
+#include "bench_demo.h"
 #include "bench_synth.h"
 #include "bench_train.h"
 #include "core/error.h"
@@ -33,6 +34,7 @@ const Subcommand kSubcommands[] = {
     {"synth", "synthetic training data: samples/s, all augmentations on", bench_synth_main},
     {"train", "training step: samples/s with a per-stage breakdown", bench_train_main},
     {"proxy", "embedded detectors: ms per image (models, front end)", bench_proxy_main},
+    {"demo", "demo end to end: images/s with a per-stage breakdown", bench_demo_main},
 };
 
 void print_usage(FILE* to) {

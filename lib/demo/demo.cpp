@@ -433,7 +433,7 @@ DemoResult run_demo(const std::vector<std::string>& inputs, const std::string& o
   root["timings_s"]["front_end"] = res.times.front_end;
   root["timings_s"]["network"] = res.times.network;
   root["timings_s"]["uncertainty"] = res.times.uncertainty;
-  root["timings_s"]["outputs"] = res.times.outputs;
+  root["timings_s"]["outputs"] = res.times.outputs + since(t0);  // up to here (JSON, HTML excluded)
   root["timings_s"]["wall"] = since(wall0);
   root["header"] = header;
   root["uncertainty_samples"] = S;
