@@ -38,12 +38,13 @@ mshape_test(data TORCH DEPS mshape::data)
 mshape_test(eval TORCH DEPS mshape::eval mshape::geometry)
 mshape_test(proxy TORCH DEPS mshape::proxy)
 mshape_test(pipeline TORCH DEPS mshape::pipeline mshape::synth)
-mshape_test(demo TORCH DEPS mshape::demo)
 if(TARGET tests_pipeline)
   # The multi-process and kill tests run the real train app.
   target_compile_definitions(tests_pipeline PRIVATE MSHAPE_TRAIN_BIN="$<TARGET_FILE:train>")
   add_dependencies(tests_pipeline train)
 endif()
+mshape_test(demo TORCH DEPS mshape::demo)
+mshape_test(demo_session TORCH DEPS mshape::demo_session)
 
 # The evaluation tests also run the real binaries.
 if(TARGET tests_pipeline AND TARGET eval AND TARGET export_model)
