@@ -89,7 +89,12 @@ TEST_CASE("demo session: model file + files front end on a sample group", "[demo
 }
 
 TEST_CASE("demo session: a missing checkpoint is a one-line error naming it", "[demo]") {
-  auto cfg = config({"checkpoint=/nonexistent/model.pt", "front_end.type=files"});
+  const std::string kp =
+      (fs::path(MSHAPE_SOURCE_DIR) / "data/samples/annotations/keypoints.json").string();
+  auto cfg = config(
+      {"checkpoint=/nonexistent/model.pt", "front_end.type=files",
+       "front_end.files.keypoints=" + kp,
+       "front_end.files.masks=" + (fs::path(MSHAPE_SOURCE_DIR) / "data/samples/masks").string()});
   try {
     mshape::demo::DemoSession s(cfg);
     FAIL("no error");
@@ -159,12 +164,20 @@ TEST_CASE("demo session: embedded detectors find the person in data/samples", "[
       ++confident;
       const double u = (im.at("joints2d_crop").at(2 * k).as_number() - ox) / s;
       const double v = (im.at("joints2d_crop").at(2 * k + 1).as_number() - oy) / s;
-      const double du = u - gt.at(3 * k).as_number(), dv = v - gt.at(3 * k + 1).as_number();
-      close += std::sqrt(du * du + dv * dv) < 0.06 * 480;
+      // The sample figure has no face, so front and back look alike and a
+      // detector may label the whole body left/right swapped: a joint counts
+      // as found when it lies on its own position or on its mirror partner's.
+      const int partner = k % 2 ? k + 1 : k - 1;
+      for (int g : {k, partner}) {
+        const double du = u - gt.at(3 * g).as_number(), dv = v - gt.at(3 * g + 1).as_number();
+        if (std::sqrt(du * du + dv * dv) < 0.06 * 480) {
+          ++close;
+          break;
+        }
+      }
     }
     INFO(im.at("path").as_string() << ": " << close << " of " << confident);
     CHECK(confident >= 8);
-    // Half at least: a detector may swap left and right in the back view.
-    CHECK(close >= confident / 2);
+    CHECK(close >= confident * 3 / 4);
   }
 }
