@@ -13,8 +13,8 @@ network:
 synth:
   resolution: 64
   # Soft silhouettes (4x4 samples per pixel): at 64² most shape differences
-  # are sub-pixel, and a 0/1 silhouette hides them (measured: no gain over
-  # the mean shape after 2500 steps).
+  # are sub-pixel, and a 0/1 silhouette hides them (measured at step 2500:
+  # 0/1 -0.4 %, soft -0.7 % vs the mean shape; docs/training.md).
   supersample: 4
 batch_size: 32
 steps: 30000
