@@ -21,6 +21,7 @@
 #include "render/rasterizer.h"
 #include "render/shading.h"
 #include "synth/augment.h"
+#include "synth/camera_draw.h"
 #include "synth/pose.h"
 
 namespace mshape::pipeline {
@@ -111,7 +112,6 @@ void write_synthetic_set(const std::string& dir, const SyntheticSetOptions& opti
   uint8_t* tvis_p = target_vis.data_ptr<uint8_t>();
   int32_t* mode_p = crop_mode.data_ptr<int32_t>();
   uint8_t* sil_p[2] = {sil[0].data_ptr<uint8_t>(), sil[1].data_ptr<uint8_t>()};
-  const double scale = R / 256.0;
   const auto& co = so.camera;
   const auto& cr = so.crop;
   render::RasterOptions ropt;
@@ -159,38 +159,17 @@ void write_synthetic_set(const std::string& dir, const SyntheticSetOptions& opti
     render::parallel_for(n, options.threads, [&](int64_t i) {
       const int b = b0 + int(i / kNumViews), v = int(i % kNumViews);
       Rng& rng = rngs[size_t(i)];
-      // Camera and crop draws in the training generator's order.
-      double t[3];
-      for (int k = 0; k < 3; ++k) t[k] = co.t_mean[k] + std::sqrt(co.t_var[k]) * rng.normal();
-      t[2] = std::max(t[2], co.min_depth);
-      const double u_mode = rng.uniform();
-      const double zoom_c = rng.uniform(cr.crop_zoom_min, cr.crop_zoom_max);
-      const double shift_x = rng.uniform(-cr.crop_shift, cr.crop_shift);
-      const double shift_y = rng.uniform(-cr.crop_shift, cr.crop_shift);
-      const double zoom_e = rng.uniform(cr.extreme_zoom_min, cr.extreme_zoom_max);
-      const int joint_e = int(rng.randint(0, kJ));
-      const double jit_x = rng.uniform(-cr.extreme_jitter, cr.extreme_jitter);
-      const double jit_y = rng.uniform(-cr.extreme_jitter, cr.extreme_jitter);
-      int mode = u_mode < cr.extreme_crop_prob                  ? 2
-                 : u_mode < cr.extreme_crop_prob + cr.crop_prob ? 1
-                                                                : 0;
-      if (!options.crop_corrupted) mode = 0;
+      // Camera and crop draws of the training generator (synth/camera_draw.h).
+      synth::CameraDraw draw = synth::draw_camera(co, cr, rng);
+      if (!options.crop_corrupted) draw.mode = 0;
+      const double* t = draw.t;
+      const int mode = draw.mode;
       float joints_cam[kJ * 3];
       render::cam_from_body(coco_p + i * kJ * 3, kJ, t, joints_cam);
-      const render::Camera clean_cam = render::Camera::centred(co.focal_length * scale, R, R);
-      render::Camera cam = clean_cam;
-      if (mode == 1) {
-        cam.fx = cam.fy = cam.fx * zoom_c;
-        cam.cx += shift_x * R;
-        cam.cy += shift_y * R;
-      } else if (mode == 2) {
-        cam.fx = cam.fy = cam.fx * zoom_e;
-        const float* j = joints_cam + 3 * joint_e;
-        if (j[2] > 0.05f) {
-          cam.cx = 0.5 * R + jit_x * R - cam.fx * j[0] / j[2];
-          cam.cy = 0.5 * R + jit_y * R - cam.fy * j[1] / j[2];
-        }
-      }
+      synth::CameraDraw clean_draw = draw;
+      clean_draw.mode = 0;
+      const render::Camera clean_cam = synth::crop_camera(clean_draw, co, R, joints_cam);
+      const render::Camera cam = synth::crop_camera(draw, co, R, joints_cam);
       const int64_t bv = int64_t(b) * kNumViews + v;
       for (int k = 0; k < 3; ++k) cam_t_p[bv * 3 + k] = float(t[k]);
       mode_p[bv] = mode;

@@ -12,6 +12,7 @@
 #include "core/random.h"
 #include "render/rasterizer.h"
 #include "render/shading.h"
+#include "synth/camera_draw.h"
 
 namespace mshape::synth {
 
@@ -263,40 +264,14 @@ void SynthGenerator::run(int64_t first, int64_t count, int num_threads, SynthBat
   // 3.-7. Per sample.
   render::parallel_for(count, num_threads, [&](int64_t i) {
     Rng& rng = rngs[i];
-    double t[3];
-    for (int k = 0; k < 3; ++k) t[k] = co.t_mean[k] + std::sqrt(co.t_var[k]) * rng.normal();
-    t[2] = std::max(t[2], co.min_depth);
-
-    // Crop parameters are always drawn so the stream does not depend on the mode.
-    const double u_mode = rng.uniform();
-    const double zoom_c = rng.uniform(cr.crop_zoom_min, cr.crop_zoom_max);
-    const double shift_x = rng.uniform(-cr.crop_shift, cr.crop_shift);
-    const double shift_y = rng.uniform(-cr.crop_shift, cr.crop_shift);
-    const double zoom_e = rng.uniform(cr.extreme_zoom_min, cr.extreme_zoom_max);
-    const int joint_e = int(rng.randint(0, kNumCoco));
-    const double jit_x = rng.uniform(-cr.extreme_jitter, cr.extreme_jitter);
-    const double jit_y = rng.uniform(-cr.extreme_jitter, cr.extreme_jitter);
-    const int mode = u_mode < cr.extreme_crop_prob                  ? 2
-                     : u_mode < cr.extreme_crop_prob + cr.crop_prob ? 1
-                                                                    : 0;
+    const CameraDraw draw = draw_camera(co, cr, rng);
+    const double* t = draw.t;
+    const int mode = draw.mode;
 
     // Joints in the camera frame (targets: no vertex noise).
     float joints_cam[kNumCoco * 3];
     render::cam_from_body(coco_p + i * kNumCoco * 3, kNumCoco, t, joints_cam);
-
-    render::Camera cam = render::Camera::centred(co.focal_length * scale, R, R);
-    if (mode == 1) {
-      cam.fx = cam.fy = cam.fx * zoom_c;
-      cam.cx += shift_x * R;
-      cam.cy += shift_y * R;
-    } else if (mode == 2) {
-      cam.fx = cam.fy = cam.fx * zoom_e;
-      const float* j = joints_cam + 3 * joint_e;
-      if (j[2] > 0.05f) {
-        cam.cx = 0.5 * R + jit_x * R - cam.fx * j[0] / j[2];
-        cam.cy = 0.5 * R + jit_y * R - cam.fy * j[1] / j[2];
-      }
-    }
+    const render::Camera cam = crop_camera(draw, co, R, joints_cam);
 
     // Rendered mesh: vertices with 3D noise, in the camera frame. Scratch
     // buffers are per thread and reused (no page faults per sample).
@@ -421,6 +396,42 @@ void SynthGenerator::run(int64_t first, int64_t count, int num_threads, SynthBat
       rec.crop_mode = mode;
     }
   });
+}
+
+// ---------------------------------------------------------------------------
+
+CameraDraw draw_camera(const CameraSamplingOptions& co, const CropOptions& cr, Rng& rng) {
+  CameraDraw d;
+  for (int k = 0; k < 3; ++k) d.t[k] = co.t_mean[k] + std::sqrt(co.t_var[k]) * rng.normal();
+  d.t[2] = std::max(d.t[2], co.min_depth);
+  const double u_mode = rng.uniform();
+  d.zoom_c = rng.uniform(cr.crop_zoom_min, cr.crop_zoom_max);
+  d.shift_x = rng.uniform(-cr.crop_shift, cr.crop_shift);
+  d.shift_y = rng.uniform(-cr.crop_shift, cr.crop_shift);
+  d.zoom_e = rng.uniform(cr.extreme_zoom_min, cr.extreme_zoom_max);
+  d.joint_e = int(rng.randint(0, kNumCoco));
+  d.jit_x = rng.uniform(-cr.extreme_jitter, cr.extreme_jitter);
+  d.jit_y = rng.uniform(-cr.extreme_jitter, cr.extreme_jitter);
+  d.mode = u_mode < cr.extreme_crop_prob ? 2 : u_mode < cr.extreme_crop_prob + cr.crop_prob ? 1 : 0;
+  return d;
+}
+
+render::Camera crop_camera(const CameraDraw& d, const CameraSamplingOptions& co, int R,
+                           const float* joints_cam) {
+  render::Camera cam = render::Camera::centred(co.focal_length * (R / 256.0), R, R);
+  if (d.mode == 1) {
+    cam.fx = cam.fy = cam.fx * d.zoom_c;
+    cam.cx += d.shift_x * R;
+    cam.cy += d.shift_y * R;
+  } else if (d.mode == 2) {
+    cam.fx = cam.fy = cam.fx * d.zoom_e;
+    const float* j = joints_cam + 3 * d.joint_e;
+    if (j[2] > 0.05f) {
+      cam.cx = 0.5 * R + d.jit_x * R - cam.fx * j[0] / j[2];
+      cam.cy = 0.5 * R + d.jit_y * R - cam.fy * j[1] / j[2];
+    }
+  }
+  return cam;
 }
 
 // ---------------------------------------------------------------------------

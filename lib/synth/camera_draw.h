@@ -1,0 +1,29 @@
+#pragma once
+// The per-sample camera of the synthetic generator (generator.h, steps 3-4),
+// shared by the training generator and the on-disk synthetic evaluation set
+// (pipeline/synthetic_set.h) so that both draw the same cameras and crops.
+
+#include "core/random.h"
+#include "render/camera.h"
+#include "synth/generator.h"
+
+namespace mshape::synth {
+
+struct CameraDraw {
+  double t[3] = {0, 0, 0};                      // camera translation, metres (t_z >= min_depth)
+  int mode = 0;                                 // 0 none, 1 crop, 2 extreme crop
+  double zoom_c = 1, shift_x = 0, shift_y = 0;  // crop
+  double zoom_e = 1, jit_x = 0, jit_y = 0;      // extreme crop
+  int joint_e = 0;                              // COCO joint the extreme crop zooms on
+};
+
+// Draws translation, crop mode and every crop parameter, in a fixed order
+// whatever the mode (so later draws of the stream do not depend on it).
+CameraDraw draw_camera(const CameraSamplingOptions& co, const CropOptions& cr, Rng& rng);
+
+// The R x R pinhole camera of `d` (focal length scaled by R / 256); for the
+// extreme crop, `joints_cam` [17*3] (camera frame, metres) locates joint_e.
+render::Camera crop_camera(const CameraDraw& d, const CameraSamplingOptions& co, int R,
+                           const float* joints_cam);
+
+}  // namespace mshape::synth
