@@ -6,6 +6,8 @@
 
 #include <torch/torch.h>
 
+#include <unistd.h>
+
 #include <filesystem>
 #include <fstream>
 #include <map>
@@ -31,7 +33,10 @@ namespace fs = std::filesystem;
 namespace {
 
 fs::path temp_dir(const std::string& name) {
-  const auto d = fs::temp_directory_path() / ("mshape_test_demo_" + name);
+  // Per process: ctest runs the test cases in parallel processes that each
+  // build the shared fixtures.
+  const auto d =
+      fs::temp_directory_path() / ("mshape_test_demo_" + name + "_" + std::to_string(::getpid()));
   fs::remove_all(d);
   fs::create_directories(d);
   return d;

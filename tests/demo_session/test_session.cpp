@@ -7,6 +7,8 @@
 
 #include <torch/torch.h>
 
+#include <unistd.h>
+
 #include <cmath>
 #include <filesystem>
 
@@ -25,8 +27,11 @@ namespace fs = std::filesystem;
 
 namespace {
 
+// Per process: ctest runs the test cases of this executable in parallel
+// processes, and each builds its own fixture.
 fs::path temp_dir(const std::string& name) {
-  const auto d = fs::temp_directory_path() / ("mshape_test_session_" + name);
+  const auto d = fs::temp_directory_path() /
+                 ("mshape_test_session_" + name + "_" + std::to_string(::getpid()));
   fs::remove_all(d);
   fs::create_directories(d);
   return d;
