@@ -3,8 +3,10 @@
 #include <spdlog/spdlog.h>
 #include <torch/torch.h>
 
+#include <algorithm>
 #include <atomic>
 #include <chrono>
+#include <cmath>
 #include <csignal>
 #include <cstdio>
 #include <filesystem>
@@ -22,6 +24,7 @@
 #include "eval/metrics.h"
 #include "io/config.h"
 #include "io/plot.h"
+#include "pipeline/model_file.h"
 #include "pipeline/objective.h"
 
 namespace mshape::pipeline {
@@ -44,13 +47,15 @@ std::string checkpoint_name(int64_t step) {
 }
 
 // Hash of what determines the training trajectory: everything but the
-// length of the run and how often it reports.
+// length of the run, how often it reports, and the thread count (which
+// changes results only by the order of float sums).
 std::string trajectory_hash(const TrainOptions& options) {
   TrainOptions o = options;
   o.steps = 0;
   o.log_every = o.plot_every = o.checkpoint_every = o.val_every = 0;
   o.keep_checkpoints = 0;
   o.runtime.log_level = "info";
+  o.runtime.threads = o.runtime.blas_threads = 0;
   return io::config_hash(o);
 }
 
@@ -217,6 +222,34 @@ int64_t load_checkpoint(const std::string& path, model::DistributionNetwork& net
   return step_t.item<int64_t>();
 }
 
+// options.init_weights -> net: every parameter and buffer by name, shapes
+// checked (the proxy resolution may differ: the encoder ends in global
+// average pooling).
+void init_from_weights(const TrainOptions& options, model::DistributionNetwork& net) {
+  const std::string& path = options.init_weights;
+  LoadedModel src = load_model_file(path, torch::kCPU);
+  torch::NoGradGuard no_grad;
+  auto copy = [&](const torch::OrderedDict<std::string, torch::Tensor>& from,
+                  torch::OrderedDict<std::string, torch::Tensor> to) {
+    for (auto& item : to) {
+      const torch::Tensor* s = from.find(item.key());
+      MSHAPE_CHECK(s != nullptr, path, ": init_weights has no tensor '", item.key(), "'");
+      MSHAPE_CHECK(s->sizes() == item.value().sizes(), path, ": init_weights tensor '", item.key(),
+                   "' is ", s->sizes(), ", the configured network needs ", item.value().sizes(),
+                   " (network options differ)");
+      item.value().copy_(*s);
+    }
+  };
+  copy(src.net->named_parameters(true), net->named_parameters(true));
+  copy(src.net->named_buffers(true), net->named_buffers(true));
+  if (src.info.body_model != options.body_model) {
+    spdlog::warn("init_weights {} was trained with body model {}, this run uses {}", src.path,
+                 src.info.body_model, options.body_model);
+  }
+  spdlog::info("initialised from {} (step {}, {}² proxies; this run: {}²)", src.path, src.info.step,
+               src.info.resolution, options.synth.resolution);
+}
+
 void prune_checkpoints(const std::string& dir, int keep) {
   std::vector<std::string> names;
   for (const auto& e : fs::directory_iterator(dir)) {
@@ -233,6 +266,21 @@ void OptimOptions::check() const {
   MSHAPE_CHECK(lr > 0, "optim.lr must be positive, got ", lr);
   MSHAPE_CHECK(weight_decay >= 0, "optim.weight_decay must be >= 0, got ", weight_decay);
   MSHAPE_CHECK(grad_clip >= 0, "optim.grad_clip must be >= 0, got ", grad_clip);
+  MSHAPE_CHECK(schedule == "constant" || schedule == "cosine",
+               "optim.schedule must be 'constant' or 'cosine', got '", schedule, "'");
+  MSHAPE_CHECK(final_lr_factor >= 0 && final_lr_factor <= 1,
+               "optim.final_lr_factor must be in [0,1], got ", final_lr_factor);
+  MSHAPE_CHECK(warmup_steps >= 0, "optim.warmup_steps must be >= 0, got ", warmup_steps);
+}
+
+double OptimOptions::lr_at(int64_t step, int64_t steps) const {
+  double f = 1.0;
+  if (schedule == "cosine" && steps > 0) {
+    const double t = std::min(1.0, double(step) / double(steps));
+    f = final_lr_factor + (1.0 - final_lr_factor) * 0.5 * (1.0 + std::cos(M_PI * t));
+  }
+  if (warmup_steps > 0 && step < warmup_steps) f *= double(step + 1) / double(warmup_steps);
+  return lr * f;
 }
 
 void TrainOptions::check() const {
@@ -308,6 +356,8 @@ TrainResult train(const TrainOptions& options, const std::string& out_dir, bool 
     step = load_checkpoint(path, net, opt, hash, device);
     result.last_checkpoint = path;
     spdlog::info("resumed from {} at step {}", path, step);
+  } else if (!options.init_weights.empty()) {
+    init_from_weights(options, net);
   }
 
   // Every rank starts from rank 0's weights (and, on resume, checks that all
@@ -537,6 +587,8 @@ TrainResult train(const TrainOptions& options, const std::string& out_dir, bool 
     if (options.optim.grad_clip > 0) {
       torch::nn::utils::clip_grad_norm_(net->parameters(), options.optim.grad_clip);
     }
+    const double lr = options.optim.lr_at(step, options.steps);
+    for (auto& g : opt.param_groups()) static_cast<torch::optim::AdamOptions&>(g.options()).lr(lr);
     opt.step();
     ++step;
     ++window_steps;
@@ -548,8 +600,8 @@ TrainResult train(const TrainOptions& options, const std::string& out_dir, bool 
       const double sps = window_steps * samples_per_step / std::max(elapsed, 1e-9);
       const double total = terms_sum[0];
       metrics->row(str_cat(step, ",", total, ",", terms_sum[1], ",", terms_sum[2], ",",
-                           terms_sum[3], ",", options.optim.lr, ",", sps, ",",
-                           1000.0 * data_wait / window_steps));
+                           terms_sum[3], ",", options.optim.lr_at(step - 1, options.steps), ",",
+                           sps, ",", 1000.0 * data_wait / window_steps));
       curves.step.push_back(double(step));
       curves.total.push_back(total);
       curves.nll.push_back(terms_sum[1]);

@@ -46,17 +46,33 @@ struct OptimOptions {
   double lr = 1e-4;  // Adam (paper)
   double weight_decay = 0.0;
   double grad_clip = 0.0;  // max global grad norm; 0 = off
+  // Learning-rate schedule over `steps`: "constant" (paper) or "cosine"
+  // (lr·[f + (1 − f)·(1 + cos(π·s/steps))/2], f = final_lr_factor), after
+  // `warmup_steps` of linear warm-up from 0 (both schedules).
+  std::string schedule = "constant";
+  double final_lr_factor = 0.01;
+  int64_t warmup_steps = 0;
   void visit(OptionsVisitor& v) {
     v.field("lr", lr);
     v.field("weight_decay", weight_decay);
     v.field("grad_clip", grad_clip);
+    v.field("schedule", schedule);
+    v.field("final_lr_factor", final_lr_factor);
+    v.field("warmup_steps", warmup_steps);
   }
   void check() const;
+  // The learning rate of step `step` (0-based) of a run of `steps` steps.
+  double lr_at(int64_t step, int64_t steps) const;
 };
 
 struct TrainOptions {
   RuntimeOptions runtime;
   std::string body_model = "data/body_models/open_body_neutral.npz";  // SMPL-format npz
+  // Start from these weights instead of a random initialisation (fine-tuning,
+  // e.g. at a higher resolution): a model file, a training checkpoint or a run
+  // folder (pipeline/model_file.h). The architecture must match `network`;
+  // the optimiser starts fresh. Ignored on --resume (the checkpoint wins).
+  std::string init_weights;
   model::NetworkOptions network;
   model::LossOptions loss;
   OptimOptions optim;
@@ -79,6 +95,7 @@ struct TrainOptions {
   void visit(OptionsVisitor& v) {
     v.field("runtime", runtime);
     v.field("body_model", body_model);
+    v.field("init_weights", init_weights);
     v.field("network", network);
     v.field("loss", loss);
     v.field("optim", optim);

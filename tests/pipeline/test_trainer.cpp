@@ -28,6 +28,9 @@ namespace {
 std::vector<torch::Tensor> checkpoint_params(const std::string& path) {
   return mshape::test::checkpoint_params(path, tiny(1).network);
 }
+size_t model_params_count(const mshape::model::NetworkOptions& network) {
+  return mshape::model::DistributionNetwork(network)->parameters().size();
+}
 }  // namespace
 
 TEST_CASE("training writes its outputs and resumes bit for bit", "[pipeline][trainer]") {
@@ -103,4 +106,54 @@ TEST_CASE("bad training options are rejected", "[pipeline][trainer]") {
   o.body_model = "/nonexistent/model.npz";
   CHECK_THROWS_WITH(p::train(o, temp_dir("missing"), false),
                     Catch::Contains("/nonexistent/model.npz"));
+}
+
+TEST_CASE("learning-rate schedules: constant, cosine to final_lr_factor, warm-up",
+          "[pipeline][trainer]") {
+  p::OptimOptions o;
+  o.lr = 1e-3;
+  CHECK(o.lr_at(0, 100) == 1e-3);
+  CHECK(o.lr_at(99, 100) == 1e-3);
+  o.schedule = "cosine";
+  o.final_lr_factor = 0.1;
+  CHECK(o.lr_at(0, 100) == Approx(1e-3));
+  CHECK(o.lr_at(50, 100) == Approx(0.55e-3));
+  CHECK(o.lr_at(100, 100) == Approx(1e-4));
+  CHECK(o.lr_at(75, 100) < o.lr_at(74, 100));
+  o.warmup_steps = 10;
+  CHECK(o.lr_at(0, 100) == Approx(1e-4));  // 1/10 of the cosine's start
+  CHECK(o.lr_at(4, 100) < o.lr_at(9, 100));
+  o.schedule = "linear";
+  CHECK_THROWS_WITH(o.check(), Catch::Contains("optim.schedule"));
+  o.schedule = "cosine";
+  o.final_lr_factor = 2;
+  CHECK_THROWS_WITH(o.check(), Catch::Contains("final_lr_factor"));
+}
+
+TEST_CASE("init_weights: a run starts from another run's weights, at another resolution too",
+          "[pipeline][trainer]") {
+  const auto src = temp_dir("init_src"), dst = temp_dir("init_dst");
+  p::train(tiny(2), src, false);
+  auto o = tiny(2);
+  o.synth.resolution = 48;  // the encoder ends in global pooling
+  o.init_weights = src;     // a run folder: its latest checkpoint
+  o.optim.lr = 1e-12;       // the weights barely move in one step
+  o.steps = 1;
+  o.checkpoint_every = 1;
+  p::train(o, dst, false);
+  const auto a = checkpoint_params(src + "/checkpoints/step_00000002.pt");
+  const auto b = checkpoint_params(dst + "/checkpoints/step_00000001.pt");
+  REQUIRE(a.size() == b.size());
+  const size_t num_params = model_params_count(tiny(1).network);
+  for (size_t i = 0; i < num_params; ++i) CHECK(torch::allclose(a[i], b[i], 0, 1e-6));
+  // A different architecture is named tensor by tensor.
+  auto w = tiny(1);
+  w.network.encoder.width = 16;
+  w.init_weights = src;
+  CHECK_THROWS_WITH(p::train(w, temp_dir("init_bad"), false),
+                    Catch::Contains("init_weights tensor") && Catch::Contains("network options"));
+  w = tiny(1);
+  w.init_weights = "/nonexistent/run";
+  CHECK_THROWS_WITH(p::train(w, temp_dir("init_missing"), false),
+                    Catch::Contains("/nonexistent/run"));
 }
