@@ -17,6 +17,7 @@
 
 #include "body/benchmark.h"
 #include "core/cli.h"
+#include "core/memory.h"
 #include "core/threads.h"
 
 namespace {
@@ -54,7 +55,7 @@ int bench_body_main(const std::vector<std::string>& args) {
   mshape::body::BodyBenchOptions o;
   int threads = 0;
   std::string batches = "1,32,256", only;
-  bool no_backward = false;
+  bool no_backward = false, glibc_heap = false;
   cli.option("threads", &threads, "measure only this thread count (default: 1 and all cores)");
   cli.option("model", &o.model_path, "SMPL-format npz (default: random SMPL-size model)", "PATH");
   cli.option("batches", &batches, "comma-separated batch sizes", "LIST");
@@ -63,6 +64,8 @@ int bench_body_main(const std::vector<std::string>& args) {
   cli.option("repeats", &o.repeats, "samples per configuration (median reported)");
   cli.option("only", &only, "measure only 'full' or 'joints'", "MODE");
   cli.flag("no-backward", &no_backward, "skip forward+backward");
+  cli.flag("glibc-heap", &glibc_heap,
+           "keep glibc's default heap policy instead of the apps' (core/memory.h)");
   std::string err;
   const auto r = cli.try_parse(args, &err);
   if (r == mshape::ArgParser::Result::kHelp) {
@@ -78,9 +81,11 @@ int bench_body_main(const std::vector<std::string>& args) {
   o.backward = !no_backward;
   if (only == "full") o.joints_only = false;
   if (only == "joints") o.full = false;
-  std::printf("# machine: cpu=\"%s\" cores=%d loadavg=\"%s\"\n",
+  // The apps (train, eval, demo) keep freed memory (runtime.keep_freed_memory).
+  const bool kept = !glibc_heap && mshape::keep_freed_memory();
+  std::printf("# machine: cpu=\"%s\" cores=%d loadavg=\"%s\" heap=%s\n",
               first_line_with("/proc/cpuinfo", "model name").c_str(), mshape::hardware_threads(),
-              load_average().c_str());
+              load_average().c_str(), kept ? "kept" : "glibc-default");
   std::fflush(stdout);
   mshape::body::run_body_benchmark(o, [](const mshape::body::BodyBenchResult& x) {
     std::printf("body pass=%s mode=%s batch=%d threads=%d bodies_per_s=%.1f ms_per_call=%.3f\n",

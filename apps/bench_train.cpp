@@ -19,6 +19,7 @@
 #include "body/body_model.h"
 #include "body/random_model.h"
 #include "core/cli.h"
+#include "core/memory.h"
 #include "core/threads.h"
 #include "model/head.h"
 #include "pipeline/objective.h"
@@ -67,6 +68,7 @@ StageTimes time_steps(mshape::model::DistributionNetwork& net, mshape::body::Bod
 int bench_train_main(const std::vector<std::string>& args) {
   std::string resolutions = "128,256", thread_list = "1,2";
   int batch = 32, samples = 8, steps = 3, warmup = 2;
+  bool glibc_heap = false;
   mshape::ArgParser p("bench train",
                       "Training-step throughput (samples/s) with a per-stage breakdown, on random "
                       "proxies and an SMPL-size random body model.");
@@ -76,6 +78,9 @@ int bench_train_main(const std::vector<std::string>& args) {
   p.option("samples", &samples, "B, reparameterised samples for the 2D loss");
   p.option("steps", &steps, "timed steps per configuration");
   p.option("warmup", &warmup, "untimed warm-up steps");
+  p.flag("glibc-heap", &glibc_heap,
+         "keep glibc's default heap policy (what train does with runtime.keep_freed_memory: "
+         "false; core/memory.h)");
   std::string error;
   auto r = p.try_parse(args, &error);
   if (r == mshape::ArgParser::Result::kHelp) {
@@ -98,13 +103,14 @@ int bench_train_main(const std::vector<std::string>& args) {
     return v;
   };
 
+  const bool kept = !glibc_heap && mshape::keep_freed_memory();
   torch::manual_seed(0);
   mshape::body::BodyModelOptions bo;
   mshape::body::BodyModel body(mshape::body::random_body_model({}), bo);
   std::printf(
       "# bench train: batch %d, %d samples, SMPL-size random body (6890 v, 207 pose blend "
-      "shapes), joints-only 2D loss, Adam 1e-4\n",
-      batch, samples);
+      "shapes), joints-only 2D loss, Adam 1e-4, heap: %s\n",
+      batch, samples, kept ? "freed memory kept (core/memory.h)" : "glibc default");
   std::printf("%-5s %-7s %10s %9s %9s %10s %9s %9s\n", "res", "threads", "samples/s", "ms/step",
               "forward", "body+loss", "backward", "optim");
   for (int res : split(resolutions)) {

@@ -4,6 +4,7 @@
 
 #include "core/error.h"
 #include "core/log.h"
+#include "core/memory.h"
 #include "core/threads.h"
 
 namespace mshape {
@@ -23,6 +24,7 @@ c10::Device apply_runtime(const RuntimeOptions& options) {
   options.check();
   set_log_level(options.log_level);
   set_num_threads(options.threads, options.blas_threads);
+  if (options.keep_freed_memory) keep_freed_memory();
   torch::manual_seed(static_cast<uint64_t>(options.seed));
   return resolve_device(options.device);
 }

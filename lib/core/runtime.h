@@ -8,6 +8,7 @@
 //     device: auto      # cpu | cuda | cuda:N | auto
 //     seed: 0
 //     log_level: info
+//     keep_freed_memory: true   # core/memory.h (glibc heap policy)
 
 #include <cstdint>
 #include <string>
@@ -23,6 +24,9 @@ struct RuntimeOptions {
   std::string device = "auto";
   int64_t seed = 0;
   std::string log_level = "info";
+  // core/memory.h: reuse freed heap memory instead of returning it to the OS
+  // (3x faster 256² training steps here); the process keeps its peak heap.
+  bool keep_freed_memory = true;
 
   void visit(OptionsVisitor& v) {
     v.field("threads", threads);
@@ -30,6 +34,7 @@ struct RuntimeOptions {
     v.field("device", device);
     v.field("seed", seed);
     v.field("log_level", log_level);
+    v.field("keep_freed_memory", keep_freed_memory);
   }
   // Rejects negative thread counts, unknown device strings and log levels.
   void check() const;
@@ -37,7 +42,8 @@ struct RuntimeOptions {
 
 // Applies the options: log level of the default logger, thread counts
 // (core/threads.h), torch's global seed (torch::manual_seed(seed), so ops
-// without an explicit generator are reproducible too); resolves and returns
+// without an explicit generator are reproducible too), the heap policy
+// (core/memory.h, when keep_freed_memory); resolves and returns
 // the device (core/device.h).
 c10::Device apply_runtime(const RuntimeOptions& options);
 

@@ -47,8 +47,8 @@ std::string checkpoint_name(int64_t step) {
 }
 
 // Hash of what determines the training trajectory: everything but the
-// length of the run, how often it reports, and the thread count (which
-// changes results only by the order of float sums).
+// length of the run, how often it reports, the thread count (which changes
+// results only by the order of float sums) and the heap policy.
 std::string trajectory_hash(const TrainOptions& options) {
   TrainOptions o = options;
   o.steps = 0;
@@ -56,6 +56,7 @@ std::string trajectory_hash(const TrainOptions& options) {
   o.keep_checkpoints = 0;
   o.runtime.log_level = "info";
   o.runtime.threads = o.runtime.blas_threads = 0;
+  o.runtime.keep_freed_memory = true;
   return io::config_hash(o);
 }
 

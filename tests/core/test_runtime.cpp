@@ -1,7 +1,10 @@
 #include <catch2/catch.hpp>
 
+#include <vector>
+
 #include "core/device.h"
 #include "core/error.h"
+#include "core/memory.h"
 #include "core/runtime.h"
 #include "core/threads.h"
 
@@ -49,4 +52,18 @@ TEST_CASE("RuntimeOptions check and apply") {
   o.log_level = "info";
   CHECK(mshape::apply_runtime(o) == c10::Device(c10::kCPU));
   CHECK(mshape::num_threads() == 1);
+}
+
+TEST_CASE("keep_freed_memory applies the heap policy on glibc and memory still works",
+          "[core]") {
+#if defined(__GLIBC__)
+  CHECK(mshape::keep_freed_memory());
+#endif
+  // Large blocks now come from the heap: allocate, touch, free and reuse.
+  for (int i = 0; i < 3; ++i) {
+    std::vector<float> big(size_t(16) << 20, float(i));
+    CHECK(big.back() == float(i));
+  }
+  mshape::RuntimeOptions o;
+  CHECK(o.keep_freed_memory);
 }
