@@ -72,7 +72,23 @@ ResNet18EncoderImpl::ResNet18EncoderImpl(const EncoderOptions& options) : option
 torch::Tensor ResNet18EncoderImpl::forward(const torch::Tensor& x) {
   TORCH_CHECK(x.dim() == 4 && x.size(1) == options_.in_channels, "encoder input must be [B,",
               options_.in_channels, ",H,W], got ", x.sizes());
-  auto h = stem_bn_(stem_conv_(x)).relu_();
+  // On CPU, LibTorch runs these convolutions through oneDNN, which reorders
+  // NCHW tensors to its blocked layout and back around every call; NHWC
+  // (channels-last) activations and weights avoid most of that: a training
+  // step at 128² was 1.6-1.8x faster here (docs/performance.md). The weights
+  // are converted once, here rather than at construction, because loading a
+  // checkpoint replaces them with the layout they were saved in.
+  torch::Tensor input = x;
+  if (x.is_cpu()) {
+    input = x.contiguous(at::MemoryFormat::ChannelsLast);
+    if (!stem_conv_->weight.is_contiguous(at::MemoryFormat::ChannelsLast)) {
+      torch::NoGradGuard no_grad;
+      for (auto& p : parameters()) {
+        if (p.dim() == 4) p.set_data(p.data().contiguous(at::MemoryFormat::ChannelsLast));
+      }
+    }
+  }
+  auto h = stem_bn_(stem_conv_(input)).relu_();
   h = torch::max_pool2d(h, 3, 2, 1);
   h = layer4_->forward(layer3_->forward(layer2_->forward(layer1_->forward(h))));
   return torch::adaptive_avg_pool2d(h, {1, 1}).flatten(1);
