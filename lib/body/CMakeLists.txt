@@ -2,6 +2,7 @@ mshape_library(body TORCH
   SOURCES
     model_data.cpp
     lbs.cpp
+    blend_gemm.cpp
     body_model.cpp
     random_model.cpp
     benchmark.cpp

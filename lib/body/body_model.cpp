@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <set>
 
+#include "body/blend_gemm.h"
 #include "body/lbs.h"
 #include "core/error.h"
 #include "geometry/rotation.h"
@@ -85,6 +86,7 @@ void BodyModelImpl::build(std::vector<at::Tensor> extra) {
   // Stored transposed, [3V,K] row-major: OpenBLAS runs [B,K]·[K,3V] about 1.6x
   // faster with this operand layout (measured here: 5.1 vs 8.1 ms at B = 32).
   blend_dirs_ = add_float("blend_dirs", blend.t().contiguous());
+  blend_packed_ = pack_blend_dirs(blend_dirs_);
   weights_ = add_float("weights", data_.weights);
   weight_sums_ = add_float("weight_sums", data_.weights.sum(1, /*keepdim=*/true));
   // J(β) = J_regressor·(v_template + S·β) = J_regressor·v_template + (J_regressor·S)·β.
@@ -154,6 +156,7 @@ void BodyModelImpl::to(torch::Device device, torch::Dtype dtype, bool non_blocki
     else
       item.value().set_data(item.value().to(device, non_blocking));
   }
+  blend_packed_ = pack_blend_dirs(blend_dirs_);  // undefined off CPU float32
 }
 void BodyModelImpl::to(torch::Dtype dtype, bool non_blocking) { to(device(), dtype, non_blocking); }
 void BodyModelImpl::to(torch::Device device, bool non_blocking) {
@@ -203,7 +206,8 @@ BodyOutput BodyModelImpl::forward(const at::Tensor& betas, const at::Tensor& bod
   check_inputs("BodyModel.forward", betas, body_pose, global_orient, transl);
   const int64_t b = betas.size(0), v = num_vertices();
   Posed p = pose_chain(betas, body_pose, global_orient);
-  auto v_posed = torch::addmm(v_template_.view({1, -1}), p.coeffs, blend_dirs_.t()).view({b, v, 3});
+  auto v_posed = blend_shapes(v_template_.view({-1}), p.coeffs, blend_dirs_, blend_packed_);
+  v_posed = v_posed.view({b, v, 3});
   BodyOutput out;
   out.vertices = skin_vertices(weights_, p.chain.rel_transforms, v_posed, options_.fused_kernels);
   out.joints = p.chain.posed_joints;

@@ -112,10 +112,12 @@ class BodyModelImpl : public torch::nn::Module {
   std::map<std::string, at::Tensor> master_;  // float64 CPU sources of floating buffers
 
   // Registered buffers (handles share storage with the registered tensors).
-  // blend_dirs_: [3V, NB(+207)] (transposed, see build()).
+  // blend_dirs_: [3V, NB(+207)] (transposed, see build()); blend_packed_: its
+  // copy for the AVX-512 kernel (body/blend_gemm.h; undefined where it cannot
+  // run), a plain member, not a buffer: it is not model state.
   at::Tensor v_template_, faces_, blend_dirs_, joint_template_, joint_blend_, weights_,
       weight_sums_;
-  at::Tensor parents_t_, coco_face_ids_, coco_body_ids_;
+  at::Tensor parents_t_, coco_face_ids_, coco_body_ids_, blend_packed_;
   at::Tensor sel_ids_, sel_template_, sel_blend_, sel_weights_, coco_sel_pos_;
   std::vector<at::Tensor> extra_, extra_sel_;
 };

@@ -252,7 +252,7 @@ inline void skin_fused_impl(const T* w, const T* a, const T* vp, int64_t nv, int
 }
 
 #if defined(__x86_64__) && defined(__GNUC__)
-#define MSHAPE_SIMD_CLONES __attribute__((target_clones("avx2", "default")))
+#define MSHAPE_SIMD_CLONES __attribute__((target_clones("avx512f", "avx2", "default")))
 #else
 #define MSHAPE_SIMD_CLONES
 #endif

@@ -6,6 +6,7 @@
 #include <string>
 
 #include "../geometry/gradcheck.h"
+#include "body/blend_gemm.h"
 #include "body/body_model.h"
 #include "body/lbs.h"
 #include "body/model_data.h"
@@ -540,4 +541,38 @@ TEST_CASE("loader errors name the file and the key", "[body]") {
   npz = model_arrays();
   npz["coco_face_vertex_ids"] = arr(torch::zeros({4}, torch::kInt64));
   expect(npz, {"'coco_face_vertex_ids'", "[5]"});
+}
+
+TEST_CASE("blend-shape kernel equals addmm: values, gradients, batch and column tails",
+          "[body]") {
+  torch::manual_seed(5);
+  for (int64_t n : {int64_t(48), int64_t(100), int64_t(20670)}) {
+    const int64_t k = 217;
+    auto dirs = torch::randn({n, k}) * 0.01;
+    auto tmpl = torch::randn({n});
+    auto packed = b::pack_blend_dirs(dirs);
+    if (!packed.defined()) {
+      WARN("no AVX-512F on this CPU: blend_shapes uses addmm only");
+    }
+    for (int64_t batch : {int64_t(1), int64_t(7), int64_t(8), int64_t(33)}) {
+      auto c = torch::randn({batch, k}).requires_grad_(true);
+      auto c_ref = c.detach().clone().requires_grad_(true);
+      auto out = b::blend_shapes(tmpl, c, dirs, packed);
+      auto ref = torch::addmm(tmpl.view({1, -1}), c_ref, dirs.t());
+      REQUIRE(out.sizes() == ref.sizes());
+      CHECK((out - ref).abs().max().item<double>() < 1e-5);
+      auto g = torch::randn({batch, n});
+      (out * g).sum().backward();
+      (ref * g).sum().backward();
+      CHECK((c.grad() - c_ref.grad()).abs().max().item<double>() < 1e-4);
+    }
+  }
+  // float64 and shape errors take the torch path / fail with the shapes named.
+  auto d64 = torch::randn({50, 12}, torch::kFloat64);
+  auto c64 = torch::randn({3, 12}, torch::kFloat64);
+  auto t64 = torch::zeros({50}, torch::kFloat64);
+  CHECK(!b::pack_blend_dirs(d64).defined());
+  CHECK(torch::allclose(b::blend_shapes(t64, c64, d64, {}), c64.mm(d64.t())));
+  CHECK_THROWS_WITH(b::blend_shapes(t64, torch::zeros({3, 11}, torch::kFloat64), d64, {}),
+                    Catch::Contains("blend_shapes"));
 }
