@@ -212,7 +212,8 @@ int64_t load_checkpoint(const std::string& path, model::DistributionNetwork& net
   for (int64_t i = 0; i < h.numel(); ++i) hash.push_back(static_cast<char>(h[i].item<int64_t>()));
   MSHAPE_CHECK(hash == expected_hash, path,
                ": checkpoint was trained with a different config (hash ", hash, " vs ",
-               expected_hash, "); only steps and logging cadence may change on --resume");
+               expected_hash,
+               "); only steps, logging cadence and thread counts may change on --resume");
   try {
     net->load(model_archive);
     opt.load(optim_archive);

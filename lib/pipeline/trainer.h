@@ -128,9 +128,10 @@ struct TrainResult {
 
 // Trains according to `options`, writing into `out_dir`. With `resume`, loads
 // out_dir/checkpoints/latest and continues from its step (the config hash
-// must match, except for `steps` and the logging cadence). Throws
-// mshape::Error on bad inputs, and on a non-finite loss (after logging the
-// step, the terms and the last good checkpoint, which is kept untouched).
+// must match, except for `steps`, the logging cadence, thread counts and the
+// heap policy). Throws mshape::Error on bad inputs, and on a non-finite loss
+// (after logging the step, the terms and the last good checkpoint, which is
+// kept untouched).
 TrainResult train(const TrainOptions& options, const std::string& out_dir, bool resume,
                   const DistributedOptions& dist = {});
 
