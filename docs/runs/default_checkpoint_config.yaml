@@ -1,12 +1,13 @@
 # Resolved configuration: every field, defaults included.
-# hash: 40145d24225f3cf9
+# hash: 04ac338fdb0a1a46
 runtime:
-  threads: 1
+  threads: 2
   blas_threads: 1
   device: "auto"
   seed: 0
   log_level: "info"
 body_model: "data/body_models/open_body_neutral.npz"
+init_weights: "/work/runs/cpu_lshape20/checkpoints/step_00016796.pt"
 network:
   encoder:
     in_channels: 18
@@ -26,9 +27,12 @@ optim:
   lr: 3e-04
   weight_decay: 0.0
   grad_clip: 0.0
+  schedule: "cosine"
+  final_lr_factor: 0.01
+  warmup_steps: 200
 synth:
   seed: 0
-  resolution: 64
+  resolution: 96
   supersample: 4
   num_betas: 10
   shape_var: 2.25
@@ -78,12 +82,12 @@ synth:
     visibility_min_pixels: 50.0
 batch_size: 32
 micro_batches: 1
-steps: 30000
+steps: 20000
 data_workers: 1
 prefetch: 4
 log_every: 20
 plot_every: 200
 checkpoint_every: 1000
 keep_checkpoints: 3
-val_every: 2500
+val_every: 2000
 val_samples: 512
