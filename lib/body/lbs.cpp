@@ -221,7 +221,7 @@ RigidTransforms chain_generic(const at::Tensor& rot, const at::Tensor& joints,
 // all bodies at once (an axpy over B·12 contiguous values per non-zero weight,
 // so sparse weights such as SMPL's ~4 per vertex cost ~4/24 of dense), then
 // applied at once. Unlike the GEMM route it never writes the [V,B,12] T to
-// memory. Compiled for AVX2 and baseline x86-64, chosen at load time.
+// memory. Compiled for AVX-512F, AVX2 and baseline x86-64, chosen at load time.
 
 template <class T>
 inline void skin_fused_impl(const T* w, const T* a, const T* vp, int64_t nv, int64_t nj,
