@@ -23,8 +23,9 @@ bool cpu_has_avx512f() {
   return has;
 }
 
-// One panel (columns n0 .. n0+width) for rows [b0, b0+rows): out = bias + A·P.
-// rows <= kRows; the compiler keeps acc in 3·rows zmm registers.
+// R rows of the batch against one panel: out[R, ≤48] = bias + a[R, K]·panel[K, 48]
+// (a with row stride K, out with row stride ldo, masked columns beyond the
+// matrix). R <= kRows, so the 3·R accumulators stay in zmm registers.
 template <int R>
 __attribute__((target("avx512f"))) inline void panel_block(const float* a, int64_t k,
                                                            const float* panel, const __m512 bias[3],
