@@ -13,6 +13,7 @@
 #include <string>
 #include <vector>
 
+#include "core/app.h"
 #include "core/cli.h"
 #include "core/error.h"
 #include "core/log.h"
@@ -48,7 +49,7 @@ int main(int argc, char** argv) {
                  args.usage().c_str());
     return 2;
   }
-  try {
+  return mshape::run_guarded([&] {
     mshape::init_logging({});
     mshape::demo::DemoConfig cfg;
     // Command-line shorthands go before --set, so --set wins.
@@ -71,11 +72,5 @@ int main(int argc, char** argv) {
       spdlog::error("no usable image: nothing written");
     }
     return mshape::demo::exit_code(res);
-  } catch (const c10::Error& e) {
-    spdlog::error("{}", e.what_without_backtrace());
-    return 1;
-  } catch (const std::exception& e) {
-    spdlog::error("{}", e.what());
-    return 1;
-  }
+  });
 }

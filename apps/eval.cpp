@@ -11,6 +11,7 @@
 #include <string>
 #include <vector>
 
+#include "core/app.h"
 #include "core/cli.h"
 #include "core/log.h"
 #include "io/config.h"
@@ -35,7 +36,7 @@ int main(int argc, char** argv) {
   args.repeated("set", &overrides, "override a config key, e.g. --set ssp3d.num_shuffles=5",
                 "KEY=VALUE");
   args.parse(argc, argv);
-  try {
+  return mshape::run_guarded([&] {
     mshape::init_logging({});
     // Command-line options are applied as overrides on top of the config file.
     if (!dataset.empty()) overrides.push_back("dataset=" + dataset);
@@ -48,11 +49,5 @@ int main(int argc, char** argv) {
     auto result = mshape::pipeline::run_evaluation(options, out_dir);
     std::printf("%s", result.markdown.c_str());
     return 0;
-  } catch (const c10::Error& e) {
-    spdlog::error("{}", e.what_without_backtrace());
-    return 1;
-  } catch (const std::exception& e) {
-    spdlog::error("{}", e.what());
-    return 1;
-  }
+  });
 }

@@ -8,6 +8,7 @@
 #include <exception>
 #include <string>
 
+#include "core/app.h"
 #include "core/cli.h"
 #include "core/device.h"
 #include "core/log.h"
@@ -22,7 +23,7 @@ int main(int argc, char** argv) {
   args.option("out", &out, "model file to write, e.g. data/checkpoints/default.pt", "F");
   args.flag("fp16", &fp16, "store weights as float16 (half the size; float32 again at load)");
   args.parse(argc, argv);
-  try {
+  return mshape::run_guarded([&] {
     mshape::init_logging({});
     if (checkpoint.empty() || out.empty()) {
       spdlog::error("export_model: --checkpoint and --out are required");
@@ -32,11 +33,5 @@ int main(int argc, char** argv) {
     if (m.info.source.empty()) m.info.source = m.path;
     mshape::pipeline::save_model_file(out, m.net, m.network, m.info, fp16);
     return 0;
-  } catch (const c10::Error& e) {
-    spdlog::error("{}", e.what_without_backtrace());
-    return 1;
-  } catch (const std::exception& e) {
-    spdlog::error("{}", e.what());
-    return 1;
-  }
+  });
 }

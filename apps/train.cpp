@@ -12,6 +12,7 @@
 #include <string>
 #include <vector>
 
+#include "core/app.h"
 #include "core/cli.h"
 #include "core/error.h"
 #include "core/log.h"
@@ -35,7 +36,7 @@ int main(int argc, char** argv) {
   args.option("master", &dist.master, "rank 0's rendezvous address", "HOST:PORT");
   args.option("dist-timeout", &dist.timeout_s, "seconds a silent rank is waited for", "S");
   args.parse(argc, argv);
-  try {
+  return mshape::run_guarded([&] {
     mshape::init_logging({});
     mshape::pipeline::TrainOptions options;
     mshape::io::load_config(options, config_path, overrides);
@@ -46,12 +47,5 @@ int main(int argc, char** argv) {
       spdlog::info("interrupted: resume with --resume --out {}", out_dir);
     }
     return 0;
-  } catch (const c10::Error& e) {
-    // Torch's own checks: one line, without the C++ backtrace.
-    spdlog::error("{}", e.what_without_backtrace());
-    return 1;
-  } catch (const std::exception& e) {
-    spdlog::error("{}", e.what());
-    return 1;
-  }
+  });
 }

@@ -4,5 +4,5 @@
 # torch_random.h include (light) torch headers.
 mshape_library(core TORCH
   SOURCES error.cpp fs.cpp log.cpp threads.cpp device.cpp progress.cpp random.cpp
-          torch_random.cpp runtime.cpp cli.cpp memory.cpp
+          torch_random.cpp runtime.cpp cli.cpp memory.cpp app.cpp
   DEPS spdlog::spdlog Threads::Threads ${CMAKE_DL_LIBS})
