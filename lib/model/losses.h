@@ -22,11 +22,19 @@ struct LossOptions {
   // 69 pose variances shrink, their 1/σ² terms dominate the shared encoder's
   // gradient and the 10 shape dimensions learn slowly; > 1 rebalances.
   double lambda_shape = 1.0;
+  // Weight of a vertex-space shape term (not in the paper; 0 = off): the
+  // PVE-T-SC, in millimetres, between the T-pose bodies of μβ and the true β
+  // (the validation metric itself). The NLL weighs every β unit alike, but
+  // after scale correction one unit of β1..β4 of the open body model moves
+  // the surface 5-6 mm and one of β5..β10 only 1.3-2.5 mm; this term spends
+  // the encoder's capacity where the metric is. Only μβ gets its gradient.
+  double lambda_vertex = 0.0;
   int num_samples = 8;  // B reparameterised samples for L_2D (successor: 8)
   void visit(OptionsVisitor& v) {
     v.field("lambda_glob", lambda_glob);
     v.field("lambda_2d", lambda_2d);
     v.field("lambda_shape", lambda_shape);
+    v.field("lambda_vertex", lambda_vertex);
     v.field("num_samples", num_samples);
   }
   void check() const;

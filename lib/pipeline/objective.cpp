@@ -2,6 +2,7 @@
 
 #include <torch/torch.h>
 
+#include "eval/metrics.h"
 #include "geometry/projection.h"
 #include "geometry/rotation.h"
 
@@ -51,6 +52,16 @@ LossTerms compute_objective(const model::Prediction& pred, const Targets& target
     t.total = t.total + options.lambda_2d * t.j2d;
   } else {
     t.j2d = torch::zeros({}, t.nll.options());
+  }
+  if (options.lambda_vertex > 0) {
+    // Not in the paper: the validation metric on the mean shape. T-pose only
+    // (no chain, no skinning), so it costs one [B,10]x[10,3V] product.
+    t.vert = 1000.0 * eval::error_sc(body.tpose(pred.shape_mean).vertices,
+                                     body.tpose(targets.betas).vertices)
+                          .mean();
+    t.total = t.total + options.lambda_vertex * t.vert;
+  } else {
+    t.vert = torch::zeros({}, t.nll.options());
   }
   return t;
 }

@@ -21,12 +21,14 @@ struct Targets {
   torch::Tensor visibility;     // [B,17] 1 visible, 0 not (ω)
 };
 
-// Scalar loss terms (batch means); `total` carries the gradient.
+// Scalar loss terms (batch means); `total` carries the gradient. `vert` is
+// the vertex-space shape term in mm (zero when loss.lambda_vertex is 0).
 struct LossTerms {
-  torch::Tensor total, nll, glob, j2d;
+  torch::Tensor total, nll, glob, j2d, vert;
 };
 
-// Computes the objective. `body` must be on the prediction's device/dtype and
+// Computes the objective, plus λ_vertex · PVE-T-SC(T-pose(μβ), T-pose(β)) in mm
+// when loss.lambda_vertex > 0 (model/losses.h). `body` must be on the prediction's device/dtype and
 // have COCO joints enabled. The 2D term uses `options.num_samples` samples
 // drawn from `generator` (undefined: the global generator). Predicted joints
 // are taken from the body frame to the camera frame with the renderer's

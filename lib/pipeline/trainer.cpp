@@ -413,8 +413,9 @@ TrainResult train(const TrainOptions& options, const std::string& out_dir, bool 
   std::unique_ptr<CsvLog> metrics, val_log;
   Curves curves;
   if (lead) {
-    metrics = std::make_unique<CsvLog>(
-        out_dir + "/metrics.csv", "step,loss,nll,glob,j2d,lr,samples_per_s,data_wait_ms", step);
+    metrics =
+        std::make_unique<CsvLog>(out_dir + "/metrics.csv",
+                                 "step,loss,nll,glob,j2d,lr,samples_per_s,data_wait_ms,vert", step);
     val_log = std::make_unique<CsvLog>(out_dir + "/val.csv",
                                        "step,pve_t_sc_mm,mpjpe_sc_mm,mean_shape_pve_t_sc_mm", step);
     // On resume, the curves continue from the rows kept in the CSV files.
@@ -495,8 +496,9 @@ TrainResult train(const TrainOptions& options, const std::string& out_dir, bool 
       for (auto& b : float_buffers) bn_start.push_back(b.detach().clone());
       for (auto& b : other_buffers) bn_start.push_back(b.detach().clone());
     }
-    // [total, nll, glob, 2D] summed over micro-batches, then the flags.
-    double terms_sum[4] = {0, 0, 0, 0};
+    // [total, nll, glob, 2D, vertex] summed over micro-batches.
+    constexpr int kTerms = 5;
+    double terms_sum[kTerms] = {0, 0, 0, 0, 0};
     bool finite = true;
     std::string bad_terms;
     bool exhausted = false;
@@ -518,15 +520,17 @@ TrainResult train(const TrainOptions& options, const std::string& out_dir, bool 
       auto pred = net->forward(batch.proxy.to(device));
       auto loss_gen = loss_generator(m, step);
       auto terms = compute_objective(pred, t, *body_dev, options.loss, loss_gen);
-      const double v[4] = {terms.total.item<double>(), terms.nll.item<double>(),
-                           terms.glob.item<double>(), terms.j2d.item<double>()};
+      const double v[kTerms] = {terms.total.item<double>(), terms.nll.item<double>(),
+                                terms.glob.item<double>(), terms.j2d.item<double>(),
+                                terms.vert.item<double>()};
       if (!std::isfinite(v[0])) {
         finite = false;
-        bad_terms = str_cat("total ", v[0], ", nll ", v[1], ", glob ", v[2], ", 2D ", v[3],
-                            world > 1 ? str_cat(", rank ", rank) : std::string());
+        bad_terms =
+            str_cat("total ", v[0], ", nll ", v[1], ", glob ", v[2], ", 2D ", v[3], ", vertex ",
+                    v[4], world > 1 ? str_cat(", rank ", rank) : std::string());
         break;
       }
-      for (int i = 0; i < 4; ++i) terms_sum[i] += v[i];
+      for (int i = 0; i < kTerms; ++i) terms_sum[i] += v[i];
       (micro > 1 ? terms.total / double(micro) : terms.total).backward();
       if (micro > 1) {
         torch::NoGradGuard no_grad;
@@ -554,16 +558,17 @@ TrainResult train(const TrainOptions& options, const std::string& out_dir, bool 
         if (!finite) p.mutable_grad().zero_();
         grads.push_back(p.mutable_grad());
       }
-      auto buf = torch::cat(
-          {flatten_to_buffer(grads), flatten_to_buffer(float_buffers),
-           torch::tensor({float(terms_sum[0]), float(terms_sum[1]), float(terms_sum[2]),
-                          float(terms_sum[3]), g_stop.load() ? 1.0f : 0.0f, finite ? 0.0f : 1.0f})
-               .to(device)});
+      auto buf =
+          torch::cat({flatten_to_buffer(grads), flatten_to_buffer(float_buffers),
+                      torch::tensor({float(terms_sum[0]), float(terms_sum[1]), float(terms_sum[2]),
+                                     float(terms_sum[3]), float(terms_sum[4]),
+                                     g_stop.load() ? 1.0f : 0.0f, finite ? 0.0f : 1.0f})
+                          .to(device)});
       group->all_reduce_sum(buf);
-      const int64_t ng = buf.numel() - 6;
+      const int64_t ng = buf.numel() - (kTerms + 2);
       auto tail = buf.slice(0, ng).cpu();
-      stop_all = tail[4].item<float>() > 0;
-      if (tail[5].item<float>() > 0 && finite) {
+      stop_all = tail[kTerms].item<float>() > 0;
+      if (tail[kTerms + 1].item<float>() > 0 && finite) {
         finite = false;
         bad_terms = "on another rank";
       }
@@ -573,7 +578,7 @@ TrainResult train(const TrainOptions& options, const std::string& out_dir, bool 
         std::vector<torch::Tensor> state = grads;
         state.insert(state.end(), float_buffers.begin(), float_buffers.end());
         unflatten_from_buffer(body_part, state);
-        for (int i = 0; i < 4; ++i) terms_sum[i] = tail[i].item<float>() / world;
+        for (int i = 0; i < kTerms; ++i) terms_sum[i] = tail[i].item<float>() / world;
       }
     } else {
       for (double& x : terms_sum) x /= micro;
@@ -603,7 +608,7 @@ TrainResult train(const TrainOptions& options, const std::string& out_dir, bool 
       const double total = terms_sum[0];
       metrics->row(str_cat(step, ",", total, ",", terms_sum[1], ",", terms_sum[2], ",",
                            terms_sum[3], ",", options.optim.lr_at(step - 1, options.steps), ",",
-                           sps, ",", 1000.0 * data_wait / window_steps));
+                           sps, ",", 1000.0 * data_wait / window_steps, ",", terms_sum[4]));
       curves.step.push_back(double(step));
       curves.total.push_back(total);
       curves.nll.push_back(terms_sum[1]);

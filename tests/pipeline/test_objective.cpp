@@ -3,6 +3,7 @@
 
 #include "body/body_model.h"
 #include "body/random_model.h"
+#include "eval/metrics.h"
 #include "geometry/rotation.h"
 #include "model/head.h"
 #include "pipeline/objective.h"
@@ -86,4 +87,48 @@ TEST_CASE("objective backpropagates into every predicted quantity", "[pipeline][
   // Deterministic given the generator.
   auto again = p::compute_objective(pred, t, *body, lo, at::detail::createCPUGenerator(5));
   CHECK(again.total.item<float>() == terms.total.item<float>());
+}
+
+TEST_CASE("vertex-space shape term is the PVE-T-SC of the mean shape", "[pipeline][objective]") {
+  torch::manual_seed(2);
+  auto body = small_body();
+  auto pred = prediction(4, -1.0);
+  p::Targets t;
+  t.pose = torch::zeros({4, 69});
+  t.betas = torch::randn({4, 10});
+  t.global_orient = torch::zeros({4, 3});
+  t.joints2d = torch::zeros({4, 17, 2});
+  t.visibility = torch::ones({4, 17});
+  m::LossOptions lo;
+  lo.lambda_2d = 0;
+  const auto off = p::compute_objective(pred, t, *body, lo);
+  CHECK(off.vert.item<float>() == 0.0f);
+
+  lo.lambda_vertex = 0.5;
+  pred.shape_mean.requires_grad_(true);
+  pred.shape_log_var.requires_grad_(true);
+  const auto on = p::compute_objective(pred, t, *body, lo);
+  // The term is the validation metric in mm, and enters the total with its weight.
+  const auto pve = 1000.0 * mshape::eval::error_sc(body->tpose(pred.shape_mean.detach()).vertices,
+                                                   body->tpose(t.betas).vertices)
+                                .mean();
+  CHECK(on.vert.item<float>() == Approx(pve.item<float>()).epsilon(1e-5));
+  CHECK(on.vert.item<float>() > 0);
+  CHECK(on.total.item<float>() ==
+        Approx(off.total.item<float>() + 0.5 * on.vert.item<float>()).epsilon(1e-5));
+  // The gradient of the term reaches μβ only (σβ is left to the NLL).
+  on.vert.backward();
+  CHECK(pred.shape_mean.grad().abs().sum().item<float>() > 0);
+  CHECK(!pred.shape_log_var.grad().defined());
+
+  // Zero at the true shape, with a finite gradient there.
+  auto exact = pred;
+  exact.shape_mean = t.betas.clone().requires_grad_(true);
+  const auto at_truth = p::compute_objective(exact, t, *body, lo);
+  CHECK(at_truth.vert.item<float>() < 1e-3f);
+  at_truth.vert.backward();
+  CHECK(torch::isfinite(exact.shape_mean.grad()).all().item<bool>());
+
+  lo.lambda_vertex = -1;
+  CHECK_THROWS(lo.check());
 }
