@@ -3,6 +3,7 @@ mshape_library(body TORCH
     model_data.cpp
     lbs.cpp
     blend_gemm.cpp
+    skin_kernel.cpp
     body_model.cpp
     random_model.cpp
     benchmark.cpp

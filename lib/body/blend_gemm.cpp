@@ -26,11 +26,15 @@ bool cpu_has_avx512f() {
 // R rows of the batch against one panel: out[R, ≤48] = bias + a[R, K]·panel[K, 48]
 // (a with row stride K, out with row stride ldo, masked columns beyond the
 // matrix). R <= kRows, so the 3·R accumulators stay in zmm registers.
+// Not inlined: inlined into the panel loop, GCC 12 kept the caller's bias
+// vectors live across it and spilled the panel's three vectors to the stack
+// on every k (47 instead of 75-90 GMAC/s at B = 32 on this machine).
 template <int R>
-__attribute__((target("avx512f"))) inline void panel_block(const float* a, int64_t k,
-                                                           const float* panel, const __m512 bias[3],
-                                                           const __mmask16 mask[3], float* out,
-                                                           int64_t ldo) {
+__attribute__((target("avx512f"), noinline)) void panel_block(const float* a, int64_t k,
+                                                              const float* panel,
+                                                              const __m512 bias[3],
+                                                              const __mmask16 mask[3], float* out,
+                                                              int64_t ldo) {
   __m512 acc[R][3];
   for (int i = 0; i < R; ++i)
     for (int j = 0; j < 3; ++j) acc[i][j] = bias[j];
@@ -46,8 +50,16 @@ __attribute__((target("avx512f"))) inline void panel_block(const float* a, int64
       acc[i][2] = _mm512_fmadd_ps(av, w2, acc[i][2]);
     }
   }
-  for (int i = 0; i < R; ++i)
+  for (int i = 0; i < R; ++i) {
+    // The next panel's part of this row (192 bytes on): every row of the
+    // batch is its own store stream, 32 at B = 32, more than the hardware
+    // prefetchers follow.
+    const float* next = out + i * ldo + kPanel;
+    for (int off = 0; off < 48; off += 16)
+      _mm_prefetch(reinterpret_cast<const char*>(next + off), _MM_HINT_T0);
+    _mm_prefetch(reinterpret_cast<const char*>(next + 47), _MM_HINT_T0);
     for (int j = 0; j < 3; ++j) _mm512_mask_storeu_ps(out + i * ldo + 16 * j, mask[j], acc[i][j]);
+  }
 }
 
 template <int R>

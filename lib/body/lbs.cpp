@@ -3,6 +3,7 @@
 #include <ATen/Parallel.h>
 #include <torch/torch.h>
 
+#include "body/skin_kernel.h"
 #include "geometry/rotation.h"
 
 namespace mshape::body {
@@ -221,7 +222,9 @@ RigidTransforms chain_generic(const at::Tensor& rot, const at::Tensor& joints,
 // all bodies at once (an axpy over B·12 contiguous values per non-zero weight,
 // so sparse weights such as SMPL's ~4 per vertex cost ~4/24 of dense), then
 // applied at once. Unlike the GEMM route it never writes the [V,B,12] T to
-// memory. Compiled for AVX-512F, AVX2 and baseline x86-64, chosen at load time.
+// memory. Compiled for AVX-512F, AVX2 and baseline x86-64, chosen at load time;
+// float32 on AVX-512F CPUs takes body/skin_kernel.h instead (16 vertices per
+// register block: ~4x this loop on dense weights).
 
 template <class T>
 inline void skin_fused_impl(const T* w, const T* a, const T* vp, int64_t nv, int64_t nj,
@@ -417,6 +420,11 @@ at::Tensor skin_vertices(const at::Tensor& weights, const at::Tensor& rel_transf
     auto ac = a.contiguous();
     auto vp = v_posed.contiguous();
     auto out = torch::empty({b, nv, 3}, vp.options());
+    if (vp.scalar_type() == at::kFloat && skin_avx512_available()) {
+      skin_avx512(w.data_ptr<float>(), ac.data_ptr<float>(), vp.data_ptr<float>(), nv, nj, b,
+                  out.data_ptr<float>());
+      return out;
+    }
     AT_DISPATCH_FLOATING_TYPES(vp.scalar_type(), "skin_fused", [&] {
       skin_fused(w.data_ptr<scalar_t>(), ac.data_ptr<scalar_t>(), vp.data_ptr<scalar_t>(), nv, nj,
                  b, out.data_ptr<scalar_t>());

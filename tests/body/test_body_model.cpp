@@ -11,6 +11,7 @@
 #include "body/lbs.h"
 #include "body/model_data.h"
 #include "body/random_model.h"
+#include "body/skin_kernel.h"
 #include "core/error.h"
 #include "geometry/rotation.h"
 #include "io/npy.h"
@@ -543,8 +544,7 @@ TEST_CASE("loader errors name the file and the key", "[body]") {
   expect(npz, {"'coco_face_vertex_ids'", "[5]"});
 }
 
-TEST_CASE("blend-shape kernel equals addmm: values, gradients, batch and column tails",
-          "[body]") {
+TEST_CASE("blend-shape kernel equals addmm: values, gradients, batch and column tails", "[body]") {
   torch::manual_seed(5);
   for (int64_t n : {int64_t(48), int64_t(100), int64_t(20670)}) {
     const int64_t k = 217;
@@ -575,4 +575,47 @@ TEST_CASE("blend-shape kernel equals addmm: values, gradients, batch and column 
   CHECK(torch::allclose(b::blend_shapes(t64, c64, d64, {}), c64.mm(d64.t())));
   CHECK_THROWS_WITH(b::blend_shapes(t64, torch::zeros({3, 11}, torch::kFloat64), d64, {}),
                     Catch::Contains("blend_shapes"));
+}
+
+TEST_CASE("AVX-512 skinning kernel equals float64 LBS: vertex and batch tails, sparse, NaN",
+          "[body]") {
+  if (!b::skin_avx512_available()) {
+    WARN("no AVX-512F on this CPU: skin_vertices uses the portable loop only");
+    return;
+  }
+  auto gen = at::detail::createCPUGenerator(11);
+  std::vector<int64_t> parents(b::kSmplParents, b::kSmplParents + 24);
+  torch::NoGradGuard ng;
+  for (int64_t nv : {int64_t(1), int64_t(15), int64_t(16), int64_t(17), int64_t(100)}) {
+    for (int64_t batch : {int64_t(1), int64_t(2), int64_t(7), int64_t(32)}) {
+      INFO("V " << nv << ", B " << batch);
+      auto rot = mshape::geometry::axis_angle_to_matrix(torch::randn({batch, 24, 3}, gen, kF64));
+      auto a =
+          b::rigid_transform(rot, torch::randn({batch, 24, 3}, gen, kF64), parents).rel_transforms;
+      auto w = torch::rand({nv, 24}, gen, kF64);
+      // Sparse like SMPL: most joints inactive, and joint 5 off on every vertex.
+      w = w * (w > 0.8).to(kF64);
+      w.select(1, 5).zero_();
+      auto vp = torch::randn({batch, nv, 3}, gen, kF64);
+      auto ref = b::skin_vertices(w, a, vp, false);
+      auto f = [](const torch::Tensor& x) { return x.to(torch::kFloat32).contiguous(); };
+      auto wf = f(w), af = f(a.reshape({batch, 24, 12}).transpose(0, 1)), vf = f(vp);
+      auto out = torch::full({batch, nv, 3}, 7.0f);
+      b::skin_avx512(wf.data_ptr<float>(), af.data_ptr<float>(), vf.data_ptr<float>(), nv, 24,
+                     batch, out.data_ptr<float>());
+      CHECK(max_abs(out.to(kF64) - ref) < 1e-4);
+      // The public entry point takes the kernel for float32 without gradients.
+      CHECK(max_abs(b::skin_vertices(wf, f(a), vf, true).to(kF64) - ref) < 1e-4);
+    }
+  }
+  // A NaN weight reaches only its own vertex.
+  auto a = b::rigid_transform(torch::eye(3).expand({2, 24, 3, 3}).contiguous(),
+                              torch::randn({2, 24, 3}), parents)
+               .rel_transforms;
+  auto w = torch::full({20, 24}, 1.0f / 24);
+  w[17][3] = std::numeric_limits<float>::quiet_NaN();
+  auto out = b::skin_vertices(w, a, torch::randn({2, 20, 3}), true);
+  CHECK(torch::isnan(out.select(1, 17)).all().item<bool>());
+  CHECK(torch::isfinite(out.narrow(1, 0, 17)).all().item<bool>());
+  CHECK(torch::isfinite(out.narrow(1, 18, 2)).all().item<bool>());
 }
