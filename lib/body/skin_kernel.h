@@ -4,7 +4,8 @@
 // with the blended transform T_v never written to memory. The kernel works on
 // 16 vertices at a time (one zmm per component of T, two bodies per pass:
 // 24 accumulators) and skips the joints whose weights are zero on all 16
-// vertices, so SMPL's ~4 joints per vertex cost about a fifth of the 24.
+// vertices, so sparse weights such as SMPL's (~4 joints per vertex) cost less
+// than dense ones, by how many joints 16 consecutive vertices share.
 // Torch-free header (raw pointers), used by lbs.cpp's skin_vertices().
 
 #include <cstdint>
