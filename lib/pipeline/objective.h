@@ -29,9 +29,10 @@ struct LossTerms {
 
 // Computes the objective, plus λ_vertex · PVE-T-SC(T-pose(μβ), T-pose(β)) in
 // mm when loss.lambda_vertex > 0 (model/losses.h). `body` must be on the
-// prediction's device/dtype and have COCO joints enabled. The 2D term uses `options.num_samples` samples
-// drawn from `generator` (undefined: the global generator). Predicted joints
-// are taken from the body frame to the camera frame with the renderer's
+// prediction's device/dtype and have COCO joints enabled. The 2D term uses
+// `options.num_samples` samples drawn from `generator` (undefined: the global
+// generator). Predicted joints are taken from the body frame to the camera
+// frame with the renderer's
 // R_cam_from_body = diag(1, −1, −1) (render/camera.h) before projection, so
 // they compare directly with image-space targets.
 LossTerms compute_objective(const model::Prediction& pred, const Targets& targets,
