@@ -5,6 +5,8 @@
 
 #include <algorithm>
 
+#include "body/cpu_features.h"
+
 #if defined(__x86_64__) && defined(__GNUC__)
 #include <immintrin.h>
 #define MSHAPE_HAVE_AVX512_KERNEL 1
@@ -18,11 +20,6 @@ constexpr int64_t kPanel = 48;  // columns per panel: three 16-float vectors
 constexpr int64_t kRows = 8;    // batch rows per register block: 8×3 accumulators
 
 #if MSHAPE_HAVE_AVX512_KERNEL
-bool cpu_has_avx512f() {
-  static const bool has = __builtin_cpu_supports("avx512f");
-  return has;
-}
-
 // R rows of the batch against one panel: out[R, ≤48] = bias + a[R, K]·panel[K, 48]
 // (a with row stride K, out with row stride ldo, masked columns beyond the
 // matrix). R <= kRows, so the 3·R accumulators stay in zmm registers.

@@ -6,6 +6,8 @@
 #include <algorithm>
 #include <vector>
 
+#include "body/cpu_features.h"
+
 #if defined(__x86_64__) && defined(__GNUC__)
 #include <immintrin.h>
 #define MSHAPE_HAVE_AVX512_KERNEL 1
@@ -15,10 +17,7 @@ namespace mshape::body {
 
 #if MSHAPE_HAVE_AVX512_KERNEL
 
-bool skin_avx512_available() {
-  static const bool has = __builtin_cpu_supports("avx512f");
-  return has;
-}
+bool skin_avx512_available() { return cpu_has_avx512f(); }
 
 namespace {
 
