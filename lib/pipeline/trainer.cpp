@@ -415,7 +415,7 @@ TrainResult train(const TrainOptions& options, const std::string& out_dir, bool 
   if (lead) {
     metrics =
         std::make_unique<CsvLog>(out_dir + "/metrics.csv",
-                                 "step,loss,nll,glob,j2d,lr,samples_per_s,data_wait_ms,vert", step);
+                                 "step,loss,nll,glob,j2d,vert,lr,samples_per_s,data_wait_ms", step);
     val_log = std::make_unique<CsvLog>(out_dir + "/val.csv",
                                        "step,pve_t_sc_mm,mpjpe_sc_mm,mean_shape_pve_t_sc_mm", step);
     // On resume, the curves continue from the rows kept in the CSV files.
@@ -607,8 +607,9 @@ TrainResult train(const TrainOptions& options, const std::string& out_dir, bool 
       const double sps = window_steps * samples_per_step / std::max(elapsed, 1e-9);
       const double total = terms_sum[0];
       metrics->row(str_cat(step, ",", total, ",", terms_sum[1], ",", terms_sum[2], ",",
-                           terms_sum[3], ",", options.optim.lr_at(step - 1, options.steps), ",",
-                           sps, ",", 1000.0 * data_wait / window_steps, ",", terms_sum[4]));
+                           terms_sum[3], ",", terms_sum[4], ",",
+                           options.optim.lr_at(step - 1, options.steps), ",", sps, ",",
+                           1000.0 * data_wait / window_steps));
       curves.step.push_back(double(step));
       curves.total.push_back(total);
       curves.nll.push_back(terms_sum[1]);
