@@ -7,11 +7,6 @@
 
 #include "body/cpu_features.h"
 
-#if defined(__x86_64__) && defined(__GNUC__)
-#include <immintrin.h>
-#define MSHAPE_HAVE_AVX512_KERNEL 1
-#endif
-
 namespace mshape::body {
 
 namespace {
