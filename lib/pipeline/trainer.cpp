@@ -520,9 +520,13 @@ TrainResult train(const TrainOptions& options, const std::string& out_dir, bool 
       auto pred = net->forward(batch.proxy.to(device));
       auto loss_gen = loss_generator(m, step);
       auto terms = compute_objective(pred, t, *body_dev, options.loss, loss_gen);
-      const double v[kTerms] = {terms.total.item<double>(), terms.nll.item<double>(),
-                                terms.glob.item<double>(), terms.j2d.item<double>(),
-                                terms.vert.item<double>()};
+      // One device-to-host copy for the five scalars (one sync on CUDA, not five).
+      const auto host = [&] {
+        torch::NoGradGuard no_grad;
+        return torch::stack({terms.total, terms.nll, terms.glob, terms.j2d, terms.vert})
+            .to(torch::kCPU, torch::kFloat64);
+      }();
+      const double* v = host.data_ptr<double>();
       if (!std::isfinite(v[0])) {
         finite = false;
         bad_terms =
