@@ -237,6 +237,7 @@ EvalResult evaluate_synthetic(Context& c) {
       "image,body,view,variant,pve_t_sc_mm,quadruplet_pc_pve_t_sc_mm,"
       "quadruplet_mean_pve_t_sc_mm,shape_std_mean,pose_std_mean\n";
   io::Json coverage_rows = io::Json::Array{};
+  io::Json component_rows = io::Json::Array{};
 
   for (int variant = 0; variant < 2; ++variant) {
     Distributions d;
@@ -335,6 +336,30 @@ EvalResult evaluate_synthetic(Context& c) {
                             curve.expected, curve.observed});
     }
 
+    // Per component of β (beyond the paper): which shape directions the proxies
+    // reveal. R² = 1 − MSE / variance of the true β over the set (0: no better
+    // than predicting the set's mean β, 1: exact).
+    {
+      const auto bt = beta_true.to(torch::kDouble);
+      const auto var_true = bt.var(0, /*unbiased=*/false);
+      const auto mse1 =
+          (d.shape_mean.to(torch::kDouble) - bt.repeat_interleave(kNumViews, 0)).pow(2).mean(0);
+      const auto mse4 = (pc_quad_mean.to(torch::kDouble) - bt).pow(2).mean(0);
+      const auto sig = d.shape_var.to(torch::kDouble).sqrt().mean(0);
+      for (int k = 0; k < NB; ++k) {
+        io::Json r;
+        r["variant"] = variant_key[variant];
+        r["component"] = int64_t(k + 1);
+        r["true_std"] = std::sqrt(var_true[k].item<double>());
+        r["rmse_single"] = std::sqrt(mse1[k].item<double>());
+        r["r2_single"] = 1.0 - mse1[k].item<double>() / var_true[k].item<double>();
+        r["mean_sigma_single"] = sig[k].item<double>();
+        r["rmse_pc_quadruplets"] = std::sqrt(mse4[k].item<double>());
+        r["r2_pc_quadruplets"] = 1.0 - mse4[k].item<double>() / var_true[k].item<double>();
+        component_rows.push_back(r);
+      }
+    }
+
     // Per-image CSV rows.
     const auto& qpc = err[variant]["quadruplets/pc"];
     const auto& qmean = err[variant]["quadruplets/mean"];
@@ -408,6 +433,22 @@ EvalResult evaluate_synthetic(Context& c) {
                       pct(r.at("within_2sigma").as_number()), r.at("mean_abs_gap").as_number());
   }
   md +=
+      "\n## Shape components (beyond the paper)\n\n"
+      "Per component of β: spread of the true values over the set, error of the single-image "
+      "mean and of the PC quadruplet mean, R² = 1 − MSE / variance (0: no better than the "
+      "set's mean β), and the mean predicted σ.\n\n"
+      "| Input | β | true σ | RMSE single | R² single | mean σ single | RMSE PC x4 | R² PC x4 "
+      "|\n|---|---|---|---|---|---|---|---|\n";
+  for (size_t i = 0; i < component_rows.size(); ++i) {
+    const io::Json& r = component_rows.at(i);
+    md +=
+        fmt::format("| {} | {} | {:.2f} | {:.2f} | {:.2f} | {:.2f} | {:.2f} | {:.2f} |\n",
+                    r.at("variant").as_string(), r.at("component").as_int(),
+                    r.at("true_std").as_number(), r.at("rmse_single").as_number(),
+                    r.at("r2_single").as_number(), r.at("mean_sigma_single").as_number(),
+                    r.at("rmse_pc_quadruplets").as_number(), r.at("r2_pc_quadruplets").as_number());
+  }
+  md +=
       "\nFiles: per_sample.csv (per image), groups.csv (per group), sorted_errors.png, "
       "reliability.png, config.yaml.\n";
 
@@ -441,6 +482,7 @@ EvalResult evaluate_synthetic(Context& c) {
   res.results["model"] = model_json(c);
   res.results["table1_pve_t_sc_mm"] = table;
   res.results["calibration"] = coverage_rows;
+  res.results["shape_components"] = component_rows;
   res.markdown = md;
   return res;
 }

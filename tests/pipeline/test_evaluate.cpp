@@ -134,6 +134,20 @@ TEST_CASE("eval synthetic: Table 1 and calibration on a generated tiny set",
     CHECK(c1 <= c2);
     CHECK(c2 <= 1);
   }
+  // Per-β components: every component for both variants, in order.
+  const auto& comp = r.results.at("shape_components");
+  REQUIRE(comp.size() == 20);
+  for (size_t i = 0; i < comp.size(); ++i) {
+    const auto& ci = comp.at(i);
+    CHECK(ci.at("variant").as_string() == (i < 10 ? "clean" : "corrupted"));
+    CHECK(ci.at("component").as_int() == int64_t(i % 10 + 1));
+    CHECK(ci.at("true_std").as_number() > 0);
+    CHECK(ci.at("rmse_single").as_number() >= 0);
+    CHECK(ci.at("mean_sigma_single").as_number() > 0);
+    CHECK(ci.at("r2_single").as_number() <= 1);
+    CHECK(ci.at("r2_pc_quadruplets").as_number() <= 1);
+  }
+  CHECK_THAT(r.markdown, Contains("## Shape components"));
   CHECK(count_lines(dir.sub("out/per_sample.csv")) == 1 + 2 * 12);
   CHECK_THAT(r.markdown, Contains("| Single-Input | Ours |"));
   // results.json on disk is what was returned.
