@@ -77,10 +77,14 @@ torch::Tensor ResNet18EncoderImpl::forward(const torch::Tensor& x) {
   // (channels-last) activations and weights avoid most of that: a training
   // step at 128² was 1.6-1.8x faster here (docs/performance.md). The weights
   // are converted once, here rather than at construction, because loading a
-  // checkpoint replaces them with the layout they were saved in.
+  // checkpoint replaces them with the layout they were saved in. The check and
+  // the conversion sit under a lock: two threads running their first forward
+  // at once must not both rewrite the parameters, nor one read a weight while
+  // the other swaps its storage.
   torch::Tensor input = x;
   if (x.is_cpu()) {
     input = x.contiguous(at::MemoryFormat::ChannelsLast);
+    std::lock_guard<std::mutex> lock(layout_mutex_);
     if (!stem_conv_->weight.is_contiguous(at::MemoryFormat::ChannelsLast)) {
       torch::NoGradGuard no_grad;
       for (auto& p : parameters()) {

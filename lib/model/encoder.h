@@ -4,6 +4,8 @@
 // + 17 COCO joint heatmaps, values in [0,1], no normalisation — REFERENCE.md);
 // output [B, 8*width] float32 features after global average pooling.
 
+#include <mutex>
+
 #include <torch/nn/module.h>
 #include <torch/nn/modules/batchnorm.h>
 #include <torch/nn/modules/container/sequential.h>
@@ -41,12 +43,15 @@ TORCH_MODULE(BasicBlock);
 class ResNet18EncoderImpl : public torch::nn::Module {
  public:
   explicit ResNet18EncoderImpl(const EncoderOptions& options = {});
-  // x: [B,in_channels,H,W] float32 -> [B, feature_dim] float32.
+  // x: [B,in_channels,H,W] float32 -> [B, feature_dim] float32. Safe to call
+  // from several threads at once (inference), as long as none of them loads
+  // or changes the parameters meanwhile.
   torch::Tensor forward(const torch::Tensor& x);
   const EncoderOptions& options() const { return options_; }
 
  private:
   EncoderOptions options_;
+  std::mutex layout_mutex_;  // guards the one-time channels-last conversion in forward()
   torch::nn::Conv2d stem_conv_{nullptr};
   torch::nn::BatchNorm2d stem_bn_{nullptr};
   torch::nn::Sequential layer1_{nullptr}, layer2_{nullptr}, layer3_{nullptr}, layer4_{nullptr};

@@ -1,3 +1,6 @@
+#include <thread>
+#include <vector>
+
 #include <torch/torch.h>
 #include <catch2/catch.hpp>
 
@@ -47,4 +50,26 @@ TEST_CASE("invalid network options are rejected", "[model][network]") {
   m::EncoderOptions e;
   e.width = 3;
   CHECK_THROWS_WITH(e.check(), Catch::Contains("encoder.width"));
+}
+
+TEST_CASE("first forward from two threads at once matches a serial forward", "[model][network]") {
+  // The encoder converts its weights to channels-last on the first CPU
+  // forward; two threads doing so together must neither race nor differ.
+  torch::manual_seed(0);
+  m::NetworkOptions opt;
+  opt.encoder.width = 16;
+  m::DistributionNetwork serial(opt);
+  torch::manual_seed(0);
+  m::DistributionNetwork shared(opt);  // the same initial weights as serial
+  serial->eval();
+  shared->eval();
+  torch::NoGradGuard no_grad;
+  const auto proxy = torch::rand({2, 18, 64, 64});
+  const auto expected = serial->forward(proxy).shape_mean;
+  torch::Tensor out[2];
+  std::vector<std::thread> threads;
+  for (int t = 0; t < 2; ++t)
+    threads.emplace_back([&, t] { out[t] = shared->forward(proxy).shape_mean; });
+  for (auto& th : threads) th.join();
+  for (int t = 0; t < 2; ++t) CHECK(torch::allclose(out[t], expected, 1e-5, 1e-6));
 }
