@@ -15,6 +15,7 @@ function(mshape_test module)
   endif()
   add_executable(tests_${module} ${srcs} $<TARGET_OBJECTS:mshape_test_main>)
   target_link_libraries(tests_${module} PRIVATE Catch2::Catch2 ${ARG_DEPS})
+  target_include_directories(tests_${module} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})  # common/
   target_compile_options(tests_${module} PRIVATE ${MSHAPE_WARNINGS})
   target_compile_definitions(tests_${module} PRIVATE
     MSHAPE_SOURCE_DIR="${PROJECT_SOURCE_DIR}"

@@ -12,13 +12,14 @@
 #include "body/model_data.h"
 #include "body/random_model.h"
 #include "body/skin_kernel.h"
+#include "common/test_support.h"
 #include "core/error.h"
 #include "geometry/rotation.h"
 #include "io/npy.h"
 
 namespace b = mshape::body;
 namespace fs = std::filesystem;
-using mshape::testing::gradcheck_error;
+using mshape::test::gradcheck_error;
 
 namespace {
 
@@ -57,21 +58,7 @@ b::BodyModelOptions no_coco(bool fused = true) {
   return o;
 }
 
-// A temporary folder removed at the end of the test.
-struct TempDir {
-  fs::path path;
-  TempDir() {
-    path = fs::temp_directory_path() /
-           ("mshape_body_test_" + std::to_string(::getpid()) + "_" + std::to_string(counter()++));
-    fs::create_directories(path);
-  }
-  ~TempDir() { fs::remove_all(path); }
-  std::string file(const std::string& name) const { return (path / name).string(); }
-  static int& counter() {
-    static int c = 0;
-    return c;
-  }
-};
+using mshape::test::TempDir;
 
 // The reference model's arrays, for writing modified copies.
 mshape::io::Npz model_arrays() {
@@ -373,29 +360,29 @@ TEST_CASE("loader: kintree root, 300-beta slicing, dtypes, optional keys, save r
     auto k = npz.at("kintree_table").tensor().clone();
     k[0][0] = -1;
     npz["kintree_table"] = arr(k.to(torch::kInt32));
-    mshape::io::save_npz(tmp.file("m.npz"), npz);
-    auto d = b::load_body_model(tmp.file("m.npz"));
+    mshape::io::save_npz(tmp.sub("m.npz"), npz);
+    auto d = b::load_body_model(tmp.sub("m.npz"));
     CHECK(d.parents.equal(base.parents));
   }
   SECTION("300 shape components sliced to num_betas") {
     auto npz = model_arrays();
     auto sd = torch::cat({npz.at("shapedirs").tensor(), torch::randn({600, 3, 290})}, 2);
     npz["shapedirs"] = arr(sd);
-    mshape::io::save_npz(tmp.file("m.npz"), npz);
-    auto d = b::load_body_model(tmp.file("m.npz"));
+    mshape::io::save_npz(tmp.sub("m.npz"), npz);
+    auto d = b::load_body_model(tmp.sub("m.npz"));
     CHECK(d.num_betas() == 10);
     CHECK(d.shapedirs.equal(base.shapedirs));
-    CHECK(b::load_body_model(tmp.file("m.npz"), 300).num_betas() == 300);
+    CHECK(b::load_body_model(tmp.sub("m.npz"), 300).num_betas() == 300);
     CHECK_THROWS_WITH(
-        b::load_body_model(tmp.file("m.npz"), 301),
+        b::load_body_model(tmp.sub("m.npz"), 301),
         Catch::Contains("m.npz") && Catch::Contains("'shapedirs'") && Catch::Contains("300"));
   }
   SECTION("float64 file gives the same model and the same outputs") {
     auto npz = model_arrays();
     for (const char* k : {"v_template", "shapedirs", "posedirs", "J_regressor", "weights"})
       npz[k] = arr(npz.at(k).tensor().to(torch::kFloat64));
-    mshape::io::save_npz(tmp.file("m64.npz"), npz, true);
-    auto d = b::load_body_model(tmp.file("m64.npz"));
+    mshape::io::save_npz(tmp.sub("m64.npz"), npz, true);
+    auto d = b::load_body_model(tmp.sub("m64.npz"));
     CHECK(d.v_template.equal(base.v_template));
     CHECK(d.posedirs.equal(base.posedirs));
   }
@@ -403,8 +390,8 @@ TEST_CASE("loader: kintree root, 300-beta slicing, dtypes, optional keys, save r
     auto npz = model_arrays();
     npz["part_labels"] = arr(torch::arange(600, torch::kInt64) % 24);
     npz["coco_face_vertex_ids"] = arr(torch::tensor({5, 4, 3, 2, 1}, torch::kInt32));
-    mshape::io::save_npz(tmp.file("m.npz"), npz);
-    auto d = b::load_body_model(tmp.file("m.npz"));
+    mshape::io::save_npz(tmp.sub("m.npz"), npz);
+    auto d = b::load_body_model(tmp.sub("m.npz"));
     REQUIRE(d.part_labels.defined());
     CHECK(d.part_labels[25].item<int64_t>() == 1);
     CHECK(b::resolve_part_labels(d).equal(d.part_labels));
@@ -427,11 +414,11 @@ TEST_CASE("loader: kintree root, 300-beta slicing, dtypes, optional keys, save r
     auto d = base;
     d.part_labels = torch::arange(600, torch::kInt64) % 24;
     d.coco_face_vertex_ids = torch::tensor({9, 8, 7, 6, 5}, torch::kInt64);
-    b::save_body_model(tmp.file("saved.npz"), d);
-    auto raw = mshape::io::load_npz(tmp.file("saved.npz"));
+    b::save_body_model(tmp.sub("saved.npz"), d);
+    auto raw = mshape::io::load_npz(tmp.sub("saved.npz"));
     CHECK(raw.at("kintree_table").tensor()[0][0].item<int64_t>() == int64_t{4294967295});
     CHECK(raw.at("shapedirs").shape == std::vector<int64_t>({600, 3, 10}));
-    auto e = b::load_body_model(tmp.file("saved.npz"));
+    auto e = b::load_body_model(tmp.sub("saved.npz"));
     for (auto [x, y] : {std::pair{&d.v_template, &e.v_template},
                         {&d.shapedirs, &e.shapedirs},
                         {&d.posedirs, &e.posedirs},
@@ -442,8 +429,8 @@ TEST_CASE("loader: kintree root, 300-beta slicing, dtypes, optional keys, save r
                         {&d.part_labels, &e.part_labels},
                         {&d.coco_face_vertex_ids, &e.coco_face_vertex_ids}})
       CHECK(x->equal(*y));
-    b::save_body_model(tmp.file("saved32.npz"), d, /*as_float32=*/true);
-    CHECK(mshape::io::load_npz(tmp.file("saved32.npz")).at("weights").dtype ==
+    b::save_body_model(tmp.sub("saved32.npz"), d, /*as_float32=*/true);
+    CHECK(mshape::io::load_npz(tmp.sub("saved32.npz")).at("weights").dtype ==
           mshape::io::DType::kFloat32);
     // The reloaded model gives the reference results.
     b::BodyModel model(e, b::BodyModelOptions{});
@@ -453,16 +440,16 @@ TEST_CASE("loader: kintree root, 300-beta slicing, dtypes, optional keys, save r
   }
   SECTION("extra regressor from .npy") {
     auto r = torch::rand({17, 600}, kF64);
-    mshape::io::save_npy(tmp.file("reg.npy"), arr(r));
-    mshape::io::save_npy(tmp.file("bad.npy"), arr(torch::rand({17, 599}, kF64)));
-    CHECK(b::load_joint_regressor(tmp.file("reg.npy"), 600).equal(r));
-    CHECK_THROWS_WITH(b::load_joint_regressor(tmp.file("bad.npy"), 600),
+    mshape::io::save_npy(tmp.sub("reg.npy"), arr(r));
+    mshape::io::save_npy(tmp.sub("bad.npy"), arr(torch::rand({17, 599}, kF64)));
+    CHECK(b::load_joint_regressor(tmp.sub("reg.npy"), 600).equal(r));
+    CHECK_THROWS_WITH(b::load_joint_regressor(tmp.sub("bad.npy"), 600),
                       Catch::Contains("bad.npy") && Catch::Contains("[J,V] with V=600") &&
                           Catch::Contains("[17,599]"));
     b::BodyModelOptions opt;
     opt.model_path = kReference;
     opt.coco_joints = false;
-    opt.extra_regressors = {tmp.file("reg.npy")};
+    opt.extra_regressors = {tmp.sub("reg.npy")};
     b::BodyModel model(opt);
     model->to(torch::kFloat64);
     auto out = model(ref.betas, ref.pose.narrow(1, 3, 69), ref.pose.narrow(1, 0, 3));
@@ -474,7 +461,7 @@ TEST_CASE("loader: kintree root, 300-beta slicing, dtypes, optional keys, save r
 TEST_CASE("loader errors name the file and the key", "[body]") {
   TempDir tmp;
   auto write = [&](mshape::io::Npz npz) {
-    const auto p = tmp.file("broken.npz");
+    const auto p = tmp.sub("broken.npz");
     mshape::io::save_npz(p, npz);
     return p;
   };

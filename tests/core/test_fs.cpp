@@ -5,30 +5,14 @@
 
 #include <unistd.h>
 
+#include "common/test_support.h"
 #include "core/error.h"
 #include "core/fs.h"
 
 namespace fs = std::filesystem;
 
 namespace {
-// A fresh temporary folder per test case, removed at the end.
-struct TempDir {
-  fs::path path;
-  TempDir() {
-    path = fs::temp_directory_path() /
-           ("mshape_fs_test_" + std::to_string(::getpid()) + "_" + std::to_string(counter()++));
-    fs::remove_all(path);
-    fs::create_directories(path);
-  }
-  ~TempDir() {
-    std::error_code ec;
-    fs::remove_all(path, ec);
-  }
-  static int& counter() {
-    static int c = 0;
-    return c;
-  }
-};
+using mshape::test::TempDir;
 }  // namespace
 
 TEST_CASE("write_file_atomic writes content, creates parents and leaves no temp file") {

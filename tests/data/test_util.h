@@ -1,29 +1,15 @@
 #pragma once
 // Shared helpers of the data tests: a temporary folder and a small body model.
 
-#include <stdlib.h>
-
 #include <filesystem>
 #include <string>
 
 #include "body/body_model.h"
+#include "common/test_support.h"
 #include "synth/figure_model.h"
 
-namespace mshape::data::test {
-
-struct TempDir {
-  std::string path;
-  TempDir() {
-    char tmpl[] = "/tmp/mshape_data_XXXXXX";
-    const char* p = ::mkdtemp(tmpl);
-    path = p ? p : "";
-  }
-  ~TempDir() {
-    std::error_code ec;
-    std::filesystem::remove_all(path, ec);
-  }
-  std::string sub(const std::string& name) const { return path + "/" + name; }
-};
+// Beside TempDir & co. of common/test_support.h, in the same namespace.
+namespace mshape::test {
 
 // 2000-vertex capsule figure (no model file needed), float32 CPU.
 inline body::BodyModel& test_model() {
@@ -40,4 +26,4 @@ inline void copy_tree(const std::string& from, const std::string& to) {
   std::filesystem::copy(from, to, std::filesystem::copy_options::recursive);
 }
 
-}  // namespace mshape::data::test
+}  // namespace mshape::test

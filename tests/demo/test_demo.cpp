@@ -18,6 +18,7 @@
 #include "body/body_model.h"
 #include "body/model_data.h"
 #include "body/open_model.h"
+#include "common/test_support.h"
 #include "core/fs.h"
 #include "data/proxy.h"
 #include "demo/demo.h"
@@ -116,41 +117,7 @@ std::map<std::string, const mshape::demo::SampleRender*> stems_of(
   return m;
 }
 
-// A minimal EXIF APP1 segment holding only the orientation tag (little-endian TIFF).
-std::vector<uchar> exif_orientation_segment(uint16_t orientation) {
-  const std::vector<uchar> tiff = {'I',
-                                   'I',
-                                   42,
-                                   0,
-                                   8,
-                                   0,
-                                   0,
-                                   0,  // header, IFD at 8
-                                   1,
-                                   0,  // one entry
-                                   0x12,
-                                   0x01,
-                                   3,
-                                   0,
-                                   1,
-                                   0,
-                                   0,
-                                   0,  // tag 0x0112 SHORT x1
-                                   uchar(orientation),
-                                   0,
-                                   0,
-                                   0,  // value
-                                   0,
-                                   0,
-                                   0,
-                                   0};  // no next IFD
-  std::vector<uchar> seg = {0xFF, 0xE1, 0, 0, 'E', 'x', 'i', 'f', 0, 0};
-  seg.insert(seg.end(), tiff.begin(), tiff.end());
-  const size_t len = seg.size() - 2;
-  seg[2] = uchar(len >> 8);
-  seg[3] = uchar(len & 0xFF);
-  return seg;
-}
+using mshape::test::exif_orientation_segment;
 
 int count_temp_files(const fs::path& dir) {
   int n = 0;

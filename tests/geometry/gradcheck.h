@@ -10,7 +10,7 @@
 #include <string>
 #include <vector>
 
-namespace mshape::testing {
+namespace mshape::test {
 
 // Returns the largest |analytic − numeric| / (atol + rtol·|numeric|) over all
 // inputs and `trials` random projections; <= 1 means the check passed.
@@ -46,4 +46,4 @@ inline double gradcheck_error(
   return worst;
 }
 
-}  // namespace mshape::testing
+}  // namespace mshape::test

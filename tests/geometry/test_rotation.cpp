@@ -8,7 +8,7 @@
 #include "gradcheck.h"
 
 namespace g = mshape::geometry;
-using mshape::testing::gradcheck_error;
+using mshape::test::gradcheck_error;
 
 namespace {
 

@@ -8,6 +8,7 @@
 
 #include <unistd.h>
 
+#include "common/test_support.h"
 #include "core/error.h"
 #include "core/fs.h"
 #include "core/options.h"
@@ -64,21 +65,10 @@ struct Root {
   void check() const { MSHAPE_CHECK(top != 13, "top must not be 13"); }
 };
 
-struct TempDir {
-  fs::path path;
-  TempDir() {
-    static int n = 0;
-    path = fs::temp_directory_path() /
-           ("mshape_config_test_" + std::to_string(::getpid()) + "_" + std::to_string(n++));
-    fs::remove_all(path);
-    fs::create_directories(path);
-  }
-  ~TempDir() {
-    std::error_code ec;
-    fs::remove_all(path, ec);
-  }
+struct TempDir : mshape::test::TempDir {
+  // Writes `text` to `name` inside the folder (subfolders made); its path.
   std::string write(const std::string& name, const std::string& text) const {
-    std::string p = (path / name).string();
+    std::string p = sub(name);
     mshape::write_file_atomic(p, text);
     return p;
   }

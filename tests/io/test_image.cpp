@@ -7,6 +7,7 @@
 #include <fstream>
 #include <opencv2/imgcodecs.hpp>
 
+#include "common/test_support.h"
 #include "core/error.h"
 #include "io/image.h"
 
@@ -32,49 +33,10 @@ std::vector<uchar> encode(const std::string& ext, const cv::Mat& bgr) {
 }
 
 std::string error_of(const std::function<void()>& f) {
-  try {
-    f();
-  } catch (const mshape::Error& e) {
-    return e.what();
-  }
-  return "";
+  return mshape::test::error_of<mshape::Error>(f);
 }
 
-// A minimal EXIF APP1 segment holding only the orientation tag (little-endian TIFF).
-std::vector<uchar> exif_orientation_segment(uint16_t orientation) {
-  std::vector<uchar> tiff = {'I',
-                             'I',
-                             42,
-                             0,
-                             8,
-                             0,
-                             0,
-                             0,  // header, IFD at 8
-                             1,
-                             0,  // one entry
-                             0x12,
-                             0x01,
-                             3,
-                             0,
-                             1,
-                             0,
-                             0,
-                             0,  // tag 0x0112 SHORT x1
-                             uchar(orientation),
-                             0,
-                             0,
-                             0,  // value
-                             0,
-                             0,
-                             0,
-                             0};  // no next IFD
-  std::vector<uchar> seg = {0xFF, 0xE1, 0, 0, 'E', 'x', 'i', 'f', 0, 0};
-  seg.insert(seg.end(), tiff.begin(), tiff.end());
-  const size_t len = seg.size() - 2;
-  seg[2] = uchar(len >> 8);
-  seg[3] = uchar(len);
-  return seg;
-}
+using mshape::test::exif_orientation_segment;
 
 }  // namespace
 

@@ -11,6 +11,7 @@
 #include <filesystem>
 #include <string>
 
+#include "common/test_support.h"
 #include "core/error.h"
 #include "io/npy.h"
 
@@ -46,12 +47,7 @@ Npz parse_z(const std::vector<uint8_t>& b, const std::string& name = "test.npz")
 }
 
 std::string error_of(const std::function<void()>& f) {
-  try {
-    f();
-  } catch (const mshape::Error& e) {
-    return e.what();
-  }
-  return "";
+  return mshape::test::error_of<mshape::Error>(f);
 }
 
 void le16(std::vector<uint8_t>& o, uint32_t v) {

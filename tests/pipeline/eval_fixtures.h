@@ -11,25 +11,14 @@
 
 #include "body/body_model.h"
 #include "body/model_data.h"
+#include "common/test_support.h"
 #include "model/head.h"
 #include "pipeline/model_file.h"
 #include "synth/figure_model.h"
 
 namespace mshape::pipeline::test {
 
-struct TempDir {
-  std::string path;
-  TempDir() {
-    char tmpl[] = "/tmp/mshape_eval_XXXXXX";
-    const char* p = ::mkdtemp(tmpl);
-    path = p ? p : "";
-  }
-  ~TempDir() {
-    std::error_code ec;
-    std::filesystem::remove_all(path, ec);
-  }
-  std::string sub(const std::string& name) const { return path + "/" + name; }
-};
+using mshape::test::TempDir;
 
 // One folder for the whole test executable (fixtures shared across cases).
 inline const TempDir& shared_dir() {

@@ -7,6 +7,7 @@
 #include <fstream>
 #include <sstream>
 
+#include "common/test_support.h"
 #include "core/error.h"
 #include "core/fs.h"
 #include "data/fixtures.h"
@@ -62,14 +63,7 @@ const mshape::data::Pw3dFixture& pw3d_fixture() {
   return fx;
 }
 
-std::string error_of(const std::function<void()>& fn) {
-  try {
-    fn();
-  } catch (const std::exception& e) {
-    return e.what();
-  }
-  return "";
-}
+using mshape::test::error_of;
 
 void check_outputs(const std::string& out, bool groups, bool reliability) {
   for (const char* f : {"results.md", "results.json", "per_sample.csv", "sorted_errors.png",

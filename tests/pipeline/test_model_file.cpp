@@ -4,6 +4,7 @@
 #include <filesystem>
 #include <fstream>
 
+#include "common/test_support.h"
 #include "core/error.h"
 #include "core/fs.h"
 #include "eval_fixtures.h"
@@ -27,14 +28,7 @@ torch::Tensor forward_all(mshape::model::DistributionNetwork& net, const torch::
       {pr.pose_mean, pr.pose_log_var, pr.shape_mean, pr.shape_log_var, pr.global_raw, pr.cam}, 1);
 }
 
-std::string error_of(const std::function<void()>& fn) {
-  try {
-    fn();
-  } catch (const std::exception& e) {
-    return e.what();
-  }
-  return "";
-}
+using mshape::test::error_of;
 
 // A 2-step training run (width 8, 32²) shared by the checkpoint tests.
 const std::string& train_run() {
