@@ -1,4 +1,5 @@
 // train --config FILE [--set key=value ...] [--resume] [--out DIR]
+//   --resume without --config continues with the run's own OUT/config.yaml.
 //       [--world-size N --rank R --master HOST:PORT]
 // Trains the distribution network on synthetic proxies (lib/pipeline/trainer.h).
 // Multi-process: start one process per rank with the same config and output
@@ -9,6 +10,7 @@
 
 #include <cstdio>
 #include <exception>
+#include <filesystem>
 #include <string>
 #include <vector>
 
@@ -28,7 +30,8 @@ int main(int argc, char** argv) {
   args.option("config", &config_path, "YAML config (configs/smoke.yaml, cpu.yaml, paper.yaml)",
               "FILE");
   args.repeated("set", &overrides, "override a config key, e.g. --set optim.lr=3e-4", "KEY=VALUE");
-  args.flag("resume", &resume, "continue from OUT/checkpoints/latest");
+  args.flag("resume", &resume,
+            "continue from OUT/checkpoints/latest (without --config: with OUT/config.yaml)");
   args.option("out", &out_dir, "output folder", "DIR");
   mshape::pipeline::DistributedOptions dist;
   args.option("world-size", &dist.world_size, "number of training processes (data parallel)", "N");
@@ -39,6 +42,13 @@ int main(int argc, char** argv) {
   return mshape::run_guarded([&] {
     mshape::init_logging({});
     mshape::pipeline::TrainOptions options;
+    if (resume && config_path.empty()) {
+      // The resolved config of the run itself: every key, so no base file is needed.
+      config_path = out_dir + "/config.yaml";
+      MSHAPE_CHECK(std::filesystem::exists(config_path), config_path,
+                   ": not found, so --resume has no config to continue with; pass the run's "
+                   "--config (and its --set overrides) or check --out");
+    }
     mshape::io::load_config(options, config_path, overrides);
     mshape::init_logging({options.runtime.log_level, ""});
     mshape::pipeline::install_stop_handlers();

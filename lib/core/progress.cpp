@@ -55,6 +55,11 @@ void ProgressBar::tick(int64_t n) {
   maybe_draw(false);
 }
 
+void ProgressBar::skip(int64_t n) {
+  skipped_.fetch_add(n, std::memory_order_relaxed);
+  count_.fetch_add(n, std::memory_order_relaxed);
+}
+
 void ProgressBar::set_postfix(const std::string& postfix) {
   std::lock_guard<std::mutex> lock(mutex_);
   postfix_ = postfix;
@@ -84,7 +89,8 @@ std::string ProgressBar::line_locked(int64_t count, double elapsed_s) const {
     std::snprintf(buf, sizeof(buf), " %lld", static_cast<long long>(count));
   }
   out += buf;
-  double rate = elapsed_s > 0 ? static_cast<double>(count) / elapsed_s : 0.0;
+  const int64_t timed = count - skipped_.load(std::memory_order_relaxed);
+  double rate = elapsed_s > 0 ? static_cast<double>(timed) / elapsed_s : 0.0;
   if (rate >= 100)
     std::snprintf(buf, sizeof(buf), " %.0f it/s", rate);
   else

@@ -38,6 +38,9 @@ class ProgressBar {
   ProgressBar& operator=(const ProgressBar&) = delete;
 
   void tick(int64_t n = 1);
+  // Counts n items done before this bar started (a resumed job): they show in
+  // the count and the percentage but not in the rate or the ETA.
+  void skip(int64_t n);
   void set_postfix(const std::string& postfix);
   // Prints the final line (terminal: completes the in-place line and moves to
   // the next; log mode: one info line). Idempotent.
@@ -61,6 +64,7 @@ class ProgressBar {
   bool terminal_ = false;
   Clock::time_point start_;
   std::atomic<int64_t> count_{0};
+  std::atomic<int64_t> skipped_{0};       // items counted by skip(), not timed
   std::atomic<int64_t> next_draw_ns_{0};  // since start_
   mutable std::mutex mutex_;              // guards postfix_, finished_, drawing
   std::string postfix_;

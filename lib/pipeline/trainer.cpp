@@ -323,10 +323,6 @@ TrainResult train(const TrainOptions& options, const std::string& out_dir, bool 
   const std::string ckpt_dir = out_dir + "/checkpoints";
   if (lead) make_dirs(ckpt_dir);
   add_log_file(lead ? out_dir + "/log.txt" : str_cat(out_dir, "/log_rank", rank, ".txt"));
-  if (lead) {
-    TrainOptions resolved = options;
-    io::write_resolved_config(out_dir, resolved);
-  }
   const std::string hash = trajectory_hash(options);
   const torch::Device device = apply_runtime(options.runtime);
   std::unique_ptr<ProcessGroup> group;
@@ -360,6 +356,12 @@ TrainResult train(const TrainOptions& options, const std::string& out_dir, bool 
     spdlog::info("resumed from {} at step {}", path, step);
   } else if (!options.init_weights.empty()) {
     init_from_weights(options, net);
+  }
+  // Written only now: a --resume refused for a changed config must leave the
+  // run's own config.yaml as it was.
+  if (lead) {
+    TrainOptions resolved = options;
+    io::write_resolved_config(out_dir, resolved);
   }
 
   // Every rank starts from rank 0's weights (and, on resume, checks that all
@@ -472,7 +474,7 @@ TrainResult train(const TrainOptions& options, const std::string& out_dir, bool 
   std::unique_ptr<ProgressBar> bar;
   if (lead) {
     bar = std::make_unique<ProgressBar>(options.steps, "train");
-    bar->tick(step);
+    bar->skip(step);  // a resumed run's rate and ETA count only this process's steps
   }
   const int64_t samples_per_step = int64_t(options.batch_size) * micro * world;
   auto window_start = Clock::now();

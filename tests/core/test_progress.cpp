@@ -121,6 +121,21 @@ TEST_CASE("progress bar in terminal mode renders the bar") {
   bar.finish();
 }
 
+TEST_CASE("progress bar of a resumed job times only its own items") {
+  mshape::ProgressOptions o;
+  o.mode = mshape::ProgressOptions::Mode::kLog;
+  o.log_interval_s = 1e9;
+  mshape::ProgressBar bar(1000, "resumed", o);
+  bar.skip(900);  // done by an earlier process
+  const std::string line = bar.line();
+  CHECK(line.find("900/1000") != std::string::npos);
+  // No item timed yet: rate 0 and no ETA, not 900 items over a few microseconds.
+  CHECK(line.find(" 0 it/s ETA --:--") != std::string::npos);
+  bar.tick(1);
+  CHECK(bar.count() == 901);
+  bar.finish();
+}
+
 TEST_CASE("format_duration") {
   CHECK(mshape::format_duration(0) == "00:00");
   CHECK(mshape::format_duration(75.4) == "01:15");

@@ -170,13 +170,14 @@ TEST_CASE("a run killed with SIGKILL loses only the steps since its last checkpo
   INFO("killed after step " << reached << ", last checkpoint at step " << saved);
   CHECK(reached - saved <= o.checkpoint_every);
 
-  // Resume to a fixed length and compare with an uninterrupted run.
+  // Resume to a fixed length and compare with an uninterrupted run. Without
+  // --config, as the app's interrupt message says: the run's own config.yaml.
   const int64_t total = saved + 4;
   auto o_total = o;
   o_total.steps = total;
-  const pid_t resumed = spawn_train(
-      {"--config", cfg, "--out", dir, "--resume", "--set", "steps=" + std::to_string(total)},
-      cfg_dir + "/stdout_resumed.txt");
+  const pid_t resumed =
+      spawn_train({"--out", dir, "--resume", "--set", "steps=" + std::to_string(total)},
+                  cfg_dir + "/stdout_resumed.txt");
   CHECK(wait_for(resumed, 180) == 0);
   const auto straight = temp_dir("killed_straight");
   p::train(o_total, straight, false);

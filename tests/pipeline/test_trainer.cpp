@@ -58,9 +58,12 @@ TEST_CASE("training writes its outputs and resumes bit for bit", "[pipeline][tra
 TEST_CASE("resume refuses a changed config", "[pipeline][trainer]") {
   const auto dir = temp_dir("changed");
   p::train(tiny(2), dir, false);
+  const std::string config_before = mshape::read_text_file(dir + "/config.yaml");
   auto o = tiny(4);
   o.optim.lr = 1e-3;
   CHECK_THROWS_WITH(p::train(o, dir, true), Catch::Contains("different config"));
+  // The refused config did not replace the run's own.
+  CHECK(mshape::read_text_file(dir + "/config.yaml") == config_before);
   CHECK_THROWS_WITH(p::train(tiny(4), temp_dir("empty"), true),
                     Catch::Contains("nothing to resume"));
 }
