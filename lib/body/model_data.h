@@ -17,9 +17,10 @@
 
 #include <ATen/core/Tensor.h>
 
+#include "body/smpl_tree.h"  // kNumJoints, kSmplParents
+
 namespace mshape::body {
 
-constexpr int64_t kNumJoints = 24;      // SMPL kinematic chain
 constexpr int64_t kNumPoseBlend = 207;  // 23 joints x 9 rotation entries
 constexpr int64_t kNumCocoJoints = 17;
 constexpr int64_t kSmplNumVertices = 6890;

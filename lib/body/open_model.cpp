@@ -21,8 +21,6 @@ const std::array<const char*, kOpenNumJoints> kOpenJointNames = {
     "spine2",     "left_ankle",  "right_ankle",  "spine3",      "left_foot",     "right_foot",
     "neck",       "left_collar", "right_collar", "head",        "left_shoulder", "right_shoulder",
     "left_elbow", "right_elbow", "left_wrist",   "right_wrist", "left_hand",     "right_hand"};
-const std::array<int, kOpenNumJoints> kOpenParents = {-1, 0, 0, 0,  1,  2,  3,  4,  5,  6,  7,  8,
-                                                      9,  9, 9, 12, 13, 14, 16, 17, 18, 19, 20, 21};
 
 void OpenBodyOptions::visit(OptionsVisitor& v) {
   v.field("seed", seed);
@@ -143,7 +141,7 @@ struct ShapeMap {
     auto& Jn = *out;
     Jn[0] = J[0];
     for (int c = 1; c < kOpenNumJoints; ++c) {
-      const int p = kOpenParents[c];
+      const int p = kSmplParents[c];
       const Vec3 off = J[c] - J[p];
       Jn[c] = Jn[p] + Vec3(off.x() * q[offset_param[c][0]], off.y() * q[offset_param[c][1]],
                            off.z() * q[offset_param[c][2]]);
@@ -436,7 +434,7 @@ OpenBodyModel build_open_body_model(const OpenBodyOptions& opt) {
   for (int v = 0; v < V; ++v) {
     const int p = owner[v];
     for (int j = 0; j < kOpenNumJoints; ++j) {
-      const bool near = j == p || kOpenParents[p] == j || kOpenParents[j] == p;
+      const bool near = j == p || kSmplParents[p] == j || kSmplParents[j] == p;
       if (!near || W(v, j) < 0.01) W(v, j) = 0;
     }
     W.row(v) /= W.row(v).sum();
@@ -494,7 +492,7 @@ OpenBodyModel build_open_body_model(const OpenBodyOptions& opt) {
     model.weights.row(v).maxCoeff(&model.part_labels[v]);
     const int q = model.part_labels[v];
     for (int j = 0; j < kOpenNumJoints; ++j)
-      if (!(j == q || kOpenParents[q] == j || kOpenParents[j] == q)) model.weights(v, j) = 0;
+      if (!(j == q || kSmplParents[q] == j || kSmplParents[j] == q)) model.weights(v, j) = 0;
     model.weights.row(v) /= model.weights.row(v).sum();
   }
   const Eigen::VectorXd vmean = origin + M * qmean;
@@ -531,7 +529,7 @@ OpenBodyModel build_open_body_model(const OpenBodyOptions& opt) {
   model.J_regressor = Eigen::MatrixXd::Zero(kOpenNumJoints, V);
   const Eigen::MatrixXd& Vm = model.v_template;
   for (int j = 0; j < kOpenNumJoints; ++j) {
-    const int par = kOpenParents[j];
+    const int par = kSmplParents[j];
     Vec3 n = par < 0 ? Vec3::UnitY() : smap.fr[par].d;
     if (j == 10 || j == 11) n = smap.fr[j].d;  // foot: across the foot, not the ankle bone
     double radius = 0.12;
@@ -546,8 +544,8 @@ OpenBodyModel build_open_body_model(const OpenBodyOptions& opt) {
         // Parts one tree step from the joint or from its parent (own part,
         // parent, children, siblings, grandparent): the ring closes around
         // the joint without reaching distant limbs.
-        const bool part_ok = p == j || p == par || kOpenParents[p] == j ||
-                             (par >= 0 && (kOpenParents[p] == par || p == kOpenParents[par]));
+        const bool part_ok = p == j || p == par || kSmplParents[p] == j ||
+                             (par >= 0 && (kSmplParents[p] == par || p == kSmplParents[par]));
         if (!part_ok) continue;
         const Vec3 r = row3(Vm, v) - Jm[j];
         if (std::abs(r.dot(n)) < slab && r.norm() < radius) ring.push_back(v);

@@ -27,6 +27,7 @@
 #include <string>
 
 #include "body/mesh_ops.h"
+#include "body/smpl_tree.h"
 #include "core/options.h"
 #include "io/npy.h"
 
@@ -37,10 +38,9 @@ namespace mshape::body {
 // switches to any SMPL-format npz.
 constexpr const char* kDefaultBodyModelPath = "data/body_models/open_body_neutral.npz";
 
-constexpr int kOpenNumJoints = 24;
-// SMPL joint names and parents (parent of the root is -1), SMPL order.
+constexpr int kOpenNumJoints = int(kNumJoints);
+// SMPL joint names, SMPL order (parents: kSmplParents, body/smpl_tree.h).
 extern const std::array<const char*, kOpenNumJoints> kOpenJointNames;
-extern const std::array<int, kOpenNumJoints> kOpenParents;
 
 struct OpenBodyOptions {
   int64_t seed = 0;                      // population sampling seed
@@ -60,7 +60,7 @@ struct OpenBodyModel {
   Eigen::MatrixXd J_regressor;  // [24,V], rows convex
   Eigen::MatrixXd weights;      // [V,24], rows convex
   Eigen::MatrixXi faces;        // [F,3], outward (counter-clockwise seen from outside)
-  std::array<int, kOpenNumJoints> parents = kOpenParents;
+  std::array<int, kOpenNumJoints> parents = kSmplParents;
   Eigen::VectorXi part_labels;                // [V] in 0..23 (argmax of weights)
   std::array<int, 5> coco_face_vertex_ids{};  // nose, l-eye, r-eye, l-ear, r-ear
   Eigen::VectorXd explained_variance_ratio;   // [B], of the population's total variance

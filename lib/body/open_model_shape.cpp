@@ -9,14 +9,14 @@
 #include <utility>
 #include <vector>
 
+#include "body/smpl_tree.h"
+
 namespace mshape::body::open_detail {
 
 namespace {
 using Vec3 = Eigen::Vector3d;
 using Vec4 = Eigen::Vector4d;
 Vec3 mirror(const Vec3& p) { return Vec3(-p.x(), p.y(), p.z()); }
-constexpr std::array<int, kJoints> kParents = {-1, 0, 0, 0,  1,  2,  3,  4,  5,  6,  7,  8,
-                                               9,  9, 9, 12, 13, 14, 16, 17, 18, 19, 20, 21};
 }  // namespace
 
 // ---------------------------------------------------------------------------
@@ -79,7 +79,7 @@ Vec3 bone_end(const Skeleton& s, int j) {
   }
   // Single-child joints: the child.
   for (int c = 0; c < kJoints; ++c)
-    if (kParents[c] == j) return J[c];
+    if (kSmplParents[c] == j) return J[c];
   assert(false);
   return J[j];
 }

@@ -6,9 +6,6 @@
 
 namespace mshape::body {
 
-const int64_t kSmplParents[kNumJoints] = {-1, 0, 0, 0,  1,  2,  3,  4,  5,  6,  7,  8,
-                                          9,  9, 9, 12, 13, 14, 16, 17, 18, 19, 20, 21};
-
 BodyModelData random_body_model(const RandomBodyModelOptions& o) {
   MSHAPE_CHECK(o.num_vertices >= 3 && o.num_faces >= 0 && o.num_betas > 0,
                "random_body_model: invalid sizes V=", o.num_vertices, " F=", o.num_faces,
@@ -26,7 +23,7 @@ BodyModelData random_body_model(const RandomBodyModelOptions& o) {
   d.weights = w / w.sum(1, true);
   auto jr = torch::randn({kNumJoints, v}, gen, f64).abs();
   d.J_regressor = jr / jr.sum(1, true);
-  d.parents = torch::tensor(std::vector<int64_t>(kSmplParents, kSmplParents + kNumJoints));
+  d.parents = torch::tensor(std::vector<int64_t>(kSmplParents.begin(), kSmplParents.end()));
   d.faces = torch::randint(0, v, {o.num_faces, 3}, gen, torch::kInt64);
   return d;
 }

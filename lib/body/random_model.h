@@ -20,9 +20,6 @@ struct RandomBodyModelOptions {
   uint64_t seed = 0;
 };
 
-// SMPL's kinematic tree (parents of joints 0..23).
-extern const int64_t kSmplParents[kNumJoints];
-
 BodyModelData random_body_model(const RandomBodyModelOptions& options = {});
 
 }  // namespace mshape::body

@@ -207,8 +207,8 @@ body::BodyModelData make_figure_model(const FigureModelOptions& o) {
   m.v_template = torch::from_blob(verts.data(), {V, 3}, f64).clone();
   const int64_t F = int64_t(faces.size() / 3);
   m.faces = torch::from_blob(faces.data(), {F, 3}, torch::kInt64).clone();
-  m.parents = torch::tensor(
-      std::vector<int64_t>(body::kSmplParents, body::kSmplParents + body::kNumJoints));
+  m.parents =
+      torch::tensor(std::vector<int64_t>(body::kSmplParents.begin(), body::kSmplParents.end()));
 
   // Skinning: the segment's bone, blended with its parent over the first 25 %
   // of the segment so that bends do not tear the surface.
@@ -216,7 +216,7 @@ body::BodyModelData make_figure_model(const FigureModelOptions& o) {
   at::Tensor labels = torch::zeros({V}, torch::kInt64);
   auto W = weights.accessor<double, 2>();
   auto Lb = labels.accessor<int64_t, 1>();
-  const int64_t* parents = body::kSmplParents;
+  const auto& parents = body::kSmplParents;
   for (int64_t v = 0; v < V; ++v) {
     const Segment& g = kSegments[seg_of[v]];
     const int bone = g.bone;

@@ -173,7 +173,7 @@ TEST_CASE("BodyModel passes finite-difference gradient checks", "[body]") {
 
 TEST_CASE("fused CPU kernels equal the plain torch ops, values and gradients", "[body]") {
   auto gen = at::detail::createCPUGenerator(5);
-  std::vector<int64_t> parents(b::kSmplParents, b::kSmplParents + 24);
+  std::vector<int64_t> parents(b::kSmplParents.begin(), b::kSmplParents.end());
   auto rot = torch::randn({5, 24, 3}, gen, kF64);
   auto joints = torch::randn({5, 24, 3}, gen, kF64);
   auto weights = torch::rand({30, 24}, gen, kF64);
@@ -571,7 +571,7 @@ TEST_CASE("AVX-512 skinning kernel equals float64 LBS: vertex and batch tails, s
     return;
   }
   auto gen = at::detail::createCPUGenerator(11);
-  std::vector<int64_t> parents(b::kSmplParents, b::kSmplParents + 24);
+  std::vector<int64_t> parents(b::kSmplParents.begin(), b::kSmplParents.end());
   torch::NoGradGuard ng;
   for (int64_t nv : {int64_t(1), int64_t(15), int64_t(16), int64_t(17), int64_t(100)}) {
     for (int64_t batch : {int64_t(1), int64_t(2), int64_t(7), int64_t(32)}) {
