@@ -54,7 +54,7 @@ int main(int argc, char** argv) {
   cli.option("log-level", &level, "trace, debug, info, warn, error", "LEVEL");
   cli.parse(argc, argv);
   try {
-    mshape::init_logging({level});
+    mshape::init_logging({level, ""});
     PreviewConfig cfg;
     mshape::io::load_config(cfg, config, sets);
     if (!body_model.empty()) cfg.body_model = body_model;
