@@ -347,15 +347,20 @@ EvalResult evaluate_synthetic(Context& c) {
       const auto mse4 = (pc_quad_mean.to(torch::kDouble) - bt).pow(2).mean(0);
       const auto sig = d.shape_var.to(torch::kDouble).sqrt().mean(0);
       for (int k = 0; k < NB; ++k) {
+        // One body (or identical ones) has no spread: R² is undefined, written as null.
+        const double vt = var_true[k].item<double>();
+        const auto r2 = [&](const torch::Tensor& mse) {
+          return num_or_null(vt > 0 ? 1.0 - mse[k].item<double>() / vt : NAN);
+        };
         io::Json r;
         r["variant"] = variant_key[variant];
         r["component"] = int64_t(k + 1);
-        r["true_std"] = std::sqrt(var_true[k].item<double>());
+        r["true_std"] = std::sqrt(vt);
         r["rmse_single"] = std::sqrt(mse1[k].item<double>());
-        r["r2_single"] = 1.0 - mse1[k].item<double>() / var_true[k].item<double>();
+        r["r2_single"] = r2(mse1);
         r["mean_sigma_single"] = sig[k].item<double>();
         r["rmse_pc_quadruplets"] = std::sqrt(mse4[k].item<double>());
-        r["r2_pc_quadruplets"] = 1.0 - mse4[k].item<double>() / var_true[k].item<double>();
+        r["r2_pc_quadruplets"] = r2(mse4);
         component_rows.push_back(r);
       }
     }
@@ -439,14 +444,15 @@ EvalResult evaluate_synthetic(Context& c) {
       "set's mean β), and the mean predicted σ.\n\n"
       "| Input | β | true σ | RMSE single | R² single | mean σ single | RMSE PC x4 | R² PC x4 "
       "|\n|---|---|---|---|---|---|---|---|\n";
+  const auto f2 = [](const io::Json& x) {
+    return x.is_null() ? std::string("–") : fmt::format("{:.2f}", x.as_number());
+  };
   for (size_t i = 0; i < component_rows.size(); ++i) {
     const io::Json& r = component_rows.at(i);
-    md +=
-        fmt::format("| {} | {} | {:.2f} | {:.2f} | {:.2f} | {:.2f} | {:.2f} | {:.2f} |\n",
-                    r.at("variant").as_string(), r.at("component").as_int(),
-                    r.at("true_std").as_number(), r.at("rmse_single").as_number(),
-                    r.at("r2_single").as_number(), r.at("mean_sigma_single").as_number(),
-                    r.at("rmse_pc_quadruplets").as_number(), r.at("r2_pc_quadruplets").as_number());
+    md += fmt::format("| {} | {} | {} | {} | {} | {} | {} | {} |\n", r.at("variant").as_string(),
+                      r.at("component").as_int(), f2(r.at("true_std")), f2(r.at("rmse_single")),
+                      f2(r.at("r2_single")), f2(r.at("mean_sigma_single")),
+                      f2(r.at("rmse_pc_quadruplets")), f2(r.at("r2_pc_quadruplets")));
   }
   md +=
       "\nFiles: per_sample.csv (per image), groups.csv (per group), sorted_errors.png, "

@@ -150,6 +150,14 @@ TEST_CASE("eval synthetic: Table 1 and calibration on a generated tiny set",
   // Reusing the set: same figures (the set and the model are deterministic).
   const auto r2 = p::run_evaluation(o, dir.sub("out2"));
   CHECK(r2.results.at("table1_pve_t_sc_mm") == table);
+
+  // One body has no spread of β: R² is null (– in the markdown), not inf or NaN.
+  auto o1 = o;
+  o1.max_samples = 1;
+  const auto r1 = p::run_evaluation(o1, dir.sub("out1"));
+  CHECK(r1.results.at("shape_components").at(0).at("r2_single").is_null());
+  CHECK(r1.results.at("shape_components").at(0).at("rmse_single").as_number() >= 0);
+  CHECK_THAT(r1.markdown, Contains("| clean | 1 | 0.00 |"));
 }
 
 TEST_CASE("eval ssp3d: groups of N = 1..5, PC and Mean, on the rendered fixture",
