@@ -1,6 +1,6 @@
 // train --config FILE [--set key=value ...] [--resume] [--out DIR]
-//   --resume without --config continues with the run's own OUT/config.yaml.
 //       [--world-size N --rank R --master HOST:PORT]
+// --resume without --config continues with the run's own OUT/config.yaml.
 // Trains the distribution network on synthetic proxies (lib/pipeline/trainer.h).
 // Multi-process: start one process per rank with the same config and output
 // folder (scripts/train_multiproc.sh does it on one machine).
