@@ -12,6 +12,7 @@
 #include "body/model_data.h"
 #include "core/error.h"
 #include "core/fs.h"
+#include "io/config.h"
 #include "model/head.h"
 #include "pipeline/trainer.h"
 #include "synth/figure_model.h"
@@ -159,4 +160,42 @@ TEST_CASE("init_weights: a run starts from another run's weights, at another res
   w.init_weights = "/nonexistent/run";
   CHECK_THROWS_WITH(p::train(w, temp_dir("init_missing"), false),
                     Catch::Contains("/nonexistent/run"));
+}
+
+TEST_CASE("committed configs load and configs/smoke.yaml trains then resumes with validation",
+          "[pipeline][trainer]") {
+  const std::string root = MSHAPE_SOURCE_DIR;
+  int n = 0;
+  for (const auto& e : fs::directory_iterator(root + "/configs")) {
+    if (e.path().extension() != ".yaml") continue;
+    INFO(e.path().string());
+    p::TrainOptions o;
+    CHECK_NOTHROW(mshape::io::load_config(o, e.path().string()));
+    CHECK_NOTHROW(o.check());
+    ++n;
+  }
+  CHECK(n >= 3);
+
+  // The CI end-to-end run on the open body model that scripts/setup.sh builds.
+  const std::string body = root + "/data/body_models/open_body_neutral.npz";
+  INFO("missing " << body << ": run scripts/setup.sh (build_body_model) first");
+  REQUIRE(fs::exists(body));
+  p::TrainOptions o;
+  mshape::io::load_config(o, root + "/configs/smoke.yaml", {"body_model=" + body});
+  const auto dir = temp_dir("smoke");
+  const auto first = p::train(o, dir, false);
+  CHECK(first.last_step == o.steps);
+  CHECK(first.final_pve_t_sc_mm > 0);  // validation ran
+  CHECK(first.mean_shape_pve_t_sc_mm > 0);
+  // Resumed as `train --resume --out DIR --set steps=N` does: from the run's own config.yaml.
+  const int64_t total = o.steps + 3;
+  p::TrainOptions resumed;
+  mshape::io::load_config(resumed, dir + "/config.yaml", {"steps=" + std::to_string(total)});
+  CHECK(p::train(resumed, dir, true).last_step == total);
+  CHECK(csv_rows(dir + "/metrics.csv").size() == size_t(total));
+  const auto val = csv_rows(dir + "/val.csv");
+  CHECK(val.size() == size_t(total / o.val_every));
+  CHECK(mshape::read_text_file(dir + "/checkpoints/latest") ==
+        "step_" + std::string(8 - std::to_string(total).size(), '0') + std::to_string(total) +
+            ".pt\n");
 }
