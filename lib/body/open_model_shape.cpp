@@ -9,8 +9,6 @@
 #include <utility>
 #include <vector>
 
-#include "body/smpl_tree.h"
-
 namespace mshape::body::open_detail {
 
 namespace {

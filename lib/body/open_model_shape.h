@@ -8,9 +8,11 @@
 #include <array>
 #include <memory>
 
+#include "body/smpl_tree.h"
+
 namespace mshape::body::open_detail {
 
-constexpr int kJoints = 24;
+constexpr int kJoints = int(kNumJoints);
 // Sole height of the template (SMPL's neutral template spans y in [-1.15, 0.55]).
 constexpr double kSoleY = -1.15;
 

@@ -195,7 +195,7 @@ TEST_CASE("committed configs load and configs/smoke.yaml trains then resumes wit
   CHECK(csv_rows(dir + "/metrics.csv").size() == size_t(total));
   const auto val = csv_rows(dir + "/val.csv");
   CHECK(val.size() == size_t(total / o.val_every));
-  CHECK(mshape::read_text_file(dir + "/checkpoints/latest") ==
-        "step_" + std::string(8 - std::to_string(total).size(), '0') + std::to_string(total) +
-            ".pt\n");
+  char latest[32];
+  std::snprintf(latest, sizeof latest, "step_%08lld.pt\n", static_cast<long long>(total));
+  CHECK(mshape::read_text_file(dir + "/checkpoints/latest") == latest);
 }
