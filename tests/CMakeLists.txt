@@ -18,8 +18,7 @@ function(mshape_test module)
   target_include_directories(tests_${module} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})  # common/
   target_compile_options(tests_${module} PRIVATE ${MSHAPE_WARNINGS})
   target_compile_definitions(tests_${module} PRIVATE
-    MSHAPE_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
-    MSHAPE_SHARED_DIR="${PROJECT_SOURCE_DIR}/../shared")
+    MSHAPE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
   if(ARG_TORCH)
     mshape_use_pch(tests_${module})
   endif()

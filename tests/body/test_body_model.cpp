@@ -23,7 +23,9 @@ using mshape::test::gradcheck_error;
 
 namespace {
 
-const std::string kReference = std::string(MSHAPE_SHARED_DIR) + "/reference/smpl_lbs_vectors.npz";
+// Computed by smplx's lbs() (tests/fixtures/smpl_lbs/README.md says how).
+const std::string kReference =
+    std::string(MSHAPE_SOURCE_DIR) + "/tests/fixtures/smpl_lbs/smpl_lbs_vectors.npz";
 const auto kF64 = torch::TensorOptions().dtype(torch::kFloat64);
 
 double max_abs(const torch::Tensor& t) { return t.abs().max().item<double>(); }

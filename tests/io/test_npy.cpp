@@ -493,11 +493,9 @@ TEST_CASE("writer rejects inconsistent arrays", "[io][errors]") {
 }
 
 TEST_CASE("reference SMPL-format file loads with the expected keys", "[io][reference]") {
-  const std::string path = std::string(MSHAPE_SHARED_DIR) + "/reference/smpl_lbs_vectors.npz";
-  if (!std::filesystem::exists(path)) {
-    WARN("reference file missing: " << path);
-    return;
-  }
+  const std::string path =
+      std::string(MSHAPE_SOURCE_DIR) + "/tests/fixtures/smpl_lbs/smpl_lbs_vectors.npz";
+  REQUIRE(std::filesystem::exists(path));
   Npz z = io::load_npz(path);
   struct Expect {
     const char* key;
