@@ -3,3 +3,8 @@ mshape_library(pipeline TORCH
           model_file.cpp predictor.cpp synthetic_set.cpp evaluate.cpp
   DEPS mshape::core mshape::io mshape::geometry mshape::body mshape::synth mshape::model mshape::eval
        mshape::data mshape::render)
+# Multi-process training needs c10d's Gloo (cmake/torch_features.cmake).
+include(${PROJECT_SOURCE_DIR}/cmake/torch_features.cmake)
+if(MSHAPE_HAVE_GLOO)
+  set_source_files_properties(distributed.cpp PROPERTIES COMPILE_DEFINITIONS MSHAPE_HAVE_GLOO=1)
+endif()

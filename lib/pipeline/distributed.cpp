@@ -2,8 +2,10 @@
 
 #include <spdlog/spdlog.h>
 #include <torch/torch.h>
+#if MSHAPE_HAVE_GLOO
 #include <torch/csrc/distributed/c10d/ProcessGroupGloo.hpp>
 #include <torch/csrc/distributed/c10d/TCPStore.hpp>
+#endif
 
 #include <chrono>
 #include <cstdlib>
@@ -30,7 +32,7 @@ HostPort parse_master(const std::string& master) {
   return {master.substr(0, colon), static_cast<uint16_t>(port)};
 }
 
-bool is_loopback(const std::string& host) {
+[[maybe_unused]] bool is_loopback(const std::string& host) {
   return host == "localhost" || host.rfind("127.", 0) == 0 || host == "::1";
 }
 }  // namespace
@@ -42,6 +44,9 @@ void DistributedOptions::check() const {
   MSHAPE_CHECK(timeout_s >= 1, "distributed timeout must be >= 1 s, got ", timeout_s);
   if (enabled()) parse_master(master);
 }
+
+#if MSHAPE_HAVE_GLOO
+bool distributed_available() { return true; }
 
 struct ProcessGroup::Impl {
   c10::intrusive_ptr<c10d::Store> store;
@@ -125,6 +130,28 @@ void ProcessGroup::broadcast(at::Tensor& t, int root) {
   impl_->run(
       t, [&](std::vector<at::Tensor>& v) { return impl_->group->broadcast(v, o); }, "broadcast");
 }
+
+#else   // !MSHAPE_HAVE_GLOO
+bool distributed_available() { return false; }
+
+struct ProcessGroup::Impl {
+  int rank = 0, world = 1;
+};
+
+ProcessGroup::ProcessGroup(const DistributedOptions& options) : impl_(std::make_unique<Impl>()) {
+  options.check();
+  fail("--world-size ", options.world_size,
+       ": this build has no multi-process training (its LibTorch comes without usable c10d Gloo "
+       "headers, cmake/torch_features.cmake); train with one process, or micro_batches for the "
+       "same trajectory");
+}
+ProcessGroup::~ProcessGroup() = default;
+int ProcessGroup::rank() const { return impl_->rank; }
+int ProcessGroup::world_size() const { return impl_->world; }
+void ProcessGroup::all_reduce_sum(at::Tensor&) {}
+void ProcessGroup::all_reduce_max(at::Tensor&) {}
+void ProcessGroup::broadcast(at::Tensor&, int) {}
+#endif  // MSHAPE_HAVE_GLOO
 
 at::Tensor flatten_to_buffer(const std::vector<at::Tensor>& tensors) {
   std::vector<at::Tensor> flat;

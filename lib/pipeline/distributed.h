@@ -17,6 +17,11 @@
 
 namespace mshape::pipeline {
 
+// Whether this build has c10d's Gloo backend (cmake/torch_features.cmake:
+// Debian's LibTorch yes; PyTorch's pip LibTorch ships no gloo headers). Without
+// it ProcessGroup's constructor throws and only single-process training runs.
+bool distributed_available();
+
 // Set per process on the command line (the rank differs), so not part of the
 // YAML config.
 struct DistributedOptions {
