@@ -60,6 +60,7 @@ int bench_body_main(const std::vector<std::string>& args) {
   cli.option("model", &o.model_path, "SMPL-format npz (default: random SMPL-size model)", "PATH");
   cli.option("batches", &batches, "comma-separated batch sizes", "LIST");
   cli.option("dtype", &o.dtype, "float32 or float64", "DTYPE");
+  cli.option("device", &o.device, "cpu, cuda, cuda:N or auto", "DEVICE");
   cli.option("min-time", &o.min_time_s, "timed seconds per configuration", "S");
   cli.option("repeats", &o.repeats, "samples per configuration (median reported)");
   cli.option("only", &only, "measure only 'full' or 'joints'", "MODE");
@@ -88,8 +89,9 @@ int bench_body_main(const std::vector<std::string>& args) {
               load_average().c_str(), kept ? "kept" : "glibc-default");
   std::fflush(stdout);
   mshape::body::run_body_benchmark(o, [](const mshape::body::BodyBenchResult& x) {
-    std::printf("body pass=%s mode=%s batch=%d threads=%d bodies_per_s=%.1f ms_per_call=%.3f\n",
-                x.pass.c_str(), x.mode.c_str(), x.batch, x.threads, x.bodies_per_s, x.ms_per_call);
+    std::printf("body pass=%s mode=%s batch=%d threads=%d bodies_per_s=%.1f ms_per_call=%.3f%s\n",
+                x.pass.c_str(), x.mode.c_str(), x.batch, x.threads, x.bodies_per_s, x.ms_per_call,
+                x.device == "cpu" ? "" : (" device=" + x.device).c_str());
     std::fflush(stdout);
   });
   std::printf("# loadavg after: \"%s\"\n", load_average().c_str());

@@ -1,6 +1,7 @@
 #include "body/benchmark.h"
 
 #include <spdlog/spdlog.h>
+#include <torch/cuda.h>
 #include <torch/torch.h>
 
 #include <algorithm>
@@ -9,6 +10,7 @@
 
 #include "body/body_model.h"
 #include "body/random_model.h"
+#include "core/device.h"
 #include "core/error.h"
 #include "core/threads.h"
 
@@ -69,7 +71,12 @@ std::vector<BodyBenchResult> run_body_benchmark(
   mo.coco_joints = options.coco_joints;
   BodyModel model(data, mo);
   const auto dtype = options.dtype == "float64" ? torch::kFloat64 : torch::kFloat32;
-  model->to(dtype);
+  const c10::Device device = resolve_device(options.device);
+  model->to(device, dtype);
+  // Device work is asynchronous: a timed call ends when the device is done.
+  const auto sync = [&] {
+    if (device.is_cuda()) torch::cuda::synchronize();
+  };
   spdlog::info("bench body: {} (V={}, F={}, betas={}, pose blend shapes {}), {}", data.source,
                data.num_vertices(), data.num_faces(), model->num_betas(),
                model->has_pose_blendshapes() ? "on" : "off", options.dtype);
@@ -80,7 +87,7 @@ std::vector<BodyBenchResult> run_body_benchmark(
     if (hardware_threads() > 1) threads.push_back(hardware_threads());
   }
   std::vector<BodyBenchResult> results;
-  auto opts = torch::TensorOptions().dtype(dtype);
+  auto opts = torch::TensorOptions().dtype(dtype).device(device);
   for (int nt : threads) {
     // Torch intra-op and OpenBLAS pools both get nt threads, so "1 thread"
     // really is one core.
@@ -98,7 +105,7 @@ std::vector<BodyBenchResult> run_body_benchmark(
           return full ? model(b, p, o) : model->forward_joints(b, p, o);
         };
         auto add = [&](const char* pass, double t) {
-          BodyBenchResult r{pass, mode, batch, nt, batch / t, t * 1e3};
+          BodyBenchResult r{pass, mode, batch, nt, batch / t, t * 1e3, device.str()};
           results.push_back(r);
           if (report) report(r);
         };
@@ -106,6 +113,7 @@ std::vector<BodyBenchResult> run_body_benchmark(
                            [&] {
                              torch::NoGradGuard ng;
                              auto out = run(betas, body_pose, orient);
+                             sync();
                            },
                            options.min_time_s, options.repeats));
         if (!options.backward) continue;
@@ -120,6 +128,7 @@ std::vector<BodyBenchResult> run_body_benchmark(
                                       if (!full && out.coco_joints.defined())
                                         loss = loss + out.coco_joints.sum();
                                       loss.backward();
+                                      sync();
                                     },
                                     options.min_time_s, options.repeats));
       }

@@ -22,6 +22,7 @@ struct BodyBenchOptions {
   bool joints_only = true;        // measure forward_joints()
   bool backward = true;           // also measure forward+backward
   bool coco_joints = true;        // COCO-17 output (needs face ids or V = 6890)
+  std::string device = "cpu";     // core/device.h; on CUDA each call ends with a synchronize
 
   void visit(OptionsVisitor& v) {
     v.field("model_path", model_path);
@@ -34,6 +35,7 @@ struct BodyBenchOptions {
     v.field("joints_only", joints_only);
     v.field("backward", backward);
     v.field("coco_joints", coco_joints);
+    v.field("device", device);
   }
   void check() const;
 };
@@ -45,6 +47,7 @@ struct BodyBenchResult {
   int threads = 0;
   double bodies_per_s = 0;  // batch / median time per call
   double ms_per_call = 0;   // median
+  std::string device = "cpu";
 };
 
 // Runs every configuration, calling `report` after each (for streaming

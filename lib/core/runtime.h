@@ -9,6 +9,7 @@
 //     seed: 0
 //     log_level: info
 //     keep_freed_memory: true   # core/memory.h (glibc heap policy)
+//     autocast: off     # off | bf16 (encoder mixed precision, model/autocast.h)
 
 #include <cstdint>
 #include <string>
@@ -27,6 +28,10 @@ struct RuntimeOptions {
   // core/memory.h: reuse freed heap memory instead of returning it to the OS
   // (3x faster 256² training steps here); the process keeps its peak heap.
   bool keep_freed_memory = true;
+  // Mixed precision: "off" (float32 throughout) or "bf16" (the encoder under
+  // bf16 autocast, model/autocast.h; head, body layer and losses float32).
+  // Read by the trainer; a GPU option (on this CPU build bf16 is slower).
+  std::string autocast = "off";
 
   void visit(OptionsVisitor& v) {
     v.field("threads", threads);
@@ -35,6 +40,7 @@ struct RuntimeOptions {
     v.field("seed", seed);
     v.field("log_level", log_level);
     v.field("keep_freed_memory", keep_freed_memory);
+    v.field("autocast", autocast);
   }
   // Rejects negative thread counts, unknown device strings and log levels.
   void check() const;

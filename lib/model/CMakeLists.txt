@@ -1,3 +1,3 @@
 mshape_library(model TORCH
-  SOURCES encoder.cpp head.cpp losses.cpp combine.cpp
+  SOURCES encoder.cpp head.cpp losses.cpp combine.cpp autocast.cpp
   DEPS mshape::core mshape::geometry)

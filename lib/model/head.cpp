@@ -4,6 +4,7 @@
 
 #include "core/error.h"
 #include "geometry/rotation.h"
+#include "model/autocast.h"
 
 namespace mshape::model {
 
@@ -70,8 +71,18 @@ DistributionNetworkImpl::DistributionNetworkImpl(const NetworkOptions& options)
   head_ = register_module("head", DistributionHead(options_.encoder.feature_dim(), options_.head));
 }
 
+void DistributionNetworkImpl::set_autocast(const std::string& mode) {
+  autocast_ = parse_autocast(mode);
+}
+
 Prediction DistributionNetworkImpl::forward(const torch::Tensor& proxy) {
-  return head_->forward(encoder_->forward(proxy));
+  if (!autocast_) return head_->forward(encoder_->forward(proxy));
+  torch::Tensor features;
+  {
+    AutocastScope scope(proxy.device().type(), torch::kBFloat16);
+    features = encoder_->forward(proxy);
+  }
+  return head_->forward(features.to(torch::kFloat32));
 }
 
 }  // namespace mshape::model

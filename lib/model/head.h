@@ -81,9 +81,16 @@ class DistributionNetworkImpl : public torch::nn::Module {
   explicit DistributionNetworkImpl(const NetworkOptions& options = {});
   Prediction forward(const torch::Tensor& proxy);
   const NetworkOptions& options() const { return options_; }
+  // Mixed precision (runtime.autocast, model/autocast.h): with "bf16" the
+  // encoder runs under bf16 autocast on the input's device type and its
+  // features are cast back to float32, so the head, the body layer and the
+  // losses stay float32. "off" (default): everything float32.
+  void set_autocast(const std::string& mode);
+  bool autocast() const { return autocast_; }
 
  private:
   NetworkOptions options_;
+  bool autocast_ = false;
   ResNet18Encoder encoder_{nullptr};
   DistributionHead head_{nullptr};
 };

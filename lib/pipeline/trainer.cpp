@@ -339,6 +339,7 @@ TrainResult train(const TrainOptions& options, const std::string& out_dir, bool 
   model::DistributionNetwork net(options.network);
   net->to(device);
   net->train();
+  net->set_autocast(options.runtime.autocast);
   torch::optim::Adam opt(
       net->parameters(),
       torch::optim::AdamOptions(options.optim.lr).weight_decay(options.optim.weight_decay));
@@ -401,6 +402,7 @@ TrainResult train(const TrainOptions& options, const std::string& out_dir, bool 
     po.batch_size = options.batch_size;
     po.num_workers = options.data_workers;
     po.prefetch = options.prefetch;
+    po.pin_memory = device.is_cuda();  // page-locked batches: asynchronous uploads
     po.first_batch = step;
     po.num_batches = std::max<int64_t>(0, options.steps - step);
     producers.push_back(std::make_unique<synth::SynthProducer>(gen, po));
@@ -517,9 +519,11 @@ TrainResult train(const TrainOptions& options, const std::string& out_dir, bool 
         break;
       }
       data_wait += since(t0);
-      Targets t{batch.pose.to(device), batch.betas.to(device), batch.global_orient.to(device),
-                batch.joints2d.to(device), batch.visibility.to(device)};
-      auto pred = net->forward(batch.proxy.to(device));
+      const bool async = device.is_cuda();  // the producer pinned the batch
+      Targets t{batch.pose.to(device, async), batch.betas.to(device, async),
+                batch.global_orient.to(device, async), batch.joints2d.to(device, async),
+                batch.visibility.to(device, async)};
+      auto pred = net->forward(batch.proxy.to(device, async));
       auto loss_gen = loss_generator(m, step);
       auto terms = compute_objective(pred, t, *body_dev, options.loss, loss_gen);
       // One device-to-host copy for the five scalars (one sync on CUDA, not five).

@@ -442,6 +442,7 @@ void ProducerOptions::visit(OptionsVisitor& v) {
   v.field("prefetch", prefetch);
   v.field("first_batch", first_batch);
   v.field("num_batches", num_batches);
+  v.field("pin_memory", pin_memory);
 }
 
 void ProducerOptions::check() const {
@@ -487,6 +488,11 @@ void SynthProducer::worker() {
     try {
       const int64_t index = (opt_.first_batch + b) * opt_.batch_size;
       SynthBatch batch = gen_->generate(index, opt_.batch_size, 1);
+      if (opt_.pin_memory) {
+        for (at::Tensor* t : {&batch.proxy, &batch.pose, &batch.betas, &batch.global_orient,
+                              &batch.joints2d, &batch.visibility, &batch.cam_t, &batch.camera})
+          if (t->defined()) *t = t->pin_memory();
+      }
       {
         std::lock_guard<std::mutex> lock(mu_);
         ready_.emplace(b, std::move(batch));

@@ -165,6 +165,9 @@ struct ProducerOptions {
   int prefetch = 4;          // batches made ahead of the consumer (bounded queue)
   int64_t first_batch = 0;   // batch b holds samples [b*B, (b+1)*B)
   int64_t num_batches = -1;  // < 0: endless
+  // Workers copy each batch's tensors into page-locked host memory (needs a
+  // CUDA build and device), so the consumer's uploads can be asynchronous.
+  bool pin_memory = false;
   void visit(OptionsVisitor& v);
   void check() const;
 };
