@@ -408,13 +408,51 @@ void PoseSampler::sample(Rng& rng, float* pose72) const {
   sample_family(sample_family_id(rng), rng, pose72);
 }
 
+void flip_global_orient_frame(const double aa[3], double out[3]) {
+  const double angle = std::sqrt(aa[0] * aa[0] + aa[1] * aa[1] + aa[2] * aa[2]);
+  // Quaternion of R(aa); sin(a/2)/a -> 1/2 at a = 0 (exact to double rounding
+  // below 1e-4, where the next term a²/48 is < 1e-9).
+  const double k = angle < 1e-4 ? 0.5 - angle * angle / 48.0 : std::sin(0.5 * angle) / angle;
+  const Quat q{std::cos(0.5 * angle), aa[0] * k, aa[1] * k, aa[2] * k};
+  Quat r = qmul(qaxis(0, kPi), q);
+  if (r.w < 0) r = {-r.w, -r.x, -r.y, -r.z};  // angle in [0, π]
+  const double s = std::sqrt(r.x * r.x + r.y * r.y + r.z * r.z);
+  if (s < 1e-300) {
+    out[0] = out[1] = out[2] = 0.0;
+    return;
+  }
+  const double a = 2.0 * std::atan2(s, r.w);
+  out[0] = r.x / s * a;
+  out[1] = r.y / s * a;
+  out[2] = r.z / s * a;
+}
+
 void NpzPoseOptions::visit(OptionsVisitor& v) {
   v.field("path", path);
   v.field("keep_global_orient", keep_global_orient);
+  v.field("global_orient_frame", global_orient_frame);
   v.field("global_orient", global_orient);
 }
 
-void NpzPoseOptions::check() const { global_orient.check(); }
+void NpzPoseOptions::check() const {
+  MSHAPE_CHECK(global_orient_frame == "camera" || global_orient_frame == "body",
+               "synth.pose_npz.global_orient_frame: expected \"camera\" or \"body\", got \"",
+               global_orient_frame, "\"");
+  global_orient.check();
+}
+
+namespace {
+// poses [N*72] in `frame` -> body-frame γ in place (double in, float out).
+void to_body_frame(const std::string& frame, const double* in, std::vector<float>& poses) {
+  if (frame != "camera") return;
+  const size_t n = poses.size() / kPoseDim;
+  for (size_t r = 0; r < n; ++r) {
+    double go[3];
+    flip_global_orient_frame(in + r * kPoseDim, go);
+    for (int k = 0; k < 3; ++k) poses[r * kPoseDim + k] = float(go[k]);
+  }
+}
+}  // namespace
 
 NpzPoseSource::NpzPoseSource(NpzPoseOptions opt) : opt_(std::move(opt)) {
   opt_.check();
@@ -428,6 +466,10 @@ NpzPoseSource::NpzPoseSource(NpzPoseOptions opt) : opt_(std::move(opt)) {
   MSHAPE_CHECK(at::isfinite(p).all().item<bool>(), opt_.path,
                ": key 'poses': contains non-finite values");
   poses_.assign(p.data_ptr<float>(), p.data_ptr<float>() + p.numel());
+  // γ converted from the file's values in double (float64 files keep their
+  // precision; the result is rounded to float32 once).
+  const at::Tensor pd = poses.to(at::kDouble).contiguous();
+  to_body_frame(opt_.global_orient_frame, pd.data_ptr<double>(), poses_);
   auto it = npz.find("fnames");
   if (it != npz.end()) {
     MSHAPE_CHECK(it->second.is_string(), opt_.path, ": key 'fnames': expected strings");
@@ -442,6 +484,8 @@ NpzPoseSource::NpzPoseSource(std::vector<float> poses, NpzPoseOptions opt)
   opt_.check();
   MSHAPE_CHECK(!poses_.empty() && poses_.size() % kPoseDim == 0,
                "synth::NpzPoseSource: poses must be [N,72] with N > 0");
+  const std::vector<double> pd(poses_.begin(), poses_.end());
+  to_body_frame(opt_.global_orient_frame, pd.data(), poses_);
 }
 
 void NpzPoseSource::sample(Rng& rng, float* pose72) const {
@@ -456,7 +500,10 @@ void NpzPoseSource::sample(Rng& rng, float* pose72) const {
 
 std::string NpzPoseSource::describe() const {
   return str_cat(opt_.path.empty() ? std::string("in-memory poses") : opt_.path, " (", size(),
-                 " poses)");
+                 " poses",
+                 opt_.keep_global_orient ? str_cat(", γ kept, ", opt_.global_orient_frame, " frame")
+                                         : std::string(),
+                 ")");
 }
 
 }  // namespace mshape::synth

@@ -102,9 +102,23 @@ class PoseSampler : public PoseSource {
   std::vector<double> cum_weights_;
 };
 
+// Axis-angle of R_x(π)·R(aa), in double: R_x(π) = diag(1,−1,−1) is the fixed
+// camera_from_body rotation of render/camera.h and its own inverse, so this
+// maps a body-frame global orientation γ to the camera frame (R_cam =
+// R_x(π)·R_body, the frame SSP-3D and SPIN's npz files store) and a
+// camera-frame γ back to the body frame. Angle of the result in [0, π].
+void flip_global_orient_frame(const double aa[3], double out[3]);
+
 struct NpzPoseOptions {
   std::string path;                 // .npz with `poses` [N,72] (float32/64), optional `fnames`
   bool keep_global_orient = false;  // use the dataset's root rotation instead of sampling one
+  // Frame of the file's γ = poses[:, 0:3], used with keep_global_orient:
+  // "camera" — the camera frame of render/camera.h (x right, y down, z
+  // forward): R_file = R_x(π)·R_body, as SPIN-style npz files (3DPW, H36M,
+  // MPI-INF-3DHP, ...) and SSP-3D hold it; "body" — the SMPL body frame (y up,
+  // facing +z) the generator uses. Converted to the body frame at load time
+  // (docs/synthetic_data.md "Poses").
+  std::string global_orient_frame = "camera";
   GlobalOrientOptions global_orient;
   void visit(OptionsVisitor& v);
   void check() const;
@@ -112,9 +126,11 @@ struct NpzPoseOptions {
 
 class NpzPoseSource : public PoseSource {
  public:
-  // Loads and validates the file (throws mshape::Error naming file and key).
+  // Loads and validates the file (throws mshape::Error naming file and key);
+  // γ is converted from opt.global_orient_frame to the body frame.
   explicit NpzPoseSource(NpzPoseOptions opt);
-  // In-memory poses [N*72] (e.g. for tests).
+  // In-memory poses [N*72] (e.g. for tests), γ in opt.global_orient_frame
+  // (converted like the file's).
   NpzPoseSource(std::vector<float> poses, NpzPoseOptions opt);
   void sample(Rng& rng, float* pose72) const override;
   std::string describe() const override;

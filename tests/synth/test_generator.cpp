@@ -292,8 +292,10 @@ TEST_CASE("synth: npz pose source", "[synth]") {
     found = found || eq;
   }
   CHECK(found);
-  // Kept global orientation.
+  // Kept global orientation, used as stored when the file is in the body frame
+  // (camera-frame files: test_pose_npz.cpp).
   o.keep_global_orient = true;
+  o.global_orient_frame = "body";
   s::NpzPoseSource keep(o);
   keep.sample(rng, pose);
   bool row_match = false;
