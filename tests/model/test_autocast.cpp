@@ -33,22 +33,27 @@ TEST_CASE("the network with autocast bf16: float32 outputs close to float32, gra
   o.encoder.width = 8;
   torch::manual_seed(4);
   m::DistributionNetwork net(o);
-  net->train();
+  // Eval mode for the comparison: BatchNorm over a batch of 2 at 1x1 (layer4)
+  // would divide near-equal values by their near-zero spread and amplify any
+  // rounding difference.
+  net->eval();
   torch::manual_seed(9);
   const auto proxy = torch::rand({2, 18, 32, 32});
   const auto ref = net->forward(proxy);
   net->set_autocast("bf16");
   CHECK(net->autocast());
-  const auto mixed = net->forward(proxy);
+  auto mixed = net->forward(proxy);
   CHECK(mixed.shape_mean.scalar_type() == torch::kFloat32);
   CHECK(mixed.pose_log_var.scalar_type() == torch::kFloat32);
   CHECK(mixed.global_rotmat.scalar_type() == torch::kFloat32);
   CHECK(torch::isfinite(mixed.pose_mean).all().item<bool>());
-  // bf16 keeps ~3 significant digits; the head amplifies little at init.
+  // bf16 keeps ~3 significant digits; ~20 layers of it stay within a few %.
   const double rel = (mixed.pose_mean - ref.pose_mean).norm().item<double>() /
                      ref.pose_mean.norm().item<double>();
   CHECK(rel < 5e-2);
+  net->train();
   net->zero_grad();
+  mixed = net->forward(proxy);
   (mixed.pose_mean.sum() + mixed.shape_mean.sum()).backward();
   for (const auto& p : net->named_parameters()) {
     CAPTURE(p.key());
