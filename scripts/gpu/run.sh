@@ -5,7 +5,7 @@
 #   bash scripts/gpu/run.sh
 #
 # Steps, each logged to $OUT/run.log, a one-line status per step in
-# $OUT/summary.txt (printed last), everything time-boxed to BUDGET_S seconds
+# $OUT/summary.txt (and on stdout as it goes), everything time-boxed to BUDGET_S seconds
 # of wall time (default 540: the device tool's 10-minute command, less a
 # margin for the copy back):
 #   1. configure Release + Ninja against PyTorch's LibTorch
@@ -194,4 +194,3 @@ tar -czf "$OUT/run_files.tgz" -C "$(dirname "$RUN_DIR")" \
     $(cd "$(dirname "$RUN_DIR")" && ls -d "$(basename "$RUN_DIR")"/{config.yaml,log.txt,metrics.csv,val.csv,loss.png,val.png} 2>/dev/null) \
     2>/dev/null || true
 note "done in $(elapsed)s; \$OUT: $(ls "$OUT" | tr '\n' ' ')"
-cat "$SUMMARY"
