@@ -20,6 +20,7 @@ PACKAGES=(
   libgloo-dev             # headers needed by torch's c10d ProcessGroupGloo (multi-process training)
   libeigen3-dev libyaml-cpp-dev libspdlog-dev catch2 zlib1g-dev
   libopencv-dev           # images: core, imgproc, imgcodecs
+  libjpeg-dev libpng-dev  # integrity checks of JPEG/PNG input (io/image.cpp)
   python3-numpy python3-scipy   # only for scripts/convert_smpl_pkl.py (never at run time)
 )
 
@@ -61,5 +62,13 @@ if [ -x "$BUILD_DIR/bin/build_body_model" ]; then
     "$BUILD_DIR/bin/build_body_model" --out data/body_models/open_body_neutral.npz
   fi
 fi
-bash scripts/fetch_models.sh || echo "[setup] warning: detector models not fetched; the embedded front end (docs/detectors.md) needs them"
+if ! bash scripts/fetch_models.sh; then
+  # Under CI a missing model would let the detector tests fail later with a
+  # less direct message (tests/common/detector_models.h): stop here instead.
+  if [ "${CI:-}" = "true" ]; then
+    echo "[setup] error: detector models not fetched (CI=true); scripts/fetch_models.sh says why" >&2
+    exit 1
+  fi
+  echo "[setup] warning: detector models not fetched; the embedded front end (docs/detectors.md) needs them, and the detector tests will be SKIPPED"
+fi
 echo "[setup] done: binaries in ${BUILD_DIR}/bin"

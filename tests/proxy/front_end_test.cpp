@@ -14,7 +14,7 @@
 #include "io/json.h"
 #include "proxy/detectors.h"
 #include "proxy/front_end.h"
-#include "test_models.h"
+#include "common/detector_models.h"
 
 using namespace mshape;
 using namespace mshape::proxy;

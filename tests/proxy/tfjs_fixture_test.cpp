@@ -11,7 +11,7 @@
 #include "io/image.h"
 #include "io/json.h"
 #include "proxy/tfjs_graph.h"
-#include "test_models.h"
+#include "common/detector_models.h"
 
 using namespace mshape;
 using namespace mshape::proxy;
