@@ -5,8 +5,9 @@ mshape_library(io TORCH
     npy_format.cpp
     npy_tensor.cpp
     image.cpp
+    image_check.cpp
     json.cpp
     config.cpp
     plot.cpp
     mesh.cpp
-  DEPS mshape::core ZLIB::ZLIB yaml-cpp ${OpenCV_LIBS})
+  DEPS mshape::core ZLIB::ZLIB JPEG::JPEG yaml-cpp ${OpenCV_LIBS})

@@ -20,6 +20,7 @@ cv::Mat decode_image_rgb(const uint8_t* data, size_t size, const std::string& na
   // replicated, EXIF orientation applied (IMREAD_UNCHANGED would skip the
   // rotation), and the bit depth kept so 16-bit can be scaled properly rather
   // than truncated by OpenCV's >> 8.
+  check_image_integrity(data, size, name);
   const cv::Mat buf(1, int(size), CV_8UC1, const_cast<uint8_t*>(data));
   cv::Mat img;
   try {

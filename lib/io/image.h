@@ -23,10 +23,19 @@ namespace mshape::io {
 //  - 16-bit data is scaled to 8 bits by 255/65535 (rounded), float data
 //    in [0,1] by 255 (clamped).
 // Throws mshape::Error naming the file if it is missing, empty, not an image or
-// corrupt.
+// corrupt; JPEG and PNG data must also pass check_image_integrity (a
+// truncated file is an error, not a partly grey picture).
 cv::Mat load_image_rgb(const std::string& path);
 // The same from encoded bytes in memory; `name` is used in error messages.
 cv::Mat decode_image_rgb(const uint8_t* data, size_t size, const std::string& name);
+
+// Rejects damaged JPEG and PNG data (other formats pass unchecked): throws
+// mshape::Error "<name>: corrupt or truncated JPEG (libjpeg: <its message>)"
+// when libjpeg warns while decoding (premature end of file, corrupt entropy
+// data, ...), or "<name>: corrupt or truncated PNG (<what>)" when a chunk is
+// cut short, fails its CRC, or IEND is missing. Torch-free; no allocation
+// beyond one decoded row (JPEG is decoded at 1/8 scale).
+void check_image_integrity(const uint8_t* data, size_t size, const std::string& name);
 
 // Writes a PNG atomically (temporary file + rename; parent folders created).
 // `image`: CV_8UC1 (gray), CV_8UC3 (RGB) or CV_8UC4 (RGBA), or the 16-bit

@@ -11,11 +11,13 @@
 
 #include <cmath>
 #include <filesystem>
+#include <fstream>
 
 #include <opencv2/imgproc.hpp>
 
 #include "body/model_data.h"
 #include "body/open_model.h"
+#include "common/detector_models.h"
 #include "demo/samples.h"
 #include "demo/session.h"
 #include "io/config.h"
@@ -93,6 +95,36 @@ TEST_CASE("demo session: model file + files front end on a sample group", "[demo
   CHECK(j.at("header").as_string().find("files") != std::string::npos);
 }
 
+TEST_CASE("demo session: a truncated JPEG in the group is skipped with a warning, 3 of 4 used",
+          "[demo]") {
+  const auto dir = temp_dir("truncated");
+  mshape::body::BodyModel body(mshape::body::load_body_model(fixture().body_path, 10),
+                               mshape::body::BodyModelOptions());
+  mshape::demo::write_sample_group((dir / "group").string(),
+                                   mshape::demo::render_sample_group(*body));
+  // sample_4_back.jpg becomes a 3 kB prefix of sample_2_walk.jpg (OpenCV alone
+  // decodes that as a grey smear).
+  {
+    std::ifstream in((dir / "group/sample_2_walk.jpg").string(), std::ios::binary);
+    std::vector<char> bytes(3000);
+    in.read(bytes.data(), std::streamsize(bytes.size()));
+    std::ofstream out((dir / "group/sample_4_back.jpg").string(), std::ios::binary | std::ios::trunc);
+    out.write(bytes.data(), std::streamsize(bytes.size()));
+  }
+  auto cfg =
+      config({"front_end.type=files",
+              "front_end.files.keypoints=" + (dir / "group/annotations/keypoints.json").string(),
+              "front_end.files.masks=" + (dir / "group/masks").string()});
+  mshape::demo::DemoSession session(cfg);
+  const auto res = session.run({(dir / "group").string()}, (dir / "out").string());
+  CHECK(res.usable == 3);
+  REQUIRE(res.skipped.size() == 1);
+  CHECK(res.skipped[0].second.find("sample_4_back.jpg: corrupt or truncated JPEG") !=
+        std::string::npos);
+  const auto j = mshape::io::load_json((dir / "out" / "results.json").string());
+  CHECK(j.at("images").size() == 3);
+}
+
 TEST_CASE("demo session: a missing checkpoint is a one-line error naming it", "[demo]") {
   const std::string kp =
       (fs::path(MSHAPE_SOURCE_DIR) / "data/samples/annotations/keypoints.json").string();
@@ -140,11 +172,9 @@ TEST_CASE("data/samples is what make_samples renders", "[demo]") {
 }
 
 TEST_CASE("demo session: embedded detectors find the person in data/samples", "[demo]") {
-  const fs::path models = fs::path(MSHAPE_SOURCE_DIR) / "data" / "models" / "detectors";
-  if (!fs::exists(models / "movenet-thunder.json") || !fs::exists(models / "selfie.json")) {
-    WARN("detector models not in " << models << " (scripts/fetch_models.sh): skipped");
-    return;
-  }
+  const std::string models_str = mshape::test::models_dir();
+  if (models_str.empty()) return;
+  const fs::path models = models_str;
   const auto dir = temp_dir("embedded");
   auto cfg = config({"front_end.type=embedded", "front_end.embedded.models_dir=" + models.string(),
                      "runtime.threads=2"});

@@ -3,6 +3,7 @@
 #include <torch/torch.h>
 
 #include <catch2/catch.hpp>
+#include <algorithm>
 #include <filesystem>
 #include <fstream>
 #include <opencv2/imgcodecs.hpp>
@@ -148,4 +149,58 @@ TEST_CASE("load_image_rgb errors name the file", "[io][image][errors]") {
       if (!msg.empty()) CHECK(msg.find("cut: ") == 0);
     }
   }
+}
+
+namespace {
+std::vector<uchar> read_bytes(const std::string& path) {
+  std::ifstream f(path, std::ios::binary);
+  return std::vector<uchar>(std::istreambuf_iterator<char>(f), {});
+}
+}  // namespace
+
+TEST_CASE("truncated copies of the committed samples are rejected, whole files load",
+          "[io][image][errors]") {
+  const std::string samples = std::string(MSHAPE_SOURCE_DIR) + "/data/samples";
+  for (const std::string leaf :
+       {"sample_2_walk.jpg", "sample_1_front.jpg", "masks/sample_3_side.png"}) {
+    const std::string path = samples + "/" + leaf;
+    const auto bytes = read_bytes(path);
+    REQUIRE(bytes.size() > 2000);
+    INFO(leaf);
+    CHECK_NOTHROW(io::decode_image_rgb(bytes.data(), bytes.size(), path));
+    const bool jpeg = leaf.find(".jpg") != std::string::npos;
+    // Several cut points: inside the headers, in the entropy data, one byte short.
+    const size_t kb3 = std::min<size_t>(3000, bytes.size() - 2);  // the "3 kB prefix"
+    for (size_t n : {size_t(64), size_t(700), kb3, bytes.size() / 2, bytes.size() - 1}) {
+      INFO("first " << n << " bytes");
+      const std::string msg = mshape::test::error_of<mshape::Error>(
+          [&] { io::decode_image_rgb(bytes.data(), n, "cut.img"); });
+      CHECK(msg.find("cut.img") == 0);
+      CHECK(msg.find('\n') == std::string::npos);
+      if (n >= 700) CHECK(msg.find(jpeg ? "truncated JPEG" : "truncated PNG") != std::string::npos);
+    }
+  }
+}
+
+TEST_CASE("check_image_integrity: a flipped byte in JPEG entropy data or a PNG chunk is an error",
+          "[io][image][errors]") {
+  cv::Mat bgr(96, 128, CV_8UC3);
+  cv::randu(bgr, 0, 255);
+  auto jpg = encode(".jpg", bgr);
+  auto png = encode(".png", bgr);
+  CHECK_NOTHROW(io::check_image_integrity(jpg.data(), jpg.size(), "ok.jpg"));
+  CHECK_NOTHROW(io::check_image_integrity(png.data(), png.size(), "ok.png"));
+  png[png.size() / 2] ^= 0x40;
+  CHECK(mshape::test::error_of<mshape::Error>([&] {
+          io::check_image_integrity(png.data(), png.size(), "bad.png");
+        }).find("CRC") != std::string::npos);
+  // A marker in the middle of the scan (0xFF 0xD9 = EOI) ends it early: libjpeg warns.
+  jpg[jpg.size() / 2] = 0xff;
+  jpg[jpg.size() / 2 + 1] = 0xd9;
+  CHECK(mshape::test::error_of<mshape::Error>([&] {
+          io::check_image_integrity(jpg.data(), jpg.size(), "bad.jpg");
+        }).find("bad.jpg: corrupt or truncated JPEG") == 0);
+  // Formats other than JPEG and PNG are not checked here.
+  const uint8_t bmp[4] = {'B', 'M', 0, 0};
+  CHECK_NOTHROW(io::check_image_integrity(bmp, 4, "x.bmp"));
 }
