@@ -53,4 +53,23 @@ torch::Tensor error_pa(const torch::Tensor& pred, const torch::Tensor& target) {
   return mean_point_error(procrustes_align(pred, target), target);
 }
 
+torch::Tensor rotation_geodesic_error(const torch::Tensor& pred, const torch::Tensor& target) {
+  TORCH_CHECK(
+      pred.dim() >= 2 && pred.size(-1) == 3 && pred.size(-2) == 3 && pred.sizes() == target.sizes(),
+      "rotation_geodesic_error: expected two equal [...,3,3] rotations, got ", pred.sizes(),
+      " and ", target.sizes());
+  TORCH_CHECK(pred.is_floating_point() && pred.scalar_type() == target.scalar_type(),
+              "rotation_geodesic_error: expected float32/float64 of one dtype");
+  const auto m = torch::matmul(pred.transpose(-1, -2), target);
+  // sin from the antisymmetric part, cos from the trace: atan2 keeps full
+  // precision over the whole range (acos loses it near 0 and π).
+  const auto w = torch::stack({m.select(-1, 1).select(-1, 2) - m.select(-1, 2).select(-1, 1),
+                               m.select(-1, 2).select(-1, 0) - m.select(-1, 0).select(-1, 2),
+                               m.select(-1, 0).select(-1, 1) - m.select(-1, 1).select(-1, 0)},
+                              -1);
+  const auto s = 0.5 * w.norm(2, -1);
+  const auto c = 0.5 * (m.diagonal(0, -2, -1).sum(-1) - 1.0);
+  return torch::atan2(s, c);
+}
+
 }  // namespace mshape::eval

@@ -26,4 +26,13 @@ torch::Tensor error_sc(const torch::Tensor& pred, const torch::Tensor& target);
 // PVE-PA / MPJPE-PA: mean error after Procrustes alignment. [B].
 torch::Tensor error_pa(const torch::Tensor& pred, const torch::Tensor& target);
 
+// Geodesic distance between rotations (the global-orientation error): per
+// element, the angle of M = R_predᵀ·R_target in radians, in [0, π],
+//   angle = atan2(‖vee(M − Mᵀ)‖ / 2, (tr M − 1) / 2),
+// accurate near 0 and near π (acos of the trace alone is not). Both rotations
+// must be in the same frame; a change of frame common to both (R -> F·R, e.g.
+// body -> camera) leaves the angle unchanged. pred, target: equal [...,3,3]
+// proper rotations (float32/float64) -> [...] (same dtype), radians.
+torch::Tensor rotation_geodesic_error(const torch::Tensor& pred, const torch::Tensor& target);
+
 }  // namespace mshape::eval

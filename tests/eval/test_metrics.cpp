@@ -53,3 +53,38 @@ TEST_CASE("hand-computed errors", "[eval][metrics]") {
   auto p2 = torch::tensor({{{0.0, 0.0, 0.0}, {0.0, 1.0, 0.0}}}, torch::kFloat64);
   CHECK(e::error_sc(p2, t2).item<double>() == Approx(std::sqrt(2.0)));
 }
+
+TEST_CASE("rotation geodesic error is the angle of the relative rotation", "[eval][metrics]") {
+  namespace g = mshape::geometry;
+  torch::manual_seed(3);
+  // R·R(δ) against R: the angle is |δ|, for angles from ~0 to ~π (accurate at both ends).
+  const auto r = g::axis_angle_to_matrix(torch::randn({6, 3}, torch::kFloat64));
+  auto axis = torch::randn({6, 3}, torch::kFloat64);
+  axis = axis / axis.norm(2, 1, true);
+  const auto angle = torch::tensor({1e-7, 1e-3, 0.5, 1.7, 3.0, M_PI - 1e-6}, torch::kFloat64);
+  const auto d = g::axis_angle_to_matrix(axis * angle.unsqueeze(1));
+  const auto err = e::rotation_geodesic_error(torch::matmul(r, d), r);
+  CHECK(err.sizes() == torch::IntArrayRef({6}));
+  CHECK((err - angle).abs().max().item<double>() < 1e-9);
+  // Symmetric, zero on itself, and unchanged by a common change of frame
+  // (body -> camera: diag(1,-1,-1)·R).
+  CHECK((e::rotation_geodesic_error(r, torch::matmul(r, d)) - angle).abs().max().item<double>() <
+        1e-9);
+  CHECK(e::rotation_geodesic_error(r, r).abs().max().item<double>() < 1e-12);
+  const auto flip = torch::diag(torch::tensor({1.0, -1.0, -1.0}, torch::kFloat64));
+  CHECK((e::rotation_geodesic_error(torch::matmul(flip, torch::matmul(r, d)),
+                                    torch::matmul(flip, r)) -
+         angle)
+            .abs()
+            .max()
+            .item<double>() < 1e-9);
+  // Leading batch dimensions and float32.
+  const auto r4 = r.view({2, 3, 3, 3}).to(torch::kFloat);
+  CHECK(e::rotation_geodesic_error(r4, r4).sizes() == torch::IntArrayRef({2, 3}));
+  // Hand value: 90° about z against the identity.
+  const auto rz =
+      torch::tensor({{0.0, -1.0, 0.0}, {1.0, 0.0, 0.0}, {0.0, 0.0, 1.0}}, torch::kFloat64);
+  CHECK(e::rotation_geodesic_error(rz, torch::eye(3, torch::kFloat64)).item<double>() ==
+        Approx(M_PI / 2));
+  CHECK_THROWS(e::rotation_geodesic_error(r, r.slice(0, 0, 3)));
+}
