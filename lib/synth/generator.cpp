@@ -166,6 +166,19 @@ void SynthOptions::check() const {
   augment.check();
 }
 
+SynthOptions clean_options(SynthOptions o) {
+  o.vertex_noise = 0;
+  o.crop.crop_prob = 0;
+  o.crop.extreme_crop_prob = 0;
+  o.augment.part_occlusion_prob = 0;
+  o.augment.occlusion_box_prob = 0;
+  o.augment.half_image_prob = 0;
+  o.augment.joint_removal_prob = 0;
+  o.augment.joint_noise = 0;
+  o.augment.lr_swap_prob = 0;
+  return o;
+}
+
 SynthGenerator::SynthGenerator(SynthOptions options, body::BodyModel model)
     : SynthGenerator(options, std::move(model), make_pose_source(options)) {}
 

@@ -96,6 +96,14 @@ struct SynthOptions {
   void check() const;
 };
 
+// The options of clean samples (the trainer's clean validation set; the
+// clean variant of pipeline/synthetic_set.h): `o` without 3D vertex noise,
+// crops and proxy augmentations, so ω comes from the in-frame and silhouette
+// rules only. Sample i of a generator with clean_options(o) has the β, pose
+// and camera translation of sample i with `o` (those draws come first in the
+// sample's stream); only the corruptions differ.
+SynthOptions clean_options(SynthOptions o);
+
 // A batch of training samples, CPU tensors.
 struct SynthBatch {
   int64_t first_index = 0;   // sample index of row 0 (row b is first_index + b)

@@ -423,3 +423,35 @@ TEST_CASE("synth: a supersampled silhouette is the covered fraction of each pixe
     CHECK(a4 == Approx(a1).epsilon(0.08));
   }
 }
+
+TEST_CASE("synth: clean_options keeps the bodies and cameras, drops the corruptions", "[synth]") {
+  s::SynthOptions o = small_options(32);
+  o.crop.crop_prob = 0.5;
+  o.crop.extreme_crop_prob = 0.5;
+  const s::SynthOptions c = s::clean_options(o);
+  CHECK(c.vertex_noise == 0);
+  CHECK(c.crop.crop_prob == 0);
+  CHECK(c.crop.extreme_crop_prob == 0);
+  CHECK(c.augment.part_occlusion_prob == 0);
+  CHECK(c.augment.occlusion_box_prob == 0);
+  CHECK(c.augment.half_image_prob == 0);
+  CHECK(c.augment.joint_removal_prob == 0);
+  CHECK(c.augment.joint_noise == 0);
+  CHECK(c.augment.lr_swap_prob == 0);
+  CHECK(c.seed == o.seed);
+  CHECK_NOTHROW(c.check());
+  const auto model = figure_model(1200);
+  const auto a = s::SynthGenerator(o, model).generate_records(0, 6);
+  const auto k = s::SynthGenerator(c, model).generate_records(0, 6);
+  bool any_cropped = false;
+  for (size_t i = 0; i < a.size(); ++i) {
+    CHECK(a[i].betas == k[i].betas);
+    CHECK(a[i].pose == k[i].pose);
+    for (int j = 0; j < 3; ++j) CHECK(a[i].cam_t[j] == k[i].cam_t[j]);
+    CHECK(k[i].crop_mode == 0);
+    CHECK(k[i].frame.occluders.empty());
+    CHECK(k[i].frame.silhouette == k[i].clean_silhouette);
+    any_cropped = any_cropped || a[i].crop_mode != 0;
+  }
+  CHECK(any_cropped);
+}
