@@ -22,6 +22,7 @@
 #include "core/random.h"
 #include "core/torch_random.h"
 #include "eval/metrics.h"
+#include "geometry/rotation.h"
 #include "io/config.h"
 #include "io/plot.h"
 #include "pipeline/model_file.h"
@@ -64,28 +65,25 @@ struct ValSet {
   torch::Tensor proxy, pose, betas, global_orient;
 };
 
-ValSet make_val_set(const TrainOptions& o, const body::BodyModel& body) {
-  // A fixed set: its own seed stream, same augmentations as training.
-  synth::SynthOptions so = o.synth;
+// The fixed validation sets (trainer.h "Validation"): one seed for both, so
+// the clean set holds the corrupted set's bodies, poses and camera
+// translations without the corruptions, and the two columns differ only by them.
+ValSet make_val_set(const TrainOptions& o, const body::BodyModel& body, bool clean) {
+  synth::SynthOptions so = clean ? synth::clean_options(o.synth) : o.synth;
   so.seed = derive_seed(o.synth.seed, stream_id("validation"));
   synth::SynthGenerator gen(so, body);
   auto b = gen.generate(0, o.val_samples, std::max(1, o.data_workers));
   return {b.proxy, b.pose, b.betas, b.global_orient};
 }
 
-struct ValFigures {
-  double pve_t_sc_mm = 0;    // mean prediction
-  double mpjpe_sc_mm = 0;    // mean prediction
-  double mean_shape_mm = 0;  // PVE-T-SC of the trivial baseline: always β = 0
-};
-
-// PVE-T-SC and MPJPE-SC (mm) of the mean prediction on the validation set,
-// and PVE-T-SC of always predicting the mean shape (the bar a model must beat).
-ValFigures validate(model::DistributionNetwork& net, body::BodyModelImpl& body, const ValSet& val,
-                    const torch::Device& device, int batch) {
+// PVE-T-SC, MPJPE-SC, PA-MPJPE (mm) and the global-orientation error
+// (degrees) of the mean prediction on a validation set, and PVE-T-SC of
+// always predicting the mean shape (the bar a model must beat).
+ValidationFigures validate(model::DistributionNetwork& net, body::BodyModelImpl& body,
+                           const ValSet& val, const torch::Device& device, int batch) {
   torch::NoGradGuard no_grad;
   net->eval();
-  std::vector<torch::Tensor> pve, mpjpe, base;
+  std::vector<torch::Tensor> pve, mpjpe, pa, orient, base;
   const int64_t n = val.proxy.size(0);
   for (int64_t i = 0; i < n; i += batch) {
     const int64_t e = std::min(n, i + batch);
@@ -100,17 +98,31 @@ ValFigures validate(model::DistributionNetwork& net, body::BodyModelImpl& body, 
                                       val.global_orient.slice(0, i, e).to(device))
                       .joints;
     mpjpe.push_back(eval::error_sc(j_pred, j_true).cpu());
+    pa.push_back(eval::error_pa(j_pred, j_true).cpu());
+    // Both rotations in the body frame (the camera flip would cancel anyway).
+    const auto r_true =
+        geometry::axis_angle_to_matrix(val.global_orient.slice(0, i, e).to(torch::kFloat64));
+    orient.push_back(
+        eval::rotation_geodesic_error(pred.global_rotmat.to(torch::kCPU, torch::kFloat64), r_true));
   }
   net->train();
-  ValFigures f;
+  const auto deg = torch::cat(orient) * (180.0 / M_PI);
+  ValidationFigures f;
   f.pve_t_sc_mm = 1000.0 * torch::cat(pve).mean().item<double>();
   f.mpjpe_sc_mm = 1000.0 * torch::cat(mpjpe).mean().item<double>();
-  f.mean_shape_mm = 1000.0 * torch::cat(base).mean().item<double>();
+  f.pa_mpjpe_mm = 1000.0 * torch::cat(pa).mean().item<double>();
+  f.orient_median_deg = torch::quantile(deg, 0.5).item<double>();
+  f.orient_mean_deg = deg.mean().item<double>();
+  f.mean_shape_pve_t_sc_mm = 1000.0 * torch::cat(base).mean().item<double>();
   return f;
 }
 
+// Validation curves: one x (val_step) for every series; a figure an older
+// val.csv lacks is NaN (the plot skips it).
 struct Curves {
-  std::vector<double> step, total, nll, glob, j2d, val_step, val_pve, val_mpjpe;
+  std::vector<double> step, total, nll, glob, j2d, val_step;
+  // Per set (0 corrupted, 1 clean): PVE-T-SC, MPJPE-SC, PA-MPJPE, orientation median.
+  std::vector<double> val[2][4];
 };
 
 void plot_curves(const std::string& out_dir, const Curves& c) {
@@ -125,11 +137,17 @@ void plot_curves(const std::string& out_dir, const Curves& c) {
                      po);
   if (!c.val_step.empty()) {
     io::PlotOptions pv;
-    pv.title = "validation (mm)";
+    pv.title = "validation (mm; orientation in degrees)";
     pv.x_label = "step";
-    io::save_line_plot(out_dir + "/val.png",
-                       {{"PVE-T-SC", c.val_step, c.val_pve}, {"MPJPE-SC", c.val_step, c.val_mpjpe}},
-                       pv);
+    pv.log_y = true;  // mm of shape (~10) and of joints (~100) on one axis
+    static const char* const names[4] = {"PVE-T-SC", "MPJPE-SC", "PA-MPJPE",
+                                         "orient. median (deg)"};
+    std::vector<io::PlotSeries> series;
+    for (int set = 0; set < 2; ++set)
+      for (int k = 0; k < 4; ++k)
+        series.push_back(
+            {std::string(names[k]) + (set ? ", clean" : ""), c.val_step, c.val[set][k]});
+    io::save_line_plot(out_dir + "/val.png", series, pv);
   }
 }
 
@@ -412,7 +430,8 @@ TrainResult train(const TrainOptions& options, const std::string& out_dir, bool 
     const uint64_t sd = g == 0 ? seed : derive_seed(seed, stream_id("loss-stream"), g);
     return make_cpu_generator(sd, stream_id("loss"), static_cast<uint64_t>(s));
   };
-  const ValSet val = lead ? make_val_set(options, body) : ValSet{};
+  const ValSet val = lead ? make_val_set(options, body, false) : ValSet{};
+  const ValSet val_clean = lead ? make_val_set(options, body, true) : ValSet{};
 
   std::unique_ptr<CsvLog> metrics, val_log;
   Curves curves;
@@ -420,8 +439,7 @@ TrainResult train(const TrainOptions& options, const std::string& out_dir, bool 
     metrics =
         std::make_unique<CsvLog>(out_dir + "/metrics.csv",
                                  "step,loss,nll,glob,j2d,vert,lr,samples_per_s,data_wait_ms", step);
-    val_log = std::make_unique<CsvLog>(out_dir + "/val.csv",
-                                       "step,pve_t_sc_mm,mpjpe_sc_mm,mean_shape_pve_t_sc_mm", step);
+    val_log = std::make_unique<CsvLog>(out_dir + "/val.csv", kValCsvHeader, step);
     // On resume, the curves continue from the rows kept in the CSV files.
     auto columns = [](const std::string& row) {
       std::vector<double> v;
@@ -439,12 +457,16 @@ TrainResult train(const TrainOptions& options, const std::string& out_dir, bool 
       curves.glob.push_back(c[3]);
       curves.j2d.push_back(c[4]);
     }
+    // Columns of kValCsvHeader per curve (set, figure); rows of older runs
+    // end after column 3.
+    static const int kCol[2][4] = {{1, 2, 4, 5}, {7, 8, 9, 10}};
     for (const auto& row : val_log->kept()) {
       const auto c = columns(row);
       if (c.size() < 3) continue;
       curves.val_step.push_back(c[0]);
-      curves.val_pve.push_back(c[1]);
-      curves.val_mpjpe.push_back(c[2]);
+      for (int set = 0; set < 2; ++set)
+        for (int k = 0; k < 4; ++k)
+          curves.val[set][k].push_back(size_t(kCol[set][k]) < c.size() ? c[kCol[set][k]] : NAN);
     }
   }
 
@@ -458,19 +480,32 @@ TrainResult train(const TrainOptions& options, const std::string& out_dir, bool 
   };
   auto run_validation = [&](int64_t s) {
     if (!lead) return;
-    const ValFigures f = validate(net, *body_dev, val, device, options.batch_size);
+    const ValidationFigures f = validate(net, *body_dev, val, device, options.batch_size);
+    const ValidationFigures k = validate(net, *body_dev, val_clean, device, options.batch_size);
     const double pve = f.pve_t_sc_mm, mpjpe = f.mpjpe_sc_mm;
-    val_log->row(str_cat(s, ",", pve, ",", mpjpe, ",", f.mean_shape_mm));
+    // Column order: kValCsvHeader.
+    val_log->row(str_cat(s, ",", pve, ",", mpjpe, ",", f.mean_shape_pve_t_sc_mm, ",", f.pa_mpjpe_mm,
+                         ",", f.orient_median_deg, ",", f.orient_mean_deg, ",", k.pve_t_sc_mm, ",",
+                         k.mpjpe_sc_mm, ",", k.pa_mpjpe_mm, ",", k.orient_median_deg, ",",
+                         k.orient_mean_deg));
     curves.val_step.push_back(double(s));
-    curves.val_pve.push_back(pve);
-    curves.val_mpjpe.push_back(mpjpe);
+    for (int set = 0; set < 2; ++set) {
+      const ValidationFigures& v = set ? k : f;
+      const double figs[4] = {v.pve_t_sc_mm, v.mpjpe_sc_mm, v.pa_mpjpe_mm, v.orient_median_deg};
+      for (int j = 0; j < 4; ++j) curves.val[set][j].push_back(figs[j]);
+    }
     result.final_pve_t_sc_mm = pve;
     result.final_mpjpe_sc_mm = mpjpe;
-    result.mean_shape_pve_t_sc_mm = f.mean_shape_mm;
+    result.mean_shape_pve_t_sc_mm = f.mean_shape_pve_t_sc_mm;
+    result.final_corrupted = f;
+    result.final_clean = k;
     spdlog::info(
         "step {}: validation PVE-T-SC {:.1f} mm (mean-shape baseline {:.1f} mm, {:+.0f} %), "
-        "MPJPE-SC {:.1f} mm ({} samples)",
-        s, pve, f.mean_shape_mm, 100.0 * (pve / f.mean_shape_mm - 1.0), mpjpe, options.val_samples);
+        "MPJPE-SC {:.1f} mm, PA-MPJPE {:.1f} mm, orientation {:.1f}° median ({} samples); "
+        "clean: PVE-T-SC {:.1f}, MPJPE-SC {:.1f}, PA-MPJPE {:.1f} mm, orientation {:.1f}°",
+        s, pve, f.mean_shape_pve_t_sc_mm, 100.0 * (pve / f.mean_shape_pve_t_sc_mm - 1.0), mpjpe,
+        f.pa_mpjpe_mm, f.orient_median_deg, options.val_samples, k.pve_t_sc_mm, k.mpjpe_sc_mm,
+        k.pa_mpjpe_mm, k.orient_median_deg);
   };
 
   std::unique_ptr<ProgressBar> bar;

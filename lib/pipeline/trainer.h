@@ -8,9 +8,11 @@
 //   config.yaml          resolved config (every key, defaults included)
 //   log.txt              the run's log
 //   metrics.csv          step, losses, learning rate, samples/s, data wait
-//   val.csv              step, PVE-T-SC and MPJPE-SC (mm) on the validation set,
-//                        and PVE-T-SC of the mean shape (trivial baseline)
-//   loss.png             loss curves, redrawn every `plot_every` steps
+//   val.csv              step, then per validation set (kValCsvHeader): PVE-T-SC,
+//                        MPJPE-SC, PA-MPJPE (mm), global-orientation error
+//                        (degrees, median and mean), and PVE-T-SC of the mean
+//                        shape (trivial baseline)
+//   loss.png, val.png    loss and validation curves, redrawn every `plot_every` steps
 //   checkpoints/step_XXXXXXXX.pt   model + optimiser + step + config hash
 //   checkpoints/latest   name of the newest checkpoint (written atomically)
 //
@@ -115,13 +117,40 @@ struct TrainOptions {
   void check() const;
 };
 
+// Validation (every val_every steps, on rank 0): two fixed synthetic sets of
+// val_samples each from the seed derive_seed(synth.seed, "validation"):
+// "corrupted" (the training augmentations, as before) and "clean" (the same
+// bodies, poses and camera translations through synth::clean_options). Per
+// set, of the mean prediction: PVE-T-SC (zero pose, predicted β vs true β),
+// MPJPE-SC and PA-MPJPE (the body model's 24 posed joints, predicted β, θ, γ
+// vs the true ones; eval/metrics.h), and the geodesic angle between the
+// predicted and true global rotation R(γ) (eval::rotation_geodesic_error; body
+// frame, equal to the camera-frame angle), median and mean over the set.
+//
+// val.csv columns, in order (read back on --resume; older runs' files have the
+// first four only): the corrupted set's figures keep today's first columns.
+constexpr const char* kValCsvHeader =
+    "step,pve_t_sc_mm,mpjpe_sc_mm,mean_shape_pve_t_sc_mm,pa_mpjpe_mm,orient_median_deg,"
+    "orient_mean_deg,clean_pve_t_sc_mm,clean_mpjpe_sc_mm,clean_pa_mpjpe_mm,"
+    "clean_orient_median_deg,clean_orient_mean_deg";
+
+struct ValidationFigures {
+  double pve_t_sc_mm = -1;  // -1: not measured
+  double mpjpe_sc_mm = -1;
+  double pa_mpjpe_mm = -1;
+  double orient_median_deg = -1;
+  double orient_mean_deg = -1;
+  double mean_shape_pve_t_sc_mm = -1;  // the trivial baseline (β = 0) on the same set
+};
+
 struct TrainResult {
   int64_t last_step = 0;          // steps completed
   std::string last_checkpoint;    // path, "" if none was written
   bool interrupted = false;       // stopped by SIGINT/SIGTERM (checkpoint saved)
-  double final_pve_t_sc_mm = -1;  // last validation figures (-1: none)
+  double final_pve_t_sc_mm = -1;  // last validation figures, corrupted set (-1: none)
   double final_mpjpe_sc_mm = -1;
   double mean_shape_pve_t_sc_mm = -1;  // the trivial baseline (β = 0) on the same set
+  ValidationFigures final_corrupted, final_clean;  // every figure of the last validation
   // Distributed: max |parameter - rank 0's| at the end (0 = the ranks are in sync).
   double rank_divergence = -1;
 };

@@ -2,6 +2,7 @@
 #include <catch2/catch.hpp>
 
 #include <unistd.h>
+#include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <filesystem>
@@ -44,16 +45,65 @@ TEST_CASE("training writes its outputs and resumes bit for bit", "[pipeline][tra
   }
   CHECK(mshape::read_text_file(straight + "/checkpoints/latest") == "step_00000004.pt\n");
   CHECK(r.final_pve_t_sc_mm > 0);
+  // val.csv: kValCsvHeader, every column in every row; clean and corrupted sets.
+  {
+    std::ifstream in(straight + "/val.csv");
+    std::string line;
+    std::getline(in, line);
+    CHECK(line == p::kValCsvHeader);
+    const auto columns = std::count(line.begin(), line.end(), ',');
+    int rows = 0;
+    while (std::getline(in, line)) {
+      CHECK(std::count(line.begin(), line.end(), ',') == columns);
+      ++rows;
+    }
+    CHECK(rows == 2);
+  }
+  for (const p::ValidationFigures* f : {&r.final_corrupted, &r.final_clean}) {
+    CHECK(f->pve_t_sc_mm > 0);
+    CHECK(f->mpjpe_sc_mm > 0);
+    CHECK(f->pa_mpjpe_mm > 0);
+    CHECK(f->pa_mpjpe_mm <= f->mpjpe_sc_mm + 1e-6);  // a rotation can only help
+    CHECK(f->orient_median_deg >= 0);
+    CHECK(f->orient_median_deg <= 180);
+    CHECK(f->orient_mean_deg >= 0);
+    CHECK(f->orient_mean_deg <= 180);
+  }
+  CHECK(r.final_corrupted.pve_t_sc_mm == r.final_pve_t_sc_mm);
+  // One seed scheme: the clean set holds the same bodies (same mean-shape baseline).
+  CHECK(r.final_clean.mean_shape_pve_t_sc_mm == r.final_corrupted.mean_shape_pve_t_sc_mm);
 
   p::train(tiny(2), split, false);
   auto r2 = p::train(tiny(4), split, true);
   CHECK(r2.last_step == 4);
   CHECK(csv_rows(split + "/metrics.csv") == csv_rows(straight + "/metrics.csv"));
+  CHECK(csv_rows(split + "/val.csv") == csv_rows(straight + "/val.csv"));
   auto a = checkpoint_params(straight + "/checkpoints/step_00000004.pt");
   auto b = checkpoint_params(split + "/checkpoints/step_00000004.pt");
   REQUIRE(a.size() == b.size());
   REQUIRE(!a.empty());
   for (size_t i = 0; i < a.size(); ++i) CHECK(torch::equal(a[i], b[i]));
+}
+
+TEST_CASE("resume keeps the rows of a val.csv from before the pose columns",
+          "[pipeline][trainer]") {
+  const auto dir = temp_dir("old_val");
+  p::train(tiny(2), dir, false);
+  // As an older build wrote it: step, PVE-T-SC, MPJPE-SC, mean-shape baseline.
+  mshape::write_file_atomic(
+      dir + "/val.csv", "step,pve_t_sc_mm,mpjpe_sc_mm,mean_shape_pve_t_sc_mm\n2,12.5,150,15.4\n");
+  CHECK(p::train(tiny(4), dir, true).last_step == 4);
+  std::ifstream in(dir + "/val.csv");
+  std::string header, old_row, new_row;
+  std::getline(in, header);
+  std::getline(in, old_row);
+  std::getline(in, new_row);
+  CHECK(header == p::kValCsvHeader);
+  CHECK(old_row == "2,12.5,150,15.4");
+  CHECK(new_row.rfind("4,", 0) == 0);
+  CHECK(std::count(new_row.begin(), new_row.end(), ',') ==
+        std::count(header.begin(), header.end(), ','));
+  CHECK(fs::exists(dir + "/val.png"));
 }
 
 TEST_CASE("resume refuses a changed config", "[pipeline][trainer]") {
