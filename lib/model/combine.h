@@ -7,6 +7,8 @@
 //   S = (Σ_n Σ_n⁻¹)⁻¹,   m = S Σ_n Σ_n⁻¹ μ_n,
 // i.e. per-dimension precision weighting. "Mean" is the plain-average baseline.
 
+#include <cstdint>
+
 #include <torch/types.h>
 
 namespace mshape::model {
@@ -23,5 +25,36 @@ ShapeGaussian combine_product_of_gaussians(const torch::Tensor& means, const tor
 
 // Plain average of the means; var = mean of vars / N (reported, not used).
 ShapeGaussian combine_mean(const torch::Tensor& means, const torch::Tensor& vars);
+
+// Outlier views: is image i's Gaussian consistent with the rest of the group?
+// The leave-one-out product L_i = ∏_{n≠i} N(μ_n, Σ_n) (as above)
+// has mean m_i and diagonal variance s_i. If every image sees one body,
+// μ_i − m_i ~ N(0, Σ_i + diag(s_i)), so the squared Mahalanobis distance
+//   χ²_i = Σ_d (μ_id − m_id)² / (σ²_id + s_id)
+// is χ²-distributed with D degrees of freedom (D = num_betas). Computed in
+// float64. means, vars: [N,D] float32 or float64, N >= 2, vars > 0 and
+// finite (an infinite variance would make every statistic 0). Returns [N]
+// float64. With N = 2 both values are equal: a pair cannot say which image
+// is the odd one.
+torch::Tensor leave_one_out_chi2(const torch::Tensor& means, const torch::Tensor& vars);
+
+struct OutlierTest {
+  // [N] float64: each image against the product of the other images that
+  // were kept (for a flagged image: all kept images); NaN when N = 1.
+  torch::Tensor chi2;
+  torch::Tensor outlier;      // [N] bool: flagged (to be left out of the fusion)
+  bool inconsistent = false;  // a kept image still exceeds the threshold (e.g. N = 2)
+  int64_t num_outliers() const;
+};
+
+// Flags outliers one per pass: while at least 3 images are kept, the kept
+// image with the largest leave-one-out χ² among the kept ones is flagged
+// if that value exceeds `threshold`, then the statistics are recomputed
+// without it. At most floor((N-1)/2) images are flagged, so the kept images
+// are always a majority (a group split in two halves is reported as
+// inconsistent, not resolved). N = 1: nothing to test; N = 2: nothing is
+// flagged, `inconsistent` says whether the pair disagrees. means, vars as
+// leave_one_out_chi2 but N >= 1; threshold > 0.
+OutlierTest flag_outliers(const torch::Tensor& means, const torch::Tensor& vars, double threshold);
 
 }  // namespace mshape::model

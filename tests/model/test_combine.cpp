@@ -46,3 +46,98 @@ TEST_CASE("combination rejects bad inputs", "[model][combine]") {
   CHECK_THROWS(combine_product_of_gaussians(torch::full({2, 3}, NAN), torch::ones({2, 3})));
   CHECK_THROWS(combine_product_of_gaussians(torch::zeros({0, 3}), torch::ones({0, 3})));
 }
+
+using mshape::model::flag_outliers;
+using mshape::model::leave_one_out_chi2;
+
+TEST_CASE("leave-one-out chi2 hand-computed case", "[model][combine][outliers]") {
+  // 1D: N(0,1), N(0,1), N(6,1). Image 3 against N(0,1)xN(0,1) = N(0, 1/2):
+  // 36 / (1 + 1/2) = 24. Image 1 against N(0,1)xN(6,1) = N(3, 1/2): 9 / 1.5 = 6.
+  const auto chi2 = leave_one_out_chi2(torch::tensor({{0.0}, {0.0}, {6.0}}, torch::kFloat32),
+                                       torch::ones({3, 1}, torch::kFloat32));
+  CHECK(chi2.scalar_type() == torch::kFloat64);
+  CHECK(chi2[0].item<double>() == Approx(6.0));
+  CHECK(chi2[1].item<double>() == Approx(6.0));
+  CHECK(chi2[2].item<double>() == Approx(24.0));
+  // Dimensions add.
+  const auto two =
+      leave_one_out_chi2(torch::tensor({{0.0, 0.0}, {0.0, 0.0}, {6.0, 6.0}}), torch::ones({3, 2}));
+  CHECK(two[2].item<double>() == Approx(48.0));
+}
+
+TEST_CASE("leave-one-out chi2 is chi-squared with D dof for one body",
+          "[model][combine][outliers]") {
+  // Calibrated Gaussians of one body: mu_n = beta + sigma_n * eps with
+  // per-image, per-dimension sigma_n. Mean D, variance 2D, and the upper
+  // tail at chi2_10(0.95) = 18.307 holds 5 %.
+  torch::manual_seed(11);
+  const int64_t groups = 4000, n = 4, d = 10;
+  std::vector<torch::Tensor> all;
+  for (int64_t g = 0; g < groups; ++g) {
+    const auto beta = torch::randn({1, d}, torch::kFloat64);
+    const auto var = torch::rand({n, d}, torch::kFloat64) * 0.5 + 0.01;
+    all.push_back(
+        leave_one_out_chi2(beta + var.sqrt() * torch::randn({n, d}, torch::kFloat64), var));
+  }
+  const auto chi2 = torch::cat(all);
+  CHECK(chi2.mean().item<double>() == Approx(10.0).margin(0.15));
+  CHECK(chi2.var().item<double>() == Approx(20.0).margin(1.5));
+  CHECK((chi2 > 18.307).to(torch::kFloat64).mean().item<double>() == Approx(0.05).margin(0.008));
+}
+
+TEST_CASE("flag_outliers: one per pass, a majority kept, pairs not resolved",
+          "[model][combine][outliers]") {
+  auto group = [](std::vector<double> x) {
+    return torch::tensor(x, torch::kFloat64).view({-1, 1}).expand({-1, 3}).contiguous();
+  };
+  const auto ones = [](int64_t n) { return torch::full({n, 3}, 0.1, torch::kFloat64); };
+  SECTION("one odd image in five") {
+    const auto t = flag_outliers(group({0.0, 0.1, -0.1, 0.05, 3.0}), ones(5), 30);
+    CHECK(t.num_outliers() == 1);
+    CHECK(t.outlier[4].item<bool>());
+    CHECK_FALSE(t.inconsistent);
+    // The flagged image is scored against the four kept ones, which agree.
+    CHECK(t.chi2[4].item<double>() > 100);
+    CHECK(t.chi2.slice(0, 0, 4).max().item<double>() < 30);
+  }
+  SECTION("two odd images in five: both, one pass each") {
+    const auto t = flag_outliers(group({0.0, 3.0, 0.1, -2.5, 0.05}), ones(5), 30);
+    CHECK(t.num_outliers() == 2);
+    CHECK(t.outlier[1].item<bool>());
+    CHECK(t.outlier[3].item<bool>());
+    CHECK_FALSE(t.inconsistent);
+  }
+  SECTION("two odd images in four: at most one, and the rest is inconsistent") {
+    const auto t = flag_outliers(group({0.0, 3.0, 0.1, -3.0}), ones(4), 30);
+    CHECK(t.num_outliers() == 1);
+    CHECK(t.inconsistent);
+  }
+  SECTION("a consistent group: nothing") {
+    const auto t = flag_outliers(group({0.0, 0.1, -0.1}), ones(3), 30);
+    CHECK(t.num_outliers() == 0);
+    CHECK_FALSE(t.inconsistent);
+    CHECK(torch::allclose(t.chi2, leave_one_out_chi2(group({0.0, 0.1, -0.1}), ones(3))));
+  }
+  SECTION("a pair cannot say which: nothing flagged, reported inconsistent") {
+    const auto t = flag_outliers(group({0.0, 3.0}), ones(2), 30);
+    CHECK(t.num_outliers() == 0);
+    CHECK(t.inconsistent);
+    CHECK(t.chi2[0].item<double>() == Approx(t.chi2[1].item<double>()));
+  }
+  SECTION("one image: nothing to test") {
+    const auto t = flag_outliers(group({1.0}), ones(1), 30);
+    CHECK(t.num_outliers() == 0);
+    CHECK_FALSE(t.inconsistent);
+    CHECK(std::isnan(t.chi2[0].item<double>()));
+  }
+}
+
+TEST_CASE("outlier test rejects bad inputs", "[model][combine][outliers]") {
+  const auto m = torch::zeros({3, 2}), v = torch::ones({3, 2});
+  CHECK_THROWS(leave_one_out_chi2(torch::zeros({1, 2}), torch::ones({1, 2})));
+  CHECK_THROWS(leave_one_out_chi2(m, torch::full({3, 2}, INFINITY)));
+  CHECK_THROWS(leave_one_out_chi2(m, torch::zeros({3, 2})));
+  CHECK_THROWS(leave_one_out_chi2(m, torch::ones({3, 3})));
+  CHECK_THROWS(flag_outliers(m, v, 0));
+  CHECK_THROWS(flag_outliers(torch::full({3, 2}, NAN), v, 30));
+}
