@@ -42,6 +42,8 @@ void DemoOptions::check() const {
   MSHAPE_CHECK(batch_size >= 1, "demo.batch_size must be >= 1");
   MSHAPE_CHECK(combine == "pc" || combine == "mean", "demo.combine must be 'pc' or 'mean', got '",
                combine, "'");
+  MSHAPE_CHECK(std::isfinite(outlier_threshold) && outlier_threshold > 0,
+               "demo.outlier_threshold must be a chi-squared value > 0, got ", outlier_threshold);
 }
 
 std::string DemoResult::timing_summary() const {
@@ -70,6 +72,8 @@ struct Record {
   data::Proxy proxy;
   std::vector<float> pose_mean, pose_var, shape_mean, shape_var, orient, rotmat, cam;
   std::vector<float> vertices;     // [V,3] mean-parameter posed mesh, body frame
+  double chi2 = std::nan("");      // outlier test against the others (NaN: single image)
+  bool outlier = false, fused = true;
   std::vector<float> uncertainty;  // [V] metres
   double unc_mean_cm = 0, unc_max_cm = 0;
 };
@@ -286,8 +290,35 @@ DemoResult run_demo(const std::vector<std::string>& inputs, const std::string& o
   const int64_t N = int64_t(recs.size());
   const auto means = torch::from_blob(all_m.data(), {N, nb}, torch::kFloat32).clone();
   const auto vars = torch::from_blob(all_v.data(), {N, nb}, torch::kFloat32).clone();
-  const auto pc = model::combine_product_of_gaussians(means, vars);
-  const auto mc = model::combine_mean(means, vars);
+  // Outlier views, before fusion: a different person or a bad detection in
+  // one photo would otherwise pull the product towards it with full weight.
+  const auto outl = model::flag_outliers(means, vars, opt.outlier_threshold);
+  std::vector<int64_t> fuse_idx;
+  for (int64_t i = 0; i < N; ++i) {
+    auto& r = recs[size_t(i)];
+    r.chi2 = outl.chi2[i].item<double>();
+    r.outlier = outl.outlier[i].item<bool>();
+    r.fused = !r.outlier || opt.keep_outliers;
+    res.outlier_chi2.push_back(r.chi2);
+    if (r.outlier) {
+      res.outliers.push_back(r.path);
+      spdlog::warn("{}: its shape disagrees with the rest of the group (chi2 {:.1f} > {:.1f}): {}",
+                   r.path, r.chi2, opt.outlier_threshold,
+                   opt.keep_outliers ? "kept in the fused shape (demo.keep_outliers)"
+                                     : "left out of the fused shape");
+    }
+    if (r.fused) fuse_idx.push_back(i);
+  }
+  res.inconsistent = outl.inconsistent;
+  if (outl.inconsistent)
+    spdlog::warn("the shapes of the {} image(s) kept disagree (chi2 above {:.1f}){}",
+                 N - outl.num_outliers(), opt.outlier_threshold,
+                 N == 2 ? ": two images cannot say which one is odd, both are used" : "");
+  res.fused = int(fuse_idx.size());
+  const auto fidx = torch::tensor(fuse_idx, torch::kInt64);
+  const auto fmeans = means.index_select(0, fidx), fvars = vars.index_select(0, fidx);
+  const auto pc = model::combine_product_of_gaussians(fmeans, fvars);
+  const auto mc = model::combine_mean(fmeans, fvars);
   const auto& fused = opt.combine == "pc" ? pc : mc;
   res.fused_shape_mean = to_vec(fused.mean);
   res.fused_shape_var = to_vec(fused.var);
@@ -380,6 +411,9 @@ DemoResult run_demo(const std::vector<std::string>& inputs, const std::string& o
     j["camera"] = json_array(r.cam);
     j["uncertainty_mean_cm"] = r.unc_mean_cm;
     j["uncertainty_max_cm"] = r.unc_max_cm;
+    j["outlier"] = r.outlier;
+    j["outlier_chi2"] = std::isfinite(r.chi2) ? io::Json(r.chi2) : io::Json(nullptr);
+    j["fused"] = r.fused;
     j["files"]["proxy"] = "images/" + r.stem + "_proxy.png";
     j["files"]["mesh"] = "images/" + r.stem + "_mesh.png";
     j["files"]["uncertainty"] = "images/" + r.stem + "_uncertainty.png";
@@ -423,8 +457,18 @@ DemoResult run_demo(const std::vector<std::string>& inputs, const std::string& o
   root["shape"]["pc_mean"] = json_array(to_vec(pc.mean));
   root["shape"]["pc_var"] = json_array(to_vec(pc.var));
   root["shape"]["mean_of_means"] = json_array(to_vec(mc.mean));
+  root["shape"]["fused_images"] = res.fused;
   root["shape"]["files"]["obj"] = "shape_tpose.obj";
   root["shape"]["files"]["ply"] = "shape_tpose.ply";
+  root["outlier_test"]["threshold"] = opt.outlier_threshold;
+  root["outlier_test"]["dof"] = nb;
+  root["outlier_test"]["keep_outliers"] = opt.keep_outliers;
+  root["outlier_test"]["inconsistent"] = res.inconsistent;
+  {
+    io::Json::Array fl;
+    for (const auto& p : res.outliers) fl.emplace_back(p);
+    root["outlier_test"]["outliers"] = io::Json(std::move(fl));
+  }
   for (const auto& [k, v] : res.measurements.named()) root["measurements"][k] = v;
   root["measurements"]["mesh_height_cm"] = res.measurements.mesh_height_cm;
   root["measurements"]["scale"] = res.measurements.scale;
@@ -452,8 +496,9 @@ DemoResult run_demo(const std::vector<std::string>& inputs, const std::string& o
       std::to_string(recs.size()) + " image(s)</h1>\n<p>" + html_escape(header) + "</p>\n";
   h +=
       "<h2>Fused shape (" +
-      std::string(opt.combine == "pc" ? "probabilistic combination" : "mean") +
-      ", T-pose)</h2>\n<div class=\"row\"><img src=\"shape_front.png\"><img src=\"shape_side.png\">"
+      std::string(opt.combine == "pc" ? "probabilistic combination" : "mean") + ", T-pose, " +
+      std::to_string(res.fused) + " of " + std::to_string(recs.size()) + " image(s))</h2>\n" +
+      "<div class=\"row\"><img src=\"shape_front.png\"><img src=\"shape_side.png\">"
       "<img src=\"shape_uncertainty.png\"></div>\n<p>Meshes: <a href=\"shape_tpose.obj\">OBJ</a>, "
       "<a href=\"shape_tpose.ply\">PLY</a>; all parameters: <a "
       "href=\"results.json\">results.json</a>"
@@ -472,6 +517,14 @@ DemoResult run_demo(const std::vector<std::string>& inputs, const std::string& o
          "_posed.obj\">OBJ</a>, <a href=\"meshes/" + r.stem + "_posed.ply\">PLY</a>; mean vertex " +
          fmt::format("uncertainty {:.2f} cm (max {:.2f} cm)", r.unc_mean_cm, r.unc_max_cm) +
          "</p>\n";
+    if (std::isfinite(r.chi2))
+      h += fmt::format(
+          "<p>Shape consistency with the other images: &chi;&sup2; = {:.1f} "
+          "(outlier above {:.1f}){}</p>\n",
+          r.chi2, opt.outlier_threshold,
+          !r.outlier ? ""
+          : r.fused  ? ": <b>outlier</b>, kept in the fused shape (demo.keep_outliers)"
+                     : ": <b>outlier</b>, left out of the fused shape");
   }
   if (!res.skipped.empty()) {
     h += "<h2>Skipped</h2>\n<ul>\n";

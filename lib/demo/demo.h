@@ -12,6 +12,10 @@
 // small, or in which the front end finds no person is skipped with a one-line
 // warning naming it; the result says how many were usable.
 //
+// Before fusion each image's β Gaussian is tested against the product of the
+// others (model::flag_outliers); flagged images are reported and, unless
+// keep_outliers, left out of the fused shape (their own pictures are kept).
+//
 // Outputs in out_dir (all written atomically: temporary name + rename):
 //   images/<stem>_proxy.png        the proxy (silhouette + heatmaps)
 //   images/<stem>_mesh.png         the predicted (mean) posed mesh over the photo
@@ -51,6 +55,14 @@ struct DemoOptions {
   int batch_size = 8;             // proxies per network call
   int64_t seed = 0;               // uncertainty sampling
   std::string combine = "pc";     // group shape: "pc" (product of Gaussians) or "mean"
+  // Outlier views (model::flag_outliers): an image whose β Gaussian fails the
+  // χ² test against the leave-one-out product of the others is flagged and
+  // left out of the fused shape, unless keep_outliers. The threshold is a χ²
+  // value: 29.59 is χ²_10's upper 0.1 % quantile (10 = num_betas); on the
+  // default checkpoint's predictions for one-body groups no image reaches
+  // 12 (docs/demo.md, "Outlier views").
+  double outlier_threshold = 29.59;
+  bool keep_outliers = false;
   void visit(OptionsVisitor& v) {
     v.field("images", images);
     v.field("uncertainty_samples", uncertainty_samples);
@@ -62,6 +74,8 @@ struct DemoOptions {
     v.field("batch_size", batch_size);
     v.field("seed", seed);
     v.field("combine", combine);
+    v.field("outlier_threshold", outlier_threshold);
+    v.field("keep_outliers", keep_outliers);
   }
   void check() const;
 };
@@ -88,6 +102,10 @@ struct DemoResult {
   double wall_seconds = 0;
   body::TapeMeasurements measurements;
   std::vector<float> fused_shape_mean, fused_shape_var;  // [10]
+  std::vector<std::string> outliers;  // paths flagged by the outlier test (usable order)
+  std::vector<double> outlier_chi2;   // [usable] each image's χ² (NaN for a single image)
+  int fused = 0;                      // images in the fused shape
+  bool inconsistent = false;          // kept images still disagree (e.g. a pair)
   std::string out_dir;
   // One-line per-stage summary, e.g. "4 images in 2.1 s (1.9 images/s): decode 0.05 s, ...".
   std::string timing_summary() const;

@@ -335,3 +335,89 @@ TEST_CASE("colour bar and nice ceilings", "[demo]") {
              bottom = bar.at<cv::Vec3b>(160, 100 + 12 + 9);
   CHECK(int(top[0]) + top[1] > int(bottom[0]) + bottom[1]);
 }
+
+TEST_CASE("an image whose shape disagrees with the group is flagged and left out", "[demo]") {
+  // Hand-made Gaussians (the network's weights do not matter here): the four
+  // samples predict β ~ N(0.1·i, 0.05), the odd image N(3, 0.05). The odd
+  // image is marked in its proxy (silhouette pixel 0 = 0.5) by the front end.
+  const auto dir = temp_dir("outlier");
+  const auto in = dir / "photos";
+  mshape::demo::write_sample_group(in.string(), samples());
+  fs::copy_file(in / "sample_1_front.jpg", in / "zz_odd.jpg");
+  auto stems = stems_of(samples());
+  stems["zz_odd"] = &samples()[0];
+  const auto base = mask_front_end(stems);
+  const mshape::demo::ProxyFn front = [base](const cv::Mat& rgb, const std::string& path,
+                                             mshape::data::Proxy* out, std::string* why) {
+    if (!base(rgb, path, out, why)) return false;
+    if (fs::path(path).stem() == "zz_odd") out->data[0] = 0.5f;
+    return true;
+  };
+  const mshape::demo::PredictFn predict = [](const at::Tensor& x) {
+    auto p = network()->forward(x);
+    const int64_t b = x.size(0);
+    const auto odd = (x.select(1, 0).select(1, 0).select(1, 0) == 0.5f).to(torch::kFloat32);
+    const auto idx = torch::arange(b, torch::kFloat32);
+    p.shape_mean = (0.1f * idx * (1 - odd) + 3.0f * odd).view({b, 1}).expand({b, 10}).contiguous();
+    p.shape_log_var = torch::full({b, 10}, std::log(0.05f));
+    return p;
+  };
+  mshape::demo::DemoOptions opt;
+  opt.uncertainty_samples = 10;
+  opt.view_size = 128;
+  const auto res = mshape::demo::run_demo({in.string()}, (dir / "out").string(), opt, *body_model(),
+                                          front, predict);
+  REQUIRE(res.usable == 5);
+  REQUIRE(res.outliers.size() == 1);
+  CHECK(fs::path(res.outliers[0]).filename() == "zz_odd.jpg");
+  CHECK(res.fused == 4);
+  CHECK_FALSE(res.inconsistent);
+  // The fused shape is the product of the four samples alone: mean 0.15.
+  CHECK(res.fused_shape_mean[0] == Approx(0.15).margin(1e-5));
+  CHECK(res.fused_shape_var[0] == Approx(0.05 / 4).epsilon(1e-4));
+  const auto j = mshape::io::load_json((dir / "out" / "results.json").string());
+  CHECK(j.at("outlier_test").at("threshold").as_number() == Approx(opt.outlier_threshold));
+  CHECK(j.at("outlier_test").at("dof").as_number() == 10);
+  CHECK(j.at("outlier_test").at("outliers").size() == 1);
+  CHECK(j.at("shape").at("fused_images").as_number() == 4);
+  for (size_t i = 0; i < 5; ++i) {
+    const auto& im = j.at("images").at(i);
+    const bool odd = fs::path(im.at("path").as_string()).stem() == "zz_odd";
+    INFO(im.at("path").as_string());
+    CHECK(im.at("outlier").as_bool() == odd);
+    CHECK(im.at("fused").as_bool() == !odd);
+    CHECK((im.at("outlier_chi2").as_number() > opt.outlier_threshold) == odd);
+  }
+  const auto html = mshape::read_text_file((dir / "out" / "index.html").string());
+  CHECK(html.find("<b>outlier</b>, left out of the fused shape") != std::string::npos);
+  CHECK(html.find("4 of 5 image(s)") != std::string::npos);
+
+  // demo.keep_outliers: still reported, but fused: mean (0+0.1+0.2+0.3+3)/5.
+  opt.keep_outliers = true;
+  const auto kept = mshape::demo::run_demo({in.string()}, (dir / "out_keep").string(), opt,
+                                           *body_model(), front, predict);
+  CHECK(kept.outliers.size() == 1);
+  CHECK(kept.fused == 5);
+  CHECK(kept.fused_shape_mean[0] == Approx(0.72).margin(1e-5));
+
+  // A pair cannot say which image is odd: both used, the group reported inconsistent.
+  opt.keep_outliers = false;
+  const auto pair =
+      mshape::demo::run_demo({(in / "sample_2_walk.jpg").string(), (in / "zz_odd.jpg").string()},
+                             (dir / "out_pair").string(), opt, *body_model(), front, predict);
+  CHECK(pair.outliers.empty());
+  CHECK(pair.fused == 2);
+  CHECK(pair.inconsistent);
+  // One image: no test (null in results.json).
+  const auto one =
+      mshape::demo::run_demo({(in / "zz_odd.jpg").string()}, (dir / "out_one").string(), opt,
+                             *body_model(), front, predict);
+  CHECK(one.fused == 1);
+  const auto j1 = mshape::io::load_json((dir / "out_one" / "results.json").string());
+  CHECK(j1.at("images").at(0).at("outlier_chi2").is_null());
+  CHECK_FALSE(j1.at("images").at(0).at("outlier").as_bool());
+
+  // The threshold is checked.
+  opt.outlier_threshold = 0;
+  CHECK_THROWS_WITH(opt.check(), Catch::Contains("demo.outlier_threshold"));
+}
