@@ -19,6 +19,7 @@
 #include "data/ssp3d.h"
 #include "eval/calibration.h"
 #include "eval/metrics.h"
+#include "geometry/rotation.h"
 #include "io/config.h"
 #include "io/plot.h"
 #include "model/combine.h"
@@ -48,6 +49,16 @@ double mean_of(const std::vector<double>& v) {
   double s = 0;
   for (double x : v) s += x;
   return s / double(v.size());
+}
+
+// Median (mean of the two middle values for an even count); NaN when empty.
+double median_of(std::vector<double> v) {
+  if (v.empty()) return std::nan("");
+  const size_t h = v.size() / 2;
+  std::nth_element(v.begin(), v.begin() + h, v.end());
+  const double hi = v[h];
+  if (v.size() % 2) return hi;
+  return 0.5 * (hi + *std::max_element(v.begin(), v.begin() + h));
 }
 
 std::vector<double> to_vec(const torch::Tensor& t) {
@@ -235,9 +246,24 @@ EvalResult evaluate_synthetic(Context& c) {
   const auto levels = o.calibration_levels.empty() ? eval::default_levels() : o.calibration_levels;
   std::string csv =
       "image,body,view,variant,pve_t_sc_mm,quadruplet_pc_pve_t_sc_mm,"
-      "quadruplet_mean_pve_t_sc_mm,shape_std_mean,pose_std_mean\n";
+      "quadruplet_mean_pve_t_sc_mm,shape_std_mean,pose_std_mean,mpjpe_sc_mm,pa_mpjpe_mm,"
+      "orient_err_deg\n";
   io::Json coverage_rows = io::Json::Array{};
   io::Json component_rows = io::Json::Array{};
+  io::Json pose_rows = io::Json::Array{};
+  // The trivial baseline for scale: always predicting the mean shape (β = 0),
+  // PVE-T-SC per body; it does not depend on the input (same for both variants).
+  std::vector<double> mean_shape_err;
+  {
+    const auto beta_true = set.betas.slice(0, 0, M);
+    for (int64_t i = 0; i < M; i += kChunk) {
+      const int64_t n = std::min<int64_t>(kChunk, M - i);
+      const auto tt = c.predictor->tpose_vertices(beta_true.slice(0, i, i + n));
+      const auto tz = c.predictor->tpose_vertices(torch::zeros({n, NB}, torch::kFloat));
+      const auto ei = to_vec(eval::error_sc(tz, tt) * 1000.0);
+      mean_shape_err.insert(mean_shape_err.end(), ei.begin(), ei.end());
+    }
+  }
 
   for (int variant = 0; variant < 2; ++variant) {
     Distributions d;
@@ -261,6 +287,7 @@ EvalResult evaluate_synthetic(Context& c) {
       d.shape_var = cat(&Distributions::shape_var);
       d.pose_mean = cat(&Distributions::pose_mean);
       d.pose_var = cat(&Distributions::pose_var);
+      d.global_orient = cat(&Distributions::global_orient);
     }
     const auto mu = d.shape_mean.view({M, kNumViews, NB});
     const auto var = d.shape_var.view({M, kNumViews, NB});
@@ -304,6 +331,49 @@ EvalResult evaluate_synthetic(Context& c) {
       }
     }
     single_err[variant] = err[variant]["single/pc"];
+    err[variant]["mean_shape/-"] = mean_shape_err;
+
+    // Pose of single images (as the field measures it; trainer.h "Validation"):
+    // MPJPE-SC and PA-MPJPE over the body model's 24 posed joints (predicted
+    // β, θ, γ against the true ones), and the geodesic angle between the
+    // predicted and true global rotation (body frame; the camera flip cancels).
+    std::vector<double> mpjpe_sc, pa_mpjpe, orient_deg;
+    {
+      torch::NoGradGuard no_grad;
+      const auto pose_true = set.poses.slice(0, 0, M).reshape({N, 72});
+      const auto beta_img = beta_true.repeat_interleave(kNumViews, 0);
+      for (int64_t i = 0; i < N; i += kChunk) {
+        const int64_t n = std::min<int64_t>(kChunk, N - i);
+        const auto dev = [&](const torch::Tensor& x) {
+          return x.slice(0, i, i + n).to(c.device, torch::kFloat).contiguous();
+        };
+        const auto pt = pose_true.slice(0, i, i + n);
+        const auto jp =
+            body->forward_joints(dev(d.shape_mean), dev(d.pose_mean), dev(d.global_orient)).joints;
+        const auto jt =
+            body->forward_joints(dev(beta_img),
+                                 pt.slice(1, 3).to(c.device, torch::kFloat).contiguous(),
+                                 pt.slice(1, 0, 3).to(c.device, torch::kFloat).contiguous())
+                .joints;
+        const auto e_sc = to_vec(eval::error_sc(jp, jt).cpu() * 1000.0);
+        const auto e_pa = to_vec(eval::error_pa(jp, jt).cpu() * 1000.0);
+        const auto r_pred =
+            geometry::axis_angle_to_matrix(d.global_orient.slice(0, i, i + n).to(torch::kFloat64));
+        const auto r_true = geometry::axis_angle_to_matrix(pt.slice(1, 0, 3).to(torch::kFloat64));
+        const auto e_or = to_vec(eval::rotation_geodesic_error(r_pred, r_true) * (180.0 / M_PI));
+        mpjpe_sc.insert(mpjpe_sc.end(), e_sc.begin(), e_sc.end());
+        pa_mpjpe.insert(pa_mpjpe.end(), e_pa.begin(), e_pa.end());
+        orient_deg.insert(orient_deg.end(), e_or.begin(), e_or.end());
+      }
+      io::Json r;
+      r["variant"] = variant_key[variant];
+      r["num_images"] = N;
+      r["mpjpe_sc_mm"] = num_or_null(mean_of(mpjpe_sc));
+      r["pa_mpjpe_mm"] = num_or_null(mean_of(pa_mpjpe));
+      r["orient_median_deg"] = num_or_null(median_of(orient_deg));
+      r["orient_mean_deg"] = num_or_null(mean_of(orient_deg));
+      pose_rows.push_back(r);
+    }
 
     // Calibration (beyond the paper).
     const auto z_beta =
@@ -372,9 +442,10 @@ EvalResult evaluate_synthetic(Context& c) {
     const auto pstd = to_vec(d.pose_var.sqrt().mean(1));
     for (int64_t i = 0; i < N; ++i) {
       const int64_t b = i / kNumViews;
-      csv += fmt::format("{},{},{},{},{:.3f},{:.3f},{:.3f},{:.5f},{:.5f}\n", i, b,
-                         kViewNames[i % kNumViews], variant_key[variant], single_err[variant][i],
-                         qpc[b], qmean[b], sstd[i], pstd[i]);
+      csv +=
+          fmt::format("{},{},{},{},{:.3f},{:.3f},{:.3f},{:.5f},{:.5f},{:.3f},{:.3f},{:.3f}\n", i, b,
+                      kViewNames[i % kNumViews], variant_key[variant], single_err[variant][i],
+                      qpc[b], qmean[b], sstd[i], pstd[i], mpjpe_sc[i], pa_mpjpe[i], orient_deg[i]);
     }
     sorted.push_back(
         sorted_series(std::string("single, ") + variant_key[variant], single_err[variant]));
@@ -397,6 +468,7 @@ EvalResult evaluate_synthetic(Context& c) {
       {"Pairs: front + L side or back + R side", "Ours + Mean", "pairs_front_left_back_right/mean"},
       {"Pairs: front + back or L + R side", "Ours + PC", "pairs_front_back_left_right/pc"},
       {"Pairs: front + back or L + R side", "Ours + Mean", "pairs_front_back_left_right/mean"},
+      {"Any (for scale)", "Always the mean shape (β = 0)", "mean_shape/-"},
   };
   io::Json table = io::Json::Array{};
   std::string md = "# Synthetic evaluation set (paper Table 1)\n\n" + model_md(c);
@@ -424,6 +496,22 @@ EvalResult evaluate_synthetic(Context& c) {
     table.push_back(j);
     md += fmt::format("| {} | {} | {} | {} | {} | {} |\n", r.groups, r.method, mm(cl), mm(pcl),
                       mm(co), mm(pco));
+  }
+  md +=
+      "\n## Pose, single images\n\n"
+      "Mean prediction against the truth: MPJPE-SC and PA-MPJPE over the body model's 24 posed "
+      "joints (mm), and the geodesic angle between the predicted and true global rotation "
+      "(degrees).\n\n"
+      "| Input | MPJPE-SC (mm) | PA-MPJPE (mm) | orientation median (°) | orientation mean (°) "
+      "|\n|---|---|---|---|---|\n";
+  for (size_t i = 0; i < pose_rows.size(); ++i) {
+    const io::Json& r = pose_rows.at(i);
+    const auto num = [&](const char* k) {
+      return r.at(k).is_null() ? std::nan("") : r.at(k).as_number();
+    };
+    md += fmt::format("| {} | {} | {} | {} | {} |\n", r.at("variant").as_string(),
+                      mm(num("mpjpe_sc_mm")), mm(num("pa_mpjpe_mm")), mm(num("orient_median_deg")),
+                      mm(num("orient_mean_deg")));
   }
   md +=
       "\n## Calibration of the predicted Gaussians (beyond the paper)\n\n"
@@ -489,6 +577,7 @@ EvalResult evaluate_synthetic(Context& c) {
   res.results["table1_pve_t_sc_mm"] = table;
   res.results["calibration"] = coverage_rows;
   res.results["shape_components"] = component_rows;
+  res.results["pose_single"] = pose_rows;
   res.markdown = md;
   return res;
 }

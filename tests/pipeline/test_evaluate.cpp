@@ -109,10 +109,39 @@ TEST_CASE("eval synthetic: Table 1 and calibration on a generated tiny set",
   CHECK(fs::exists(dir.sub("set/meta.json")));  // generated on first use
   check_outputs(dir.sub("out"), true, true);
   const auto& table = r.results.at("table1_pve_t_sc_mm");
-  REQUIRE(table.size() == 7);
+  REQUIRE(table.size() == 8);
   for (size_t i = 0; i < table.size(); ++i) {
     CHECK(table.at(i).at("clean").as_number() > 0);
     CHECK(table.at(i).at("corrupted").as_number() > 0);
+  }
+  // The last row, for scale: always the mean shape (β = 0), the same for any input.
+  const auto& base = table.at(7);
+  CHECK(base.at("key").as_string() == "mean_shape/-");
+  CHECK(base.at("clean").as_number() == base.at("corrupted").as_number());
+  CHECK(base.at("paper_clean").is_null());
+  CHECK(base.at("num_groups").as_int() == 3);
+  CHECK_THAT(r.markdown, Contains("| Always the mean shape (β = 0) |"));
+  // Pose of single images, clean then corrupted.
+  const auto& pose = r.results.at("pose_single");
+  REQUIRE(pose.size() == 2);
+  for (size_t i = 0; i < pose.size(); ++i) {
+    const auto& pi = pose.at(i);
+    CHECK(pi.at("variant").as_string() == (i == 0 ? "clean" : "corrupted"));
+    CHECK(pi.at("num_images").as_int() == 12);
+    CHECK(pi.at("mpjpe_sc_mm").as_number() > 0);
+    CHECK(pi.at("pa_mpjpe_mm").as_number() > 0);
+    CHECK(pi.at("pa_mpjpe_mm").as_number() <= pi.at("mpjpe_sc_mm").as_number() + 1e-6);
+    for (const char* k : {"orient_median_deg", "orient_mean_deg"}) {
+      CHECK(pi.at(k).as_number() >= 0);
+      CHECK(pi.at(k).as_number() <= 180);
+    }
+  }
+  CHECK_THAT(r.markdown, Contains("## Pose, single images"));
+  {
+    std::ifstream in(dir.sub("out/per_sample.csv"));
+    std::string header;
+    std::getline(in, header);
+    CHECK_THAT(header, Contains(",mpjpe_sc_mm,pa_mpjpe_mm,orient_err_deg"));
   }
   CHECK(table.at(0).at("paper_clean").as_number() == 14.4);
   CHECK(table.at(2).at("paper_corrupted").as_number() == 12.8);
