@@ -4,15 +4,10 @@
 
 #include <spdlog/spdlog.h>
 
-#include <filesystem>
-
-#include "body/open_model.h"
 #include "core/error.h"
 #include "io/config.h"
 
 namespace mshape::demo {
-
-namespace fs = std::filesystem;
 
 void DemoConfig::check() const {
   MSHAPE_CHECK(!checkpoint.empty(), "checkpoint: must name a model file");
@@ -21,30 +16,20 @@ void DemoConfig::check() const {
 DemoSession::DemoSession(DemoConfig cfg) : cfg_(std::move(cfg)) {
   cfg_.check();
   const auto device = apply_runtime(cfg_.runtime);
-  auto model = pipeline::load_model_file(cfg_.checkpoint, device);
-  const auto& info = model.info;
-  // The body model the network was trained with, unless one is configured.
-  std::string body_path = cfg_.body_model;
-  if (body_path.empty()) {
-    std::error_code ec;
-    body_path = !info.body_model.empty() && fs::exists(info.body_model, ec)
-                    ? info.body_model
-                    : std::string(body::kDefaultBodyModelPath);
+  predictor_ = pipeline::Predictor::from_checkpoint(cfg_.checkpoint, cfg_.body_model, device,
+                                                    cfg_.predictor);
+  const auto& info = predictor_->info();
+  // The pictures and measurements run on the CPU.
+  if (device.is_cpu()) {
+    body_cpu_ = predictor_->body();
+  } else {
+    body::BodyModelOptions bopt;
+    bopt.model_path = predictor_->body_model_path();
+    bopt.num_betas = info.num_betas;
+    body_cpu_ = body::BodyModel(bopt);
   }
-  MSHAPE_CHECK(fs::exists(body_path), body_path,
-               ": body model not found (bash scripts/setup.sh builds the open body model)");
-  body::BodyModelOptions bopt;
-  bopt.model_path = body_path;
-  bopt.num_betas = info.num_betas;
-  body_cpu_ = body::BodyModel(bopt);
-  body::BodyModel body_dev = device.is_cpu() ? body_cpu_ : body::BodyModel(bopt);
-  predictor_ =
-      std::make_unique<pipeline::Predictor>(std::move(model), body_dev, device, cfg_.predictor);
   // Proxies exactly as the network was trained on them.
-  cfg_.front_end.proxy.resolution = info.resolution;
-  cfg_.front_end.proxy.heatmap_sigma = info.heatmap_sigma;
-  cfg_.front_end.proxy.heatmap_truncate = info.heatmap_truncate;
-  cfg_.front_end.proxy.supersample = info.supersample;  // soft (area-coverage) silhouettes
+  cfg_.front_end.proxy = info.proxy_encoding(cfg_.front_end.proxy);
   front_end_ = proxy::make_front_end(cfg_.front_end);
   spdlog::info("demo: {}", describe());
 }

@@ -25,7 +25,7 @@
 
 namespace mshape::demo {
 
-constexpr const char* kDefaultCheckpoint = "data/checkpoints/default.pt";
+using pipeline::kDefaultCheckpoint;  // its one home: pipeline/model_file.h
 
 struct DemoConfig {
   RuntimeOptions runtime;

@@ -21,6 +21,7 @@
 #include "eval/metrics.h"
 #include "geometry/rotation.h"
 #include "io/config.h"
+#include "io/image.h"
 #include "io/plot.h"
 #include "model/combine.h"
 #include "render/camera.h"
@@ -89,12 +90,19 @@ body::BodyModel load_body(const std::string& path, int num_betas, const char* ke
   return body::BodyModel(bo);
 }
 
+// "gendered" or "neutral": what gender = auto | neutral | gendered means for
+// these options (auto: gendered when both gendered files are given).
+std::string ground_truth_gender(const EvalOptions& o) {
+  if (o.gender != "auto") return o.gender;
+  return !o.body_model_male.empty() && !o.body_model_female.empty() ? "gendered" : "neutral";
+}
+
 // Ground-truth body models by gender ('n' neutral, 'm', 'f').
 class GroundTruthBodies {
  public:
   GroundTruthBodies(const EvalOptions& o, const std::string& neutral_path, int num_betas,
                     const c10::Device& device)
-      : gendered_(o.gender == "gendered"), device_(device) {
+      : gendered_(ground_truth_gender(o) == "gendered"), device_(device) {
     if (gendered_) {
       MSHAPE_CHECK(!o.body_model_male.empty() && !o.body_model_female.empty(),
                    "gender=gendered needs body_model_male and body_model_female (SMPL-format npz "
@@ -166,6 +174,60 @@ struct Context {
   std::string body_model_path;
 };
 
+// proxies = detector: the front end on the dataset's photos (evaluate.h).
+class DetectorProxies {
+ public:
+  DetectorProxies(const EvalOptions& o, const ModelInfo& info) : context_(o.detector_context) {
+    proxy::FrontEndOptions fo = o.front_end;
+    fo.proxy = info.proxy_encoding(fo.proxy);
+    encoding_ = fo.proxy;
+    front_end_ = proxy::make_front_end(fo);
+  }
+  // The proxy of the person in `image_path` whose tight square box of side
+  // `tight_side` is centred at (cx, cy) (photo pixels). The front end sees only
+  // the square of side tight_side x detector_context around it, so it selects
+  // that person among several; that square is cut at the photo's own
+  // resolution (zero outside the photo), capped at 1024 px a side.
+  data::Proxy make(const std::string& image_path, double cx, double cy, double tight_side) {
+    const cv::Mat photo = io::load_image_rgb(image_path);
+    const double side = std::max(1.0, tight_side * context_);
+    const int px = int(std::clamp(std::round(side), 32.0, 1024.0));
+    const cv::Mat view = data::warp_crop(photo, data::square_crop(cx, cy, side, px));
+    try {
+      return front_end_->process(view, image_path).proxy;
+    } catch (const proxy::NoPersonError& e) {
+      failures_.push_back(e.what());
+      spdlog::warn("eval: {} (scored with an empty proxy)", e.what());
+      data::Proxy empty;
+      empty.resolution = encoding_.resolution;
+      empty.data.assign(size_t(18) * encoding_.resolution * encoding_.resolution, 0.f);
+      return empty;
+    }
+  }
+  const std::vector<std::string>& failures() const { return failures_; }
+  std::string describe() const { return front_end_->describe(); }
+
+ private:
+  double context_;
+  data::ProxyOptions encoding_;
+  std::unique_ptr<proxy::ProxyFrontEnd> front_end_;
+  std::vector<std::string> failures_;
+};
+
+// results.json / results.md lines naming the input protocol.
+io::Json protocol_json(const EvalOptions& o, const DetectorProxies* det) {
+  io::Json j;
+  j["proxies"] = o.proxies;
+  if (det) {
+    j["front_end"] = det->describe();
+    j["detector_context"] = o.detector_context;
+    io::Json::Array f;
+    for (const auto& m : det->failures()) f.emplace_back(m);
+    j["detector_failures"] = io::Json(std::move(f));
+  }
+  return j;
+}
+
 void write_text(const std::string& path, const std::string& text) { write_file_atomic(path, text); }
 
 io::Json model_json(const Context& c) {
@@ -178,6 +240,7 @@ io::Json model_json(const Context& c) {
   m["encoder_width"] = c.predictor->network_options().encoder.width;
   m["body_model"] = c.body_model_path;
   m["device"] = c.device.str();
+  m["ground_truth"] = ground_truth_gender(c.o);
   return m;
 }
 
@@ -187,7 +250,10 @@ std::string model_md(const Context& c) {
       "Model: `{}` ({}, step {}, {}² proxies, encoder width {}); body model `{}`; "
       "ground truth: {}.\n\n",
       c.predictor->model().path, c.predictor->model().kind, info.step, info.resolution,
-      c.predictor->network_options().encoder.width, c.body_model_path, c.o.gender);
+      c.predictor->network_options().encoder.width, c.body_model_path,
+      ground_truth_gender(c.o) == "gendered"
+          ? str_cat("gendered (", c.o.body_model_male, ", ", c.o.body_model_female, ")")
+          : str_cat("neutral (", c.body_model_path, ")"));
 }
 
 // ---------------------------------------------------------------------------
@@ -596,13 +662,19 @@ EvalResult evaluate_ssp3d(Context& c) {
   MSHAPE_CHECK(NB <= d.shapes.size(1), "ssp3d: the network predicts ", NB, " betas, labels have ",
                d.shapes.size(1));
   data::ProxyOptions po;
-  po.resolution = c.predictor->resolution();
   po.bbox_scale = o.ssp3d.bbox_scale;
-  po.heatmap_sigma = c.predictor->info().heatmap_sigma;
-  po.heatmap_truncate = c.predictor->info().heatmap_truncate;
   po.joint_threshold = o.ssp3d.joint_threshold;
-  po.supersample = c.predictor->info().supersample;
+  po = c.predictor->info().proxy_encoding(po);
   GroundTruthBodies gt(o, c.body_model_path, NB, c.device);
+  std::optional<DetectorProxies> det;
+  if (o.proxies == "detector") det.emplace(o, c.predictor->info());
+  // bbox_centres are stored (row, col); the tight box side is bbox_whs.
+  auto proxy_of = [&](int64_t k) {
+    if (!det) return data::ssp3d_proxy(d, k, po);
+    const auto ctr = d.bbox_centres[k];
+    return det->make(d.image_path(k), ctr[1].item<double>(), ctr[0].item<double>(),
+                     d.bbox_whs[k].item<double>());
+  };
 
   std::vector<Distributions> parts;
   std::vector<double> single, pve_pa;
@@ -614,7 +686,7 @@ EvalResult evaluate_ssp3d(Context& c) {
     for (int64_t i = 0; i < N; i += pc) {
       const int64_t n = std::min(pc, N - i);
       std::vector<data::Proxy> proxies;
-      for (int64_t k = i; k < i + n; ++k) proxies.push_back(data::ssp3d_proxy(d, k, po));
+      for (int64_t k = i; k < i + n; ++k) proxies.push_back(proxy_of(k));
       Distributions p = c.predictor->predict_distributions(data::stack_proxies(proxies));
       const std::vector<char> g(d.genders.begin() + i, d.genders.begin() + i + n);
       const auto betas = d.shapes.slice(0, i, i + n).slice(1, 0, NB);
@@ -691,12 +763,18 @@ EvalResult evaluate_ssp3d(Context& c) {
 
   const io::Json paper = paper_figures().at("ssp3d");
   std::string md = "# SSP-3D (paper Tables 2 and 4)\n\n" + model_md(c);
+  const std::string inputs =
+      det ? fmt::format("**proxies = detector** (the paper's protocol): {} on the images, the "
+                        "labelled person picked by the dataset's box (x {} context); {} of {} "
+                        "images without a detected person, scored with an empty proxy",
+                        det->describe(), o.detector_context, det->failures().size(), N)
+          : std::string("**proxies = dataset**: the dataset's silhouettes and joints2D (the "
+                        "paper's \"GT\" inputs of supplementary Table 6; its headline figures use "
+                        "predicted inputs)");
   md += fmt::format(
-      "Data: `{}`, {} images of {} subjects; proxies from the dataset's silhouettes "
-      "and joints2D (the paper's \"GT\" inputs; its headline figures use predicted "
-      "inputs); groups of at most N images per subject after a seeded shuffle (seed "
-      "{}, {} shuffle(s)); each image is scored with its group's shape.\n\n",
-      o.data_root, N, d.num_subjects, o.ssp3d.group_seed, o.ssp3d.num_shuffles);
+      "Data: `{}`, {} images of {} subjects; {}; groups of at most N images per subject after a "
+      "seeded shuffle (seed {}, {} shuffle(s)); each image is scored with its group's shape.\n\n",
+      o.data_root, N, d.num_subjects, inputs, o.ssp3d.group_seed, o.ssp3d.num_shuffles);
   md +=
       "PVE-T-SC (mm):\n\n| Max. input group size | Method | Ours | Paper (predicted inputs) "
       "|\n|---|---|---|---|\n";
@@ -734,9 +812,9 @@ EvalResult evaluate_ssp3d(Context& c) {
   }
   const double pa = mean_of(pve_pa), sg = mean_of(single);
   md += fmt::format(
-      "\nSingle image with the dataset's silhouettes and joints (supplementary Table 6, \"GT\" "
-      "inputs): PVE-T-SC {} mm (paper {}), PVE-PA {} mm (paper {}).\n",
-      mm(sg), mm(paper.at("gt_inputs/pve_t_sc").as_number()), mm(pa),
+      "\nSingle image, {} proxies: PVE-T-SC {} mm, PVE-PA {} mm (paper with the dataset's "
+      "silhouettes and joints, supplementary Table 6: {} and {}).\n",
+      o.proxies, mm(sg), mm(pa), mm(paper.at("gt_inputs/pve_t_sc").as_number()),
       mm(paper.at("gt_inputs/pve_pa").as_number()));
   md +=
       "STRAPS (paper Table 4): 15.9 single, 14.4 with Mean over groups of 5.\n\nFiles: "
@@ -769,6 +847,7 @@ EvalResult evaluate_ssp3d(Context& c) {
   EvalResult res;
   res.results["dataset"] = "ssp3d";
   res.results["data_root"] = o.data_root;
+  res.results["protocol"] = protocol_json(o, det ? &*det : nullptr);
   res.results["num_images"] = N;
   res.results["num_subjects"] = d.num_subjects;
   res.results["model"] = model_json(c);
@@ -831,11 +910,13 @@ EvalResult evaluate_pw3d(Context& c) {
   data::Pw3dOptions po3;
   po3.image_root = o.data_root;
   po3.npz_path = o.pw3d.npz;
-  po3.check_files = o.pw3d.check_files;
+  const bool detector = o.proxies == "detector";
+  po3.check_files = o.pw3d.check_files || detector;  // the detector reads every image
   po3.joints2d = o.pw3d.joints2d;
   const data::Pw3dDataset d = data::load_pw3d(po3);
-  MSHAPE_CHECK(d.joints2d_coco.defined(), d.npz_path,
-               ": no 2D joints ('part' or 'openpose'); the 3DPW proxies need them");
+  MSHAPE_CHECK(detector || d.joints2d_coco.defined(), d.npz_path,
+               ": no 2D joints ('part' or 'openpose', as in SPIN's 3dpw_test.npz); proxies=dataset "
+               "needs them: use --set proxies=detector (the paper's protocol) on the images");
   const int64_t N = o.max_samples > 0 ? std::min(o.max_samples, d.size()) : d.size();
   const int NB = c.predictor->info().num_betas;
   const int R = c.predictor->resolution();
@@ -844,11 +925,10 @@ EvalResult evaluate_pw3d(Context& c) {
                "3dpw: ground-truth and prediction body models differ in vertex count (",
                gt.num_vertices(), " vs ", body->num_vertices(), ")");
   data::ProxyOptions po;
-  po.resolution = R;
-  po.heatmap_sigma = c.predictor->info().heatmap_sigma;
-  po.heatmap_truncate = c.predictor->info().heatmap_truncate;
   po.joint_threshold = o.pw3d.joint_threshold;
-  po.supersample = c.predictor->info().supersample;
+  po = c.predictor->info().proxy_encoding(po);
+  std::optional<DetectorProxies> det;
+  if (detector) det.emplace(o, c.predictor->info());
   const double f = o.pw3d.focal_length * R / 224.0;
   // The silhouette is rendered at R·supersample (the camera scaled with it);
   // make_proxy area-averages it to R when supersample > 1.
@@ -885,35 +965,46 @@ EvalResult evaluate_pw3d(Context& c) {
       coco = torch::cat(cs, 0).contiguous();
     }
     std::vector<data::Proxy> proxies(static_cast<size_t>(n));
-    render::parallel_for(n, 0, [&](int64_t k) {
-      const int64_t row = i + k;
-      const data::CropTransform crop = data::pw3d_crop(d, row, po);
-      const float* j = d.joints2d_coco.data_ptr<float>() + row * data::kNumCoco * 3;
-      float j3[data::kNumCoco * 3], uv[data::kNumCoco * 2];  // j3: render-grid pixels
-      uint8_t use[data::kNumCoco];
-      for (int q = 0; q < data::kNumCoco; ++q) {
-        double u, v;
-        crop.apply(j[3 * q], j[3 * q + 1], &u, &v);
-        j3[3 * q] = float(u * ss);
-        j3[3 * q + 1] = float(v * ss);
-        j3[3 * q + 2] = j[3 * q + 2];
-        uv[2 * q] = float(u);
-        uv[2 * q + 1] = float(v);
-        use[q] = j[3 * q + 2] >= po.joint_threshold && std::isfinite(u) && std::isfinite(v);
+    if (det) {
+      // SPIN's box side (200·scale) has the 1.2 margin in it: the tight box is / 1.2.
+      for (int64_t k = 0; k < n; ++k) {
+        const int64_t row = i + k;
+        proxies[size_t(k)] =
+            det->make(d.image_path(row), d.center[row][0].item<double>(),
+                      d.center[row][1].item<double>(), d.box_size[row].item<double>() / 1.2);
       }
-      double t[3];
-      fit_translation(coco.data_ptr<float>() + k * data::kNumCoco * 3, uv, use, f, 0.5 * R, R, t);
-      std::vector<float> vc(vt.data_ptr<float>() + k * V * 3,
-                            vt.data_ptr<float>() + (k + 1) * V * 3);
-      for (int64_t q = 0; q < V; ++q)
-        for (int a = 0; a < 3; ++a) vc[size_t(q * 3 + a)] += float(t[a]);
-      render::Fragments fr;
-      render::rasterize(render::Camera::centred(f * ss, Rf, Rf), vc.data(), V, faces, F, ropt, fr);
-      cv::Mat sil(Rf, Rf, CV_8UC1);
-      for (int p = 0; p < Rf * Rf; ++p) sil.data[p] = fr.face_id[size_t(p)] >= 0 ? 1 : 0;
-      proxies[size_t(k)] =
-          data::make_proxy(sil, j3, data::square_crop(0.5 * Rf, 0.5 * Rf, Rf, R), po);
-    });
+    } else {
+      render::parallel_for(n, 0, [&](int64_t k) {
+        const int64_t row = i + k;
+        const data::CropTransform crop = data::pw3d_crop(d, row, po);
+        const float* j = d.joints2d_coco.data_ptr<float>() + row * data::kNumCoco * 3;
+        float j3[data::kNumCoco * 3], uv[data::kNumCoco * 2];  // j3: render-grid pixels
+        uint8_t use[data::kNumCoco];
+        for (int q = 0; q < data::kNumCoco; ++q) {
+          double u, v;
+          crop.apply(j[3 * q], j[3 * q + 1], &u, &v);
+          j3[3 * q] = float(u * ss);
+          j3[3 * q + 1] = float(v * ss);
+          j3[3 * q + 2] = j[3 * q + 2];
+          uv[2 * q] = float(u);
+          uv[2 * q + 1] = float(v);
+          use[q] = j[3 * q + 2] >= po.joint_threshold && std::isfinite(u) && std::isfinite(v);
+        }
+        double t[3];
+        fit_translation(coco.data_ptr<float>() + k * data::kNumCoco * 3, uv, use, f, 0.5 * R, R, t);
+        std::vector<float> vc(vt.data_ptr<float>() + k * V * 3,
+                              vt.data_ptr<float>() + (k + 1) * V * 3);
+        for (int64_t q = 0; q < V; ++q)
+          for (int a = 0; a < 3; ++a) vc[size_t(q * 3 + a)] += float(t[a]);
+        render::Fragments fr;
+        render::rasterize(render::Camera::centred(f * ss, Rf, Rf), vc.data(), V, faces, F, ropt,
+                          fr);
+        cv::Mat sil(Rf, Rf, CV_8UC1);
+        for (int p = 0; p < Rf * Rf; ++p) sil.data[p] = fr.face_id[size_t(p)] >= 0 ? 1 : 0;
+        proxies[size_t(k)] =
+            data::make_proxy(sil, j3, data::square_crop(0.5 * Rf, 0.5 * Rf, Rf, R), po);
+      });
+    }
     const Distributions p = c.predictor->predict_distributions(data::stack_proxies(proxies));
     const auto vp = c.predictor->posed_vertices(p.shape_mean, p.pose_mean,
                                                 camera_frame_orient(p.global_orient));
@@ -929,11 +1020,18 @@ EvalResult evaluate_pw3d(Context& c) {
   const io::Json paper = paper_figures().at("3dpw");
   const double sc = mean_of(e_sc), pa = mean_of(e_pa);
   std::string md = "# 3DPW (paper Table 5)\n\n" + model_md(c);
-  md += fmt::format(
-      "Data: `{}` ({} samples), H36M regressor `{}`, 14 LSP joints. Proxies: silhouette of the "
-      "ground-truth mesh rendered with a camera fitted to the dataset's 2D joints ({}), heatmaps "
-      "of those joints (the paper's \"GT synthetic\" inputs, supplementary Table 6).\n\n",
-      d.npz_path, N, o.pw3d.regressor, d.joints2d_source);
+  const std::string inputs =
+      det ? fmt::format("**proxies = detector** (the paper's protocol, Table 5): {} on the "
+                        "images, the labelled person picked by SPIN's center and scale (x {} "
+                        "context); {} of {} images without a detected person, scored with an "
+                        "empty proxy",
+                        det->describe(), o.detector_context, det->failures().size(), N)
+          : fmt::format("**proxies = dataset**: silhouette of the ground-truth mesh rendered with "
+                        "a camera fitted to the dataset's 2D joints ({}), heatmaps of those joints "
+                        "(the paper's \"GT synthetic\" inputs, supplementary Table 6)",
+                        d.joints2d_source);
+  md += fmt::format("Data: `{}` ({} samples), H36M regressor `{}`, 14 LSP joints. {}.\n\n",
+                    d.npz_path, N, o.pw3d.regressor, inputs);
   md += "| Input | MPJPE-SC (mm) | MPJPE-PA (mm) |\n|---|---|---|\n";
   md += fmt::format("| Ours (this run) | {} | {} |\n", mm(sc), mm(pa));
   md += fmt::format("| Paper, GT synthetic inputs (Table 6) | {} | {} |\n",
@@ -957,6 +1055,7 @@ EvalResult evaluate_pw3d(Context& c) {
   EvalResult res;
   res.results["dataset"] = "3dpw";
   res.results["data_root"] = o.data_root;
+  res.results["protocol"] = protocol_json(o, det ? &*det : nullptr);
   res.results["npz"] = d.npz_path;
   res.results["num_samples"] = N;
   res.results["model"] = model_json(c);
@@ -998,8 +1097,12 @@ void EvalOptions::check() const {
                "dataset: expected 'synthetic', 'ssp3d' or '3dpw', got '", dataset, "'");
   MSHAPE_CHECK(dataset == "synthetic" || !data_root.empty(), "data_root: the ", dataset,
                " folder is required (--data-root DIR)");
-  MSHAPE_CHECK(gender == "neutral" || gender == "gendered",
-               "gender: expected 'neutral' or 'gendered', got '", gender, "'");
+  MSHAPE_CHECK(gender == "auto" || gender == "neutral" || gender == "gendered",
+               "gender: expected 'auto', 'neutral' or 'gendered', got '", gender, "'");
+  MSHAPE_CHECK(proxies == "detector" || proxies == "dataset",
+               "proxies: expected 'detector' or 'dataset', got '", proxies, "'");
+  MSHAPE_CHECK(detector_context >= 1.0 && detector_context <= 10.0,
+               "detector_context must be in [1,10], got ", detector_context);
   MSHAPE_CHECK(max_samples >= 0, "max_samples must be >= 0, got ", max_samples);
   for (double l : calibration_levels)
     MSHAPE_CHECK(l > 0 && l < 1, "calibration_levels: each level must be in (0,1), got ", l);
@@ -1048,16 +1151,21 @@ EvalResult run_evaluation(const EvalOptions& options, const std::string& out_dir
   c.o = options;
   c.out = out_dir;
   c.device = apply_runtime(options.runtime);
-  MSHAPE_CHECK(fs::exists(options.checkpoint), options.checkpoint,
-               ": model not found (pass --checkpoint FILE: a model file from export_model, a "
-               "training checkpoint or a run folder; the default checkpoint ",
-               kDefaultCheckpoint, " is committed once training ends)");
-  LoadedModel model = load_model_file(options.checkpoint, c.device);
-  c.body_model_path = !options.body_model.empty()      ? options.body_model
-                      : !model.info.body_model.empty() ? model.info.body_model
-                                                       : "data/body_models/open_body_neutral.npz";
-  auto body = load_body(c.body_model_path, model.info.num_betas, "body_model");
-  c.predictor = std::make_unique<Predictor>(std::move(model), body, c.device, options.predictor);
+  c.predictor = Predictor::from_checkpoint(options.checkpoint, options.body_model, c.device,
+                                           options.predictor);
+  c.body_model_path = c.predictor->body_model_path();
+  auto& body = c.predictor->body();
+  // SSP-3D and 3DPW labels are SMPL parameters: scoring them with another body
+  // model's vertices gives numbers that mean nothing.
+  constexpr int64_t kSmplVertices = 6890;
+  if (options.dataset != "synthetic" && body->num_vertices() != kSmplVertices &&
+      !options.allow_body_model_mismatch)
+    fail(c.body_model_path, ": the network's body model has ", body->num_vertices(),
+         " vertices, but ", options.dataset,
+         " labels are SMPL parameters (6890 vertices): evaluate a network trained on SMPL "
+         "(train --set body_model=<SMPL neutral npz>, docs/body_models.md) and pass "
+         "body_model_male/body_model_female for gendered ground truth, or --set "
+         "allow_body_model_mismatch=true to score anyway (the figures then mean nothing)");
   spdlog::info("eval: {} from {} into {}", options.dataset,
                options.data_root.empty() ? std::string(kDefaultSyntheticRoot) : options.data_root,
                out_dir);

@@ -11,19 +11,39 @@
 //  ssp3d      Tables 2/4: PVE-T-SC for groups of at most N = group_sizes
 //             images per subject (seeded per-subject shuffles,
 //             data::make_eval_groups), PC and Mean; PVE-PA of single images
-//             (supplementary Table 6). Proxies from the dataset's own
-//             silhouettes and joints2D (data/proxy.h; the paper's "GT" inputs).
+//             (supplementary Table 6). Proxies: see `proxies` below.
 //  3dpw       Table 5: 14-joint MPJPE-SC and MPJPE-PA (H36M regressor, a user
-//             file). Proxies: silhouette of the ground-truth mesh rendered
-//             with a camera fitted to the dataset's 2D joints (the paper's
-//             "GT synthetic" inputs, supplementary Table 6) and heatmaps of
-//             the dataset's 2D joints.
+//             file). Proxies: see `proxies` below.
+//
+// Proxies (EvalOptions::proxies) on ssp3d and 3dpw:
+//   detector  (default; the protocol of the paper's headline SSP-3D and 3DPW
+//             figures) the front end (front_end.*: embedded MoveNet + selfie
+//             segmentation, or files) runs on the dataset's images. The
+//             labelled person is picked by the dataset's own box: the front
+//             end sees the square of side tight box x detector_context centred
+//             on it (SSP-3D: bbox_centres / bbox_whs; 3DPW: SPIN's center and
+//             200·scale / 1.2). An image in which it finds no person is scored
+//             with an all-zero proxy (the network sees nothing) and listed
+//             under detector_failures, so N never silently shrinks.
+//   dataset   SSP-3D: the dataset's silhouettes and joints2D (data/proxy.h);
+//             3DPW: the ground-truth mesh's silhouette rendered with a camera
+//             fitted to the npz's 2D joints, and heatmaps of those joints
+//             (part / openpose keys; SPIN's 3dpw_test.npz has none). These are
+//             the paper's "GT" / "GT synthetic" inputs (supplementary Table 6).
+// The table header names the protocol used.
+//
+// Body model guard: SSP-3D and 3DPW labels are SMPL parameters. Unless
+// allow_body_model_mismatch, a network whose body model is not a 6890-vertex
+// SMPL model is refused with one line saying what to pass.
 //
 // Ground truth: PVE-T-SC and MPJPE compare the prediction posed with the
 // neutral body model (body_model) to the ground truth from that same model
 // (gender = "neutral") or from the subject's gendered model (gender =
 // "gendered": body_model_male / body_model_female, as the successor's
-// evaluation code does). Synthetic bodies are always from body_model.
+// evaluation code and the 3DPW protocol do). gender = "auto" (default) is
+// gendered when both gendered files are given, neutral otherwise; the outputs
+// name the choice (results.json "ground_truth"). Synthetic bodies are always
+// from body_model.
 //
 // Group errors per sample: in SSP-3D every image is scored with the shape of
 // the group it belongs to, and the table reports the mean over images (for
@@ -44,10 +64,10 @@
 #include "io/json.h"
 #include "pipeline/predictor.h"
 #include "pipeline/synthetic_set.h"
+#include "proxy/front_end.h"
 
 namespace mshape::pipeline {
 
-constexpr const char* kDefaultCheckpoint = "data/checkpoints/default.pt";
 constexpr const char* kDefaultSyntheticRoot = "data/generated/synthetic_eval";
 
 struct Ssp3dEvalOptions {
@@ -72,7 +92,7 @@ struct Pw3dEvalOptions {
   std::string npz;  // SPIN-style npz; "" = <data_root>/3dpw_test.npz
   std::string regressor = "data/J_regressor_h36m.npy";  // [17,V] H36M regressor (user file)
   std::string joints2d = "auto";  // "auto", "part" or "openpose" (data/pw3d.h)
-  bool check_files = false;       // require every image (proxies do not read them)
+  bool check_files = false;       // require every image (always on with proxies = detector)
   double focal_length = 5000.0;   // px at a 224² crop (SPIN's), scaled to the model resolution
   double joint_threshold = 0.025;
   void visit(OptionsVisitor& v) {
@@ -91,8 +111,8 @@ struct EvalOptions {
   std::string dataset = "synthetic";  // "synthetic", "ssp3d" or "3dpw"
   std::string data_root;              // dataset folder ("" = kDefaultSyntheticRoot for synthetic)
   std::string checkpoint = kDefaultCheckpoint;  // model file, trainer checkpoint or run folder
-  std::string body_model;          // neutral body model of the predictions; "" = the model's own
-  std::string gender = "neutral";  // ground-truth bodies: "neutral" or "gendered"
+  std::string body_model;       // neutral body model of the predictions; "" = the model's own
+  std::string gender = "auto";  // ground-truth bodies: "auto", "neutral" or "gendered"
   std::string body_model_male;     // gendered ground truth (gender = gendered)
   std::string body_model_female;
   PredictorOptions predictor;
@@ -101,6 +121,12 @@ struct EvalOptions {
   SyntheticSetOptions synthetic;
   Ssp3dEvalOptions ssp3d;
   Pw3dEvalOptions pw3d;
+  std::string proxies = "detector";  // ssp3d / 3dpw inputs: "detector" or "dataset" (above)
+  double detector_context = 1.6;     // detector sees tight box side x this around the box
+  // proxies = detector: the front end. Its proxy resolution, heatmap σ and
+  // supersampling always come from the model file (ModelInfo::proxy_encoding).
+  proxy::FrontEndOptions front_end;
+  bool allow_body_model_mismatch = false;  // score SMPL labels with a non-SMPL network anyway
   void visit(OptionsVisitor& v) {
     v.field("runtime", runtime);
     v.field("dataset", dataset);
@@ -116,6 +142,10 @@ struct EvalOptions {
     v.field("synthetic", synthetic);
     v.field("ssp3d", ssp3d);
     v.field("pw3d", pw3d);
+    v.field("proxies", proxies);
+    v.field("detector_context", detector_context);
+    v.field("front_end", front_end);
+    v.field("allow_body_model_mismatch", allow_body_model_mismatch);
   }
   void check() const;
 };

@@ -138,6 +138,14 @@ void ModelInfo::check() const {
                supersample);
 }
 
+data::ProxyOptions ModelInfo::proxy_encoding(data::ProxyOptions base) const {
+  base.resolution = resolution;
+  base.heatmap_sigma = heatmap_sigma;
+  base.heatmap_truncate = heatmap_truncate;
+  base.supersample = supersample;  // soft (area-coverage) silhouettes when > 1
+  return base;
+}
+
 ModelInfo model_info_from_training(const TrainOptions& options) {
   ModelInfo info;
   info.resolution = options.synth.resolution;

@@ -27,6 +27,7 @@
 #include <c10/core/Device.h>
 
 #include "core/options.h"
+#include "data/proxy.h"
 #include "model/head.h"
 
 namespace mshape::pipeline {
@@ -36,6 +37,10 @@ struct TrainOptions;
 constexpr const char* kModelFileFormat = "mshape-model-v1";
 
 // What the network expects and where it came from.
+// The committed default checkpoint (docs/training.md), relative to the
+// repository root: the default of every app that loads a model.
+constexpr const char* kDefaultCheckpoint = "data/checkpoints/default.pt";
+
 struct ModelInfo {
   int resolution = 256;           // proxy H = W, pixels
   double heatmap_sigma = 4.0;     // heatmap σ in pixels at 256² (scaled by resolution/256)
@@ -60,6 +65,12 @@ struct ModelInfo {
     v.field("config_hash", config_hash);
   }
   void check() const;
+  // The proxy encoding this network was trained on: `base` with resolution,
+  // heatmap σ and truncation and silhouette supersampling replaced by the
+  // model's (the crop rule, bbox_scale, and joint_threshold stay the caller's).
+  // Every consumer (demo, eval, training validation) builds its proxies
+  // through this, so they cannot drift from the model file.
+  data::ProxyOptions proxy_encoding(data::ProxyOptions base = {}) const;
 };
 
 // The info a network trained with `options` needs (resolution, σ, supersampling, β count,

@@ -1,7 +1,11 @@
 #include "pipeline/predictor.h"
 
+#include <spdlog/spdlog.h>
 #include <torch/torch.h>
 
+#include <filesystem>
+
+#include "body/open_model.h"
 #include "core/error.h"
 #include "geometry/rotation.h"
 
@@ -23,6 +27,39 @@ Predictor::Predictor(LoadedModel model, body::BodyModel body, const c10::Device&
   model_.net->to(device_);
   model_.net->eval();
   body_->to(device_, torch::kFloat);
+}
+
+std::unique_ptr<Predictor> Predictor::from_checkpoint(const std::string& checkpoint,
+                                                     const std::string& body_model,
+                                                     const c10::Device& device,
+                                                     PredictorOptions options) {
+  std::error_code ec;
+  MSHAPE_CHECK(std::filesystem::exists(checkpoint, ec), checkpoint,
+               ": model not found (pass --checkpoint FILE: a model file from export_model, a "
+               "training checkpoint or a run folder; the default is ",
+               kDefaultCheckpoint, ")");
+  LoadedModel model = load_model_file(checkpoint, device);
+  std::string path = body_model;
+  if (path.empty()) {
+    const std::string& trained = model.info.body_model;
+    if (!trained.empty() && std::filesystem::exists(trained, ec)) {
+      path = trained;
+    } else {
+      path = body::kDefaultBodyModelPath;
+      if (!trained.empty() && trained != path)
+        spdlog::warn("{}: trained with body model {}, which is not here; using {}", checkpoint,
+                     trained, path);
+    }
+  }
+  MSHAPE_CHECK(std::filesystem::exists(path, ec), path,
+               ": body model not found (bash scripts/setup.sh builds the open body model; SMPL "
+               "files are converted by scripts/, see docs/body_models.md)");
+  body::BodyModelOptions bo;
+  bo.model_path = path;
+  bo.num_betas = model.info.num_betas;
+  auto p = std::make_unique<Predictor>(std::move(model), body::BodyModel(bo), device, options);
+  p->body_model_path_ = path;
+  return p;
 }
 
 at::Tensor Predictor::prepare(const at::Tensor& proxies) const {

@@ -23,6 +23,7 @@
 // With resize = "reject" such proxies are an error naming both sizes.
 
 #include <cstdint>
+#include <memory>
 #include <string>
 
 #include <ATen/core/Tensor.h>
@@ -58,6 +59,19 @@ struct Distributions {
 
 class Predictor {
  public:
+  // The one way apps build a Predictor from files (eval, demo, bench):
+  //  - `checkpoint`: a model file, training checkpoint or run folder
+  //    (load_model_file); missing: one-line error naming it and the default;
+  //  - the body model: `body_model` when not empty; else the one the network
+  //    was trained with (ModelInfo::body_model) when that file exists; else the
+  //    embedded open body model (body::kDefaultBodyModelPath), with a warning
+  //    when the model file named another; missing: one-line error saying how
+  //    to build it.
+  static std::unique_ptr<Predictor> from_checkpoint(const std::string& checkpoint,
+                                                    const std::string& body_model,
+                                                    const c10::Device& device,
+                                                    PredictorOptions options = {});
+
   // `body` is the (neutral) body model predictions are posed with; it is
   // moved to `device` (float32). Its β count must equal the model's.
   Predictor(LoadedModel model, body::BodyModel body, const c10::Device& device,
@@ -82,6 +96,8 @@ class Predictor {
   const LoadedModel& model() const { return model_; }
   body::BodyModel& body() { return body_; }
   const c10::Device& device() const { return device_; }
+  // The body model file (from_checkpoint; "" when built from objects).
+  const std::string& body_model_path() const { return body_model_path_; }
   const PredictorOptions& options() const { return options_; }
   int resolution() const { return model_.info.resolution; }
 
@@ -90,6 +106,7 @@ class Predictor {
   body::BodyModel body_;
   c10::Device device_;
   PredictorOptions options_;
+  std::string body_model_path_;
 };
 
 // γ (body frame, [N,3]) -> the root rotation in the camera frame of

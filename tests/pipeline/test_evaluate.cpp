@@ -1,12 +1,15 @@
 #include <torch/torch.h>
 #include <catch2/catch.hpp>
 
+#include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
 
+#include "body/open_model.h"
+#include "common/detector_models.h"
 #include "common/test_support.h"
 #include "core/error.h"
 #include "core/fs.h"
@@ -36,6 +39,10 @@ p::EvalOptions base_options(const std::string& dataset, const std::string& root)
   o.synthetic.num_bodies = 3;
   o.synthetic.threads = 1;
   o.synthetic.synth.resolution = 64;
+  // The capsule figure is no SMPL model, and these tests score the dataset's
+  // own proxies; the guard and the detector protocol have their own tests.
+  o.allow_body_model_mismatch = true;
+  o.proxies = "dataset";
   return o;
 }
 
@@ -95,7 +102,8 @@ int run(const std::string& cmd, std::string* output) {
 }
 std::string common_args() {
   return " --checkpoint " + t::model_file() + " --set body_model=" + t::body_file() +
-         " --set runtime.threads=1 --set runtime.device=cpu --set runtime.log_level=warn";
+         " --set runtime.threads=1 --set runtime.device=cpu --set runtime.log_level=warn" +
+         " --set allow_body_model_mismatch=true --set proxies=dataset";
 }
 #endif
 
@@ -211,6 +219,16 @@ TEST_CASE("eval ssp3d: groups of N = 1..5, PC and Mean, on the rendered fixture"
   og.gender = "gendered";
   og.body_model_male = og.body_model_female = t::body_file();
   const auto rg = p::run_evaluation(og, dir.sub("out_gendered"));
+  CHECK(rg.results.at("model").at("ground_truth").as_string() == "gendered");
+  CHECK(r.results.at("model").at("ground_truth").as_string() == "neutral");
+  CHECK_THAT(rg.markdown, Contains("ground truth: gendered ("));
+  CHECK(r.results.at("protocol").at("proxies").as_string() == "dataset");
+  auto oa = og;  // gender = auto: gendered because both files are given
+  oa.gender = "auto";
+  CHECK(p::run_evaluation(oa, dir.sub("out_auto"))
+            .results.at("model")
+            .at("ground_truth")
+            .as_string() == "gendered");
   const auto& tg = rg.results.at("table2_pve_t_sc_mm");
   REQUIRE(tg.size() == table.size());
   for (size_t i = 0; i < tg.size(); ++i)
@@ -264,6 +282,88 @@ TEST_CASE("eval: missing model and dataset files are one-line errors", "[pipelin
   o3.pw3d.regressor = pw3d_fixture().regressor_path;
   CHECK_THAT(error_of([&] { p::run_evaluation(o3, dir.sub("out")); }),
              Contains("no_3dpw/3dpw_test.npz"));
+}
+
+TEST_CASE("eval: a non-SMPL network on SSP-3D / 3DPW labels is refused in one line",
+          "[pipeline][evaluate]") {
+  t::TempDir dir;
+  auto o = base_options("ssp3d", ssp3d_root());
+  o.allow_body_model_mismatch = false;
+  const auto e = error_of([&] { p::run_evaluation(o, dir.sub("out")); });
+  CHECK_THAT(e, Contains(t::body_file() + ": the network's body model has 1500 vertices"));
+  CHECK_THAT(e, Contains("6890"));
+  CHECK_THAT(e, Contains("allow_body_model_mismatch=true"));
+  CHECK(e.find('\n') == std::string::npos);
+  auto o3 = base_options("3dpw", pw3d_fixture().root);
+  o3.pw3d.regressor = pw3d_fixture().regressor_path;
+  o3.allow_body_model_mismatch = false;
+  CHECK_THAT(error_of([&] { p::run_evaluation(o3, dir.sub("out3")); }),
+             Contains("labels are SMPL parameters"));
+  // The synthetic set is made with the network's own body model: no guard.
+  auto os = base_options("synthetic", dir.sub("set"));
+  os.allow_body_model_mismatch = false;
+  CHECK_NOTHROW(p::run_evaluation(os, dir.sub("out_syn")));
+}
+
+namespace {
+// The open body model (a human shape the detectors recognise), once per process.
+const std::string& open_body_file() {
+  static const std::string f = [] {
+    const std::string path = t::shared_dir().sub("open_body.npz");
+    mshape::body::save_open_body_model(path, mshape::body::build_open_body_model());
+    return path;
+  }();
+  return f;
+}
+mshape::body::BodyModel load_open_body() {
+  mshape::body::BodyModelOptions bo;
+  bo.model_path = open_body_file();
+  return mshape::body::BodyModel(bo);
+}
+}  // namespace
+
+TEST_CASE("eval ssp3d and 3dpw with detector proxies on rendered fixtures with images",
+          "[pipeline][evaluate][detector]") {
+  const std::string models = mshape::test::models_dir();
+  if (models.empty()) return;
+  t::TempDir dir;
+  auto body = load_open_body();
+  mshape::data::Ssp3dFixtureOptions so;
+  so.images_per_subject = {2, 2};
+  so.seed = 3;
+  mshape::data::write_ssp3d_fixture(dir.sub("ssp3d"), body, so);
+  auto o = base_options("ssp3d", dir.sub("ssp3d"));
+  o.body_model = open_body_file();
+  o.proxies = "detector";
+  o.front_end.embedded.models_dir = models;
+  o.ssp3d.group_sizes = {1, 2};
+  const auto r = p::run_evaluation(o, dir.sub("out_ssp3d"));
+  const auto& prot = r.results.at("protocol");
+  CHECK(prot.at("proxies").as_string() == "detector");
+  CHECK(prot.at("front_end").as_string().find("embedded") != std::string::npos);
+  CHECK(prot.at("detector_failures").size() == 0);  // every rendered person is found
+  CHECK(std::isfinite(r.results.at("single_pve_t_sc_mm").as_number()));
+  CHECK_THAT(r.markdown, Contains("**proxies = detector**"));
+
+  // 3DPW as SPIN writes it: imgname, center, scale, pose, shape, gender, no joints.
+  mshape::data::Pw3dFixtureOptions po;
+  po.num_samples = 3;
+  po.write_part = false;
+  po.seed = 5;
+  const auto fx = mshape::data::write_pw3d_fixture(dir.sub("pw3d"), body, po);
+  auto o3 = base_options("3dpw", fx.root);
+  o3.body_model = open_body_file();
+  o3.pw3d.regressor = fx.regressor_path;
+  o3.proxies = "dataset";
+  CHECK_THAT(error_of([&] { p::run_evaluation(o3, dir.sub("x")); }),
+             Contains("use --set proxies=detector"));
+  o3.proxies = "detector";
+  o3.front_end.embedded.models_dir = models;
+  const auto r3 = p::run_evaluation(o3, dir.sub("out_pw3d"));
+  CHECK(r3.results.at("protocol").at("detector_failures").size() == 0);
+  CHECK(r3.results.at("num_samples").as_int() == 3);
+  CHECK(std::isfinite(r3.results.at("table5").at("mpjpe_sc_mm").as_number()));
+  CHECK_THAT(r3.markdown, Contains("picked by SPIN's center and scale"));
 }
 
 #ifdef MSHAPE_EVAL_BIN
