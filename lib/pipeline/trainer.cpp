@@ -137,16 +137,16 @@ void plot_curves(const std::string& out_dir, const Curves& c) {
                      po);
   if (!c.val_step.empty()) {
     io::PlotOptions pv;
-    pv.title = "validation (mm; orientation in degrees)";
+    pv.title = "validation (mm; orientation: median, degrees)";
     pv.x_label = "step";
     pv.log_y = true;  // mm of shape (~10) and of joints (~100) on one axis
-    static const char* const names[4] = {"PVE-T-SC", "MPJPE-SC", "PA-MPJPE",
-                                         "orient. median (deg)"};
+    // Short labels: the legend box is ~20 characters wide.
+    static const char* const names[4] = {"PVE-T-SC", "MPJPE-SC", "PA-MPJPE", "orient (deg)"};
     std::vector<io::PlotSeries> series;
     for (int set = 0; set < 2; ++set)
       for (int k = 0; k < 4; ++k)
         series.push_back(
-            {std::string(names[k]) + (set ? ", clean" : ""), c.val_step, c.val[set][k]});
+            {std::string(names[k]) + (set ? " clean" : ""), c.val_step, c.val[set][k]});
     io::save_line_plot(out_dir + "/val.png", series, pv);
   }
 }
