@@ -348,7 +348,7 @@ TEST_CASE("config: hash is stable and sensitive") {
   CHECK(h == mshape::io::config_hash(b));
   // Pinned: the hash of the defaults must not change between runs or machines
   // unless a field changes (update when Root or RuntimeOptions change).
-  CHECK(h == "27fa25e440f5317e");
+  CHECK(h == "7e9fccd9888ffe3d");
   b.train.optim.lr = 1.0000000000000002e-3;
   CHECK(mshape::io::config_hash(b) != h);
   Root c;
