@@ -137,17 +137,25 @@ Quat qaxis(int axis, double angle) {
   (axis == 0 ? q.x : axis == 1 ? q.y : q.z) = s;
   return q;
 }
-void quat_to_axis_angle(Quat q, float* out) {
-  if (q.w < 0) q = {-q.w, -q.x, -q.y, -q.z};  // angle in [0, pi]
+// Unit quaternion -> axis-angle with the angle in [0, pi]. Exact down to
+// tiny angles: q.x / s * angle -> 2 q.x / w as s -> 0, so only s == 0 (the
+// identity) needs its own branch.
+void quat_to_axis_angle(Quat q, double* out) {
+  if (q.w < 0) q = {-q.w, -q.x, -q.y, -q.z};
   const double s = std::sqrt(q.x * q.x + q.y * q.y + q.z * q.z);
-  if (s < 1e-12) {
-    out[0] = out[1] = out[2] = 0.f;
+  if (s < 1e-300) {
+    out[0] = out[1] = out[2] = 0.0;
     return;
   }
   const double angle = 2.0 * std::atan2(s, q.w);
-  out[0] = float(q.x / s * angle);
-  out[1] = float(q.y / s * angle);
-  out[2] = float(q.z / s * angle);
+  out[0] = q.x / s * angle;
+  out[1] = q.y / s * angle;
+  out[2] = q.z / s * angle;
+}
+void quat_to_axis_angle(Quat q, float* out) {
+  double d[3];
+  quat_to_axis_angle(q, d);
+  for (int k = 0; k < 3; ++k) out[k] = float(d[k]);
 }
 
 void check_finite(double v, const char* key) {
@@ -414,17 +422,7 @@ void flip_global_orient_frame(const double aa[3], double out[3]) {
   // below 1e-4, where the next term a²/48 is < 1e-9).
   const double k = angle < 1e-4 ? 0.5 - angle * angle / 48.0 : std::sin(0.5 * angle) / angle;
   const Quat q{std::cos(0.5 * angle), aa[0] * k, aa[1] * k, aa[2] * k};
-  Quat r = qmul(qaxis(0, kPi), q);
-  if (r.w < 0) r = {-r.w, -r.x, -r.y, -r.z};  // angle in [0, π]
-  const double s = std::sqrt(r.x * r.x + r.y * r.y + r.z * r.z);
-  if (s < 1e-300) {
-    out[0] = out[1] = out[2] = 0.0;
-    return;
-  }
-  const double a = 2.0 * std::atan2(s, r.w);
-  out[0] = r.x / s * a;
-  out[1] = r.y / s * a;
-  out[2] = r.z / s * a;
+  quat_to_axis_angle(qmul(qaxis(0, kPi), q), out);
 }
 
 void NpzPoseOptions::visit(OptionsVisitor& v) {

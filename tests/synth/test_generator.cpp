@@ -39,15 +39,11 @@ s::SynthOptions small_options(int res = 64) {
   return o;
 }
 
+// The library's clean set, but with the vertex noise kept (these tests check it).
 s::SynthOptions clean(s::SynthOptions o) {
-  o.augment.part_occlusion_prob = 0;
-  o.augment.occlusion_box_prob = 0;
-  o.augment.half_image_prob = 0;
-  o.augment.joint_removal_prob = 0;
-  o.augment.joint_noise = 0;
-  o.augment.lr_swap_prob = 0;
-  o.crop.crop_prob = 0;
-  o.crop.extreme_crop_prob = 0;
+  const double noise = o.vertex_noise;
+  o = s::clean_options(o);
+  o.vertex_noise = noise;
   return o;
 }
 
