@@ -27,6 +27,7 @@ void AugmentOptions::visit(OptionsVisitor& v) {
   v.field("lr_swap_prob", lr_swap_prob);
   v.field("visibility_radius", visibility_radius);
   v.field("visibility_min_pixels", visibility_min_pixels);
+  v.field("visibility_own_part", visibility_own_part);
 }
 
 void AugmentOptions::check() const {
@@ -119,7 +120,10 @@ void half_image_occlusion(SampleFrame& s, double prob, Rng& rng) {
   apply_occluder(s, r);
 }
 
-void compute_visibility(SampleFrame& s, int radius256, double min_pixels256) {
+void compute_visibility(SampleFrame& s, int radius256, double min_pixels256, bool own_part) {
+  MSHAPE_CHECK(!own_part || s.parts.size() == s.silhouette.size(),
+               "synth: the self-occlusion visibility rule needs the part map (", s.parts.size(),
+               " labels for ", s.silhouette.size(), " pixels)");
   const double sc = s.scale();
   const int r = int(std::lround(radius256 * sc));
   const double min_px = min_pixels256 * sc * sc;
@@ -133,10 +137,25 @@ void compute_visibility(SampleFrame& s, int radius256, double min_pixels256) {
     if (vis) {
       const int col = int(std::floor(u)), row = int(std::floor(v));
       int count = 0;
-      for (int y = std::max(0, row - r); y <= std::min(s.height - 1, row + r); ++y) {
-        const uint8_t* line = &s.silhouette[size_t(y) * s.width];
-        for (int x = std::max(0, col - r); x <= std::min(s.width - 1, col + r); ++x)
-          count += line[x];
+      if (!own_part) {
+        for (int y = std::max(0, row - r); y <= std::min(s.height - 1, row + r); ++y) {
+          const uint8_t* line = &s.silhouette[size_t(y) * s.width];
+          for (int x = std::max(0, col - r); x <= std::min(s.width - 1, col + r); ++x)
+            count += line[x];
+        }
+      } else {
+        // Self-occlusion: only pixels where the joint's own limb is the
+        // front-most surface (the render's part labels) show the joint; the
+        // paper's rule counts a hidden elbow behind the torso as visible.
+        const auto& own = kCocoJointParts[k];
+        for (int y = std::max(0, row - r); y <= std::min(s.height - 1, row + r); ++y) {
+          const uint8_t* line = &s.silhouette[size_t(y) * s.width];
+          const int32_t* parts = &s.parts[size_t(y) * s.width];
+          for (int x = std::max(0, col - r); x <= std::min(s.width - 1, col + r); ++x) {
+            const int32_t l = parts[x];
+            count += line[x] && l >= 0 && (l == own[0] || l == own[1] || l == own[2]);
+          }
+        }
       }
       vis = count >= min_px;
     }
@@ -179,7 +198,7 @@ void augment(SampleFrame& s, const AugmentOptions& o, Rng& rng) {
   occlude_parts(s, o.part_occlusion_prob, rng);
   occlusion_box(s, o.occlusion_box_prob, o.occlusion_box_size, rng);
   half_image_occlusion(s, o.half_image_prob, rng);
-  compute_visibility(s, o.visibility_radius, o.visibility_min_pixels);
+  compute_visibility(s, o.visibility_radius, o.visibility_min_pixels, o.visibility_own_part);
   remove_joints(s, o.joint_removal_prob, rng);
   joint_noise(s, o.joint_noise, rng);
   lr_swap(s, o.lr_swap_prob, rng);

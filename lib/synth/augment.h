@@ -20,6 +20,11 @@
 //       (the successor's "> 50 pixels of body around the joint" rule; this
 //       catches joints whose body part was removed);
 //   (4) it was not removed by 2D-joint removal.
+// With visibility_own_part (issue #14 point 5; default off = the rule above),
+// rule (3) counts only pixels whose part label is one of the joint's OWN
+// parts (kCocoJointParts: e.g. the left elbow's are the left upper arm and
+// forearm), so a joint hidden behind another part of the body (an elbow
+// behind the torso, the far arm in a side view) is not visible.
 // Input-side corruptions (noise, L/R swap) change only what is drawn into
 // the heatmaps, never the targets (joints, ω).
 
@@ -38,6 +43,23 @@ constexpr int kNumParts = 24;
 constexpr std::array<std::array<int, 2>, 6> kLrSwapPairs = {
     {{5, 6}, {7, 8}, {9, 10}, {11, 12}, {13, 14}, {15, 16}}};
 
+// The SMPL parts (part labels 0..23 = the skinning joints: 0 pelvis, 1/2
+// left/right hip (thigh), 4/5 knee (shin), 7/8 ankle, 10/11 foot, 13/14
+// collar, 15 head, 16/17 shoulder (upper arm), 18/19 elbow (forearm), 20/21
+// wrist, 22/23 hand) that count as COCO joint k's own for the self-occlusion
+// visibility rule; -1 pads. The limb's parts on either side of the joint; the
+// torso and pelvis (parts 0, 3, 6, 9, 12) belong to no joint, since the same
+// label covers both sides of the body.
+constexpr std::array<std::array<int, 3>, kNumCoco> kCocoJointParts = {{
+    {15, -1, -1}, {15, -1, -1}, {15, -1, -1}, {15, -1, -1}, {15, -1, -1},  // face
+    {13, 16, -1}, {14, 17, -1},                                            // shoulders
+    {16, 18, -1}, {17, 19, -1},                                            // elbows
+    {18, 20, 22}, {19, 21, 23},                                            // wrists
+    {1, -1, -1},  {2, -1, -1},                                             // hips
+    {1, 4, -1},   {2, 5, -1},                                              // knees
+    {4, 7, 10},   {5, 8, 11},                                              // ankles
+}};
+
 struct AugmentOptions {
   double part_occlusion_prob = 0.1;   // per part, each of the 24: remove its pixels
   double occlusion_box_prob = 0.5;    // one box per sample
@@ -48,6 +70,9 @@ struct AugmentOptions {
   double lr_swap_prob = 0.1;          // per pair (6 pairs), heatmaps only
   int visibility_radius = 8;          // r of the window, pixels at 256^2
   double visibility_min_pixels = 50;  // silhouette pixels in the window, at 256^2
+  // Rule (3) counts only the joint's own parts' pixels (self-occlusion);
+  // false = any silhouette pixel (the paper's generator, the checkpoint's data).
+  bool visibility_own_part = false;
   void visit(OptionsVisitor& v);
   void check() const;
 };
@@ -95,9 +120,11 @@ void half_image_occlusion(SampleFrame& s, double prob, Rng& rng);
 // Zeroes a rectangle and records it (used by the two above; public for tests).
 void apply_occluder(SampleFrame& s, const Rect& r);
 
-// ω from rules (1)-(3) above; sets s.visible (and copies joints/visibility to
-// the input side).
-void compute_visibility(SampleFrame& s, int radius256, double min_pixels256);
+// ω from rules (1)-(3) above (rule (3) on the joint's own parts, s.parts,
+// when own_part); sets s.visible (and copies joints/visibility to the input
+// side).
+void compute_visibility(SampleFrame& s, int radius256, double min_pixels256,
+                        bool own_part = false);
 // 2D joint removal: each joint with probability p becomes invisible (rule 4).
 void remove_joints(SampleFrame& s, double prob, Rng& rng);
 // Joint noise: input joints += U(-a, a) * scale() per coordinate.

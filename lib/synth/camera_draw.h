@@ -25,5 +25,11 @@ CameraDraw draw_camera(const CameraSamplingOptions& co, const CropOptions& cr, R
 // extreme crop, `joints_cam` [17*3] (camera frame, metres) locates joint_e.
 render::Camera crop_camera(const CameraDraw& d, const CameraSamplingOptions& co, int R,
                            const float* joints_cam);
+// The same crops on top of a given R x R camera `framed` (synth.framing: the
+// person-box framing): the zoom and shift act about the image centre
+// (u'' = zoom (u' - R/2) + R/2 + shift R), the extreme crop multiplies the
+// framed focal length and recentres on joint_e as above.
+render::Camera crop_camera(const CameraDraw& d, const render::Camera& framed,
+                           const float* joints_cam);
 
 }  // namespace mshape::synth

@@ -130,6 +130,24 @@ void CropOptions::check() const {
                "synth.crop: crop_shift and extreme_jitter must be >= 0");
 }
 
+void FramingOptions::visit(OptionsVisitor& v) {
+  v.field("enabled", enabled);
+  v.field("bbox_scale", bbox_scale);
+  v.field("scale_jitter", scale_jitter);
+  v.field("centre_jitter", centre_jitter);
+}
+
+void FramingOptions::check() const {
+  MSHAPE_CHECK(bbox_scale >= 0.5 && bbox_scale <= 4.0,
+               "synth.framing.bbox_scale: must be in [0.5,4], got ", bbox_scale);
+  MSHAPE_CHECK(scale_jitter >= 0 && scale_jitter < bbox_scale - 0.25,
+               "synth.framing.scale_jitter: must be in [0, bbox_scale - 0.25) = [0, ",
+               bbox_scale - 0.25, "), got ", scale_jitter);
+  MSHAPE_CHECK(centre_jitter >= 0 && centre_jitter <= 64,
+               "synth.framing.centre_jitter: must be in [0,64] pixels at 256², got ",
+               centre_jitter);
+}
+
 void SynthOptions::visit(OptionsVisitor& v) {
   v.field("seed", seed);
   v.field("resolution", resolution);
@@ -144,6 +162,7 @@ void SynthOptions::visit(OptionsVisitor& v) {
   v.field("pose_npz", pose_npz);
   v.field("camera", camera);
   v.field("crop", crop);
+  v.field("framing", framing);
   v.field("augment", augment);
 }
 
@@ -163,6 +182,7 @@ void SynthOptions::check() const {
   pose_npz.check();
   camera.check();
   crop.check();
+  framing.check();
   augment.check();
 }
 
@@ -273,6 +293,67 @@ void SynthGenerator::run(int64_t first, int64_t count, int num_threads, SynthBat
   ropt.store_barycentrics = false;
   const CameraSamplingOptions& co = opt_.camera;
   const CropOptions& cr = opt_.crop;
+  const FramingOptions& fr = opt_.framing;
+  const bool framing_on = fr.enabled;
+
+  // synth.framing (step 4, before the paper's crops): the camera draw's R x R
+  // image, extended to hold the whole mesh, is rendered once; the box of its
+  // silhouette and in-image COCO joints x (bbox_scale + jitter) is the crop
+  // (synth::person_crop, the front end's step 5), which becomes the framed
+  // camera; the paper's crops then act on it (crop_camera's framed overload).
+  // The extra render costs about one more rasterisation per sample.
+  auto framed_camera = [&](const CameraDraw& d, const float* vcam_p, const float* joints_cam,
+                           const double* jit, CropTransform* framing) {
+    const render::Camera base = render::Camera::centred(co.focal_length * scale, R, R);
+    // Canvas: the base image, grown by whole pixels where the mesh leaves it
+    // (so the box is not clipped), at most 2R beyond each side.
+    double umin = 0, vmin = 0, umax = R, vmax = R;
+    for (size_t k = 0; k < faces_.size(); ++k) {
+      const float* p = vcam_p + 3 * size_t(faces_[k]);
+      if (!(p[2] > 1e-3f)) continue;
+      double u, v;
+      base.project(p[0], p[1], p[2], &u, &v);
+      umin = std::min(umin, u), umax = std::max(umax, u);
+      vmin = std::min(vmin, v), vmax = std::max(vmax, v);
+    }
+    const int ox = umin < 0 ? std::max(-2 * R, int(std::floor(umin)) - 1) : 0;
+    const int oy = vmin < 0 ? std::max(-2 * R, int(std::floor(vmin)) - 1) : 0;
+    const int x_end = umax >= R ? std::min(3 * R, int(std::ceil(umax)) + 1) : R;
+    const int y_end = vmax >= R ? std::min(3 * R, int(std::ceil(vmax)) + 1) : R;
+    render::Camera canvas = base;
+    canvas.cx = base.cx - ox;
+    canvas.cy = base.cy - oy;
+    canvas.width = x_end - ox;
+    canvas.height = y_end - oy;
+    thread_local render::Fragments cf;
+    thread_local std::vector<uint8_t> mask;
+    render::rasterize(canvas, vcam_p, V, faces_.data(), num_faces(), ropt, cf);
+    mask.resize(size_t(canvas.width) * canvas.height);
+    for (size_t p = 0; p < mask.size(); ++p) mask[p] = cf.face_id[p] >= 0 ? 1 : 0;
+    // The COCO joints as a detector would report them (score 1; all 17, as
+    // detectors place hidden joints too); person_box keeps those in the image.
+    float kp[kNumCoco * 3];
+    for (int k = 0; k < kNumCoco; ++k) {
+      const float* j = joints_cam + 3 * k;
+      double u = std::numeric_limits<double>::quiet_NaN(), v = u;
+      if (j[2] > 1e-3f) canvas.project(j[0], j[1], j[2], &u, &v);
+      kp[3 * k] = float(u);
+      kp[3 * k + 1] = float(v);
+      kp[3 * k + 2] = 1.f;
+    }
+    PersonBox box;
+    if (!person_box(mask.data(), canvas.width, canvas.height, size_t(canvas.width), kp, 0.5,
+                    &box))
+      return crop_camera(d, co, R, joints_cam);  // nothing in front of the camera
+    box.x0 += ox, box.x1 += ox, box.y0 += oy, box.y1 += oy;  // canvas -> base pixels
+    *framing = person_crop(box, fr.bbox_scale, R, jit[0], jit[1], jit[2]);
+    render::Camera framed = base;
+    framed.fx = framing->scale * base.fx;
+    framed.fy = framing->scale * base.fy;
+    framed.cx = framing->scale * base.cx + framing->offset_x;
+    framed.cy = framing->scale * base.cy + framing->offset_y;
+    return crop_camera(d, framed, joints_cam);
+  };
 
   // 3.-7. Per sample.
   render::parallel_for(count, num_threads, [&](int64_t i) {
@@ -280,11 +361,18 @@ void SynthGenerator::run(int64_t first, int64_t count, int num_threads, SynthBat
     const CameraDraw draw = draw_camera(co, cr, rng);
     const double* t = draw.t;
     const int mode = draw.mode;
+    // Framing jitter (scale, centre x, centre y), drawn only with framing on.
+    double jitter[3] = {0, 0, 0};
+    if (framing_on) {
+      jitter[0] = rng.uniform(-fr.scale_jitter, fr.scale_jitter);
+      jitter[1] = rng.uniform(-fr.centre_jitter, fr.centre_jitter) * scale;
+      jitter[2] = rng.uniform(-fr.centre_jitter, fr.centre_jitter) * scale;
+    }
 
     // Joints in the camera frame (targets: no vertex noise).
     float joints_cam[kNumCoco * 3];
     render::cam_from_body(coco_p + i * kNumCoco * 3, kNumCoco, t, joints_cam);
-    const render::Camera cam = crop_camera(draw, co, R, joints_cam);
+    render::Camera cam = crop_camera(draw, co, R, joints_cam);
 
     // Rendered mesh: vertices with 3D noise, in the camera frame. Scratch
     // buffers are per thread and reused (no page faults per sample).
@@ -296,6 +384,11 @@ void SynthGenerator::run(int64_t first, int64_t count, int num_threads, SynthBat
       for (float& x : vcam) x = float(x + opt_.vertex_noise * rng.uniform(-1.0, 1.0));
     }
     render::cam_from_body(vcam.data(), V, t, vcam.data());
+    // synth.framing: frame by the person's box as the front end does; off
+    // (default) changes nothing here and draws nothing from the stream.
+    CropTransform framing;
+    framing.resolution = R;
+    if (framing_on) cam = framed_camera(draw, vcam.data(), joints_cam, jitter, &framing);
     const int ss = opt_.supersample;
     render::Camera cam_r = cam;
     if (ss > 1) {
@@ -407,6 +500,7 @@ void SynthGenerator::run(int64_t first, int64_t count, int num_threads, SynthBat
       rec.camera = cam;
       for (int k = 0; k < 3; ++k) rec.cam_t[k] = t[k];
       rec.crop_mode = mode;
+      rec.framing = framing;
     }
   });
 }
@@ -442,6 +536,29 @@ render::Camera crop_camera(const CameraDraw& d, const CameraSamplingOptions& co,
     if (j[2] > 0.05f) {
       cam.cx = 0.5 * R + d.jit_x * R - cam.fx * j[0] / j[2];
       cam.cy = 0.5 * R + d.jit_y * R - cam.fy * j[1] / j[2];
+    }
+  }
+  return cam;
+}
+
+render::Camera crop_camera(const CameraDraw& d, const render::Camera& framed,
+                           const float* joints_cam) {
+  render::Camera cam = framed;
+  const double W = framed.width, H = framed.height;
+  if (d.mode == 1) {
+    // Zoom about the image centre, then shift (for an unframed camera, whose
+    // principal point is the centre, this is the overload above).
+    cam.fx = framed.fx * d.zoom_c;
+    cam.fy = framed.fy * d.zoom_c;
+    cam.cx = d.zoom_c * (framed.cx - 0.5 * W) + 0.5 * W + d.shift_x * W;
+    cam.cy = d.zoom_c * (framed.cy - 0.5 * H) + 0.5 * H + d.shift_y * H;
+  } else if (d.mode == 2) {
+    cam.fx = framed.fx * d.zoom_e;
+    cam.fy = framed.fy * d.zoom_e;
+    const float* j = joints_cam + 3 * d.joint_e;
+    if (j[2] > 0.05f) {
+      cam.cx = 0.5 * W + d.jit_x * W - cam.fx * j[0] / j[2];
+      cam.cy = 0.5 * H + d.jit_y * H - cam.fy * j[1] / j[2];
     }
   }
   return cam;

@@ -17,6 +17,8 @@
 //      centre; then with probability crop_prob a zoom and shift (body parts
 //      leave the frame), or with probability extreme_crop_prob a strong zoom
 //      centred on a random COCO joint (extreme crops);
+//      (with synth.framing, step 4 first frames the image by the person's
+//      box x bbox_scale, the front end's rule, synth/framing.h);
 //   5. render silhouette and part labels (24 parts, the model's part_labels
 //      or argmax of its skinning weights); project the COCO-17 joints;
 //   6. augmentations and visibility ω (synth/augment.h);
@@ -43,6 +45,7 @@
 #include "core/options.h"
 #include "render/camera.h"
 #include "synth/augment.h"
+#include "synth/framing.h"
 #include "synth/pose.h"
 
 namespace mshape::synth {
@@ -72,6 +75,26 @@ struct CropOptions {
   void check() const;
 };
 
+// Framing by the person's box (issue #14 point 4; *ours*, the successor's
+// recipe): the camera draw's R x R image (focal focal_length * R / 256,
+// principal point at the centre), extended to hold the whole body, is
+// rendered once; its silhouette and the projected COCO joints give the
+// person's box, and the proxy is the square of side max(w, h) x (bbox_scale
+// + U(±scale_jitter)) around it, centre shifted by U(±centre_jitter) crop
+// pixels (at 256², scaled), by synth::person_crop, the front end's own rule
+// (proxy/front_end.cpp build_proxy, step 5). The paper's crops (CropOptions:
+// zoom/shift about the image centre, extreme crops) and the occlusion
+// augmentations then act on this framed camera. Off (default): the camera
+// draw alone frames the proxy, as the paper and the committed checkpoint.
+struct FramingOptions {
+  bool enabled = false;
+  double bbox_scale = 1.2;     // as front_end.proxy.bbox_scale (STRAPS / successor)
+  double scale_jitter = 0.2;   // bbox_scale + U(±), per sample (successor: ±0.2)
+  double centre_jitter = 5.0;  // crop pixels at 256², U(±) per axis (successor: ±5 px)
+  void visit(OptionsVisitor& v);
+  void check() const;
+};
+
 struct SynthOptions {
   uint64_t seed = 0;
   int resolution = 256;  // proxy H = W, pixels (paper: 256)
@@ -91,6 +114,7 @@ struct SynthOptions {
   NpzPoseOptions pose_npz;
   CameraSamplingOptions camera;
   CropOptions crop;
+  FramingOptions framing;
   AugmentOptions augment;
   void visit(OptionsVisitor& v);
   void check() const;
@@ -129,6 +153,10 @@ struct SampleRecord {
   render::Camera camera;
   double cam_t[3] = {0, 0, 0};
   int crop_mode = 0;  // 0 none, 1 crop, 2 extreme crop
+  // synth.framing: the person-box crop from the camera draw's R x R image
+  // (pixels) to the framed one, before the paper's crops; identity (scale 1,
+  // offset 0) when framing is off or the body is not in front of the camera.
+  CropTransform framing;
 };
 
 class ProxyPool;  // generator.cpp

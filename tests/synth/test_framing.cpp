@@ -1,0 +1,242 @@
+// Person-box framing of training proxies (synth.framing, issue #14 point 4),
+// visibility with self-occlusion (synth.augment.visibility_own_part, point 5),
+// and the pin that both options' defaults keep today's generator output.
+#include <catch2/catch.hpp>
+
+#include <torch/torch.h>
+
+#include <cmath>
+#include <cstdint>
+#include <cstring>
+#include <memory>
+
+#include "body/body_model.h"
+#include "core/error.h"
+#include "synth/figure_model.h"
+#include "synth/generator.h"
+#include "synth/pose.h"
+
+namespace s = mshape::synth;
+namespace b = mshape::body;
+
+namespace {
+
+b::BodyModel figure_model(int64_t V = 2000) {
+  s::FigureModelOptions fo;
+  fo.num_vertices = V;
+  b::BodyModelOptions bo;
+  b::BodyModel m(s::make_figure_model(fo), bo);
+  m->to(torch::kFloat);
+  return m;
+}
+
+// Poses that do not depend on the built-in sampler (whose families change
+// independently of this file): yaw uniform, small Gaussian joint rotations.
+class FixedFamilyPoses : public s::PoseSource {
+ public:
+  void sample(mshape::Rng& rng, float* pose) const override {
+    for (int i = 0; i < s::kPoseDim; ++i) pose[i] = float(0.25 * rng.normal());
+    pose[0] = 0.f;
+    pose[1] = float(rng.uniform(-M_PI, M_PI));
+    pose[2] = 0.f;
+  }
+  std::string describe() const override { return "test poses"; }
+};
+
+// One fixed pose: global orientation (axis-angle, body frame) and θ = 0.
+class OnePose : public s::PoseSource {
+ public:
+  explicit OnePose(std::array<float, 3> g) : g_(g) {}
+  void sample(mshape::Rng&, float* pose) const override {
+    for (int i = 0; i < s::kPoseDim; ++i) pose[i] = 0.f;
+    for (int i = 0; i < 3; ++i) pose[i] = g_[i];
+  }
+  std::string describe() const override { return "one pose"; }
+
+ private:
+  std::array<float, 3> g_;
+};
+
+uint64_t fnv1a(uint64_t h, const void* p, size_t n) {
+  const auto* c = static_cast<const unsigned char*>(p);
+  for (size_t i = 0; i < n; ++i) h = (h ^ c[i]) * 1099511628211ull;
+  return h;
+}
+
+uint64_t hash_batch(const s::SynthBatch& bt) {
+  uint64_t h = 1469598103934665603ull;
+  for (const at::Tensor* t : {&bt.proxy, &bt.joints2d, &bt.visibility, &bt.camera, &bt.cam_t}) {
+    const at::Tensor c = t->contiguous();
+    h = fnv1a(h, c.data_ptr(), size_t(c.numel()) * c.element_size());
+  }
+  return h;
+}
+
+}  // namespace
+
+TEST_CASE("synth: default options reproduce the generator's output from before framing",
+          "[synth]") {
+  // Hashes of batches made by the generator before synth.framing and
+  // augment.visibility_own_part existed (commit 1fefb80): the options' defaults
+  // must leave every bit of the proxies, targets and cameras unchanged (the
+  // committed checkpoint and the synthetic evaluation set depend on them).
+  s::SynthOptions o;
+  o.resolution = 64;
+  o.seed = 11;
+  auto poses = std::make_shared<FixedFamilyPoses>();
+  s::SynthGenerator gen(o, figure_model(), poses);
+  const uint64_t h_default = hash_batch(gen.generate(0, 16, 2));
+  o.supersample = 2;
+  o.crop.extreme_crop_prob = 0.4;
+  s::SynthGenerator gen2(o, figure_model(), poses);
+  const uint64_t h_other = hash_batch(gen2.generate(5, 16, 2));
+  INFO("default " << h_default << "  supersampled + extreme crops " << h_other);
+  CHECK(h_default == 9697336907143354105ull);
+  CHECK(h_other == 4705112930090100068ull);
+}
+
+TEST_CASE("synth: framing options are range-checked with their key paths", "[synth]") {
+  s::SynthOptions o;
+  CHECK_FALSE(o.framing.enabled);  // default: today's camera-draw framing
+  CHECK(o.framing.bbox_scale == 1.2);
+  CHECK(o.framing.scale_jitter == 0.2);
+  CHECK(o.framing.centre_jitter == 5.0);
+  CHECK_FALSE(o.augment.visibility_own_part);
+  o.check();
+  auto bad = [](auto edit, const char* key) {
+    s::SynthOptions b;
+    edit(b);
+    CHECK_THROWS_WITH(b.check(), Catch::Matchers::Contains(key));
+  };
+  bad([](s::SynthOptions& b) { b.framing.bbox_scale = 0.2; }, "synth.framing.bbox_scale");
+  bad([](s::SynthOptions& b) { b.framing.scale_jitter = -0.1; }, "synth.framing.scale_jitter");
+  bad([](s::SynthOptions& b) { b.framing.scale_jitter = 1.0; }, "synth.framing.scale_jitter");
+  bad([](s::SynthOptions& b) { b.framing.centre_jitter = -1; }, "synth.framing.centre_jitter");
+  bad([](s::SynthOptions& b) { b.framing.centre_jitter = 100; }, "synth.framing.centre_jitter");
+}
+
+TEST_CASE("synth: person_box and person_crop follow the front end's rule", "[synth]") {
+  // A 20 x 10 image, person pixels columns 4..7, rows 2..5; one confident
+  // keypoint beyond the mask at (9.5, 1.25), one below the score, one outside.
+  std::vector<uint8_t> mask(200, 0);
+  for (int y = 2; y <= 5; ++y)
+    for (int x = 4; x <= 7; ++x) mask[y * 20 + x] = 1;
+  float kp[51];
+  for (int j = 0; j < 17; ++j) kp[3 * j] = 5.f, kp[3 * j + 1] = 3.f, kp[3 * j + 2] = 1.f;
+  kp[0] = 9.5f, kp[1] = 1.25f;
+  kp[3] = 15.f, kp[4] = 9.f, kp[5] = 0.1f;   // below the score: ignored
+  kp[6] = 25.f, kp[7] = 3.f, kp[8] = 1.f;    // outside the image: ignored
+  s::PersonBox b;
+  REQUIRE(s::person_box(mask.data(), 20, 10, 20, kp, 0.2, &b));
+  CHECK(b.x0 == 4.0);
+  CHECK(b.x1 == 9.5);  // the keypoint; the mask alone ends at 8 (pixel 7 covers [7,8))
+  CHECK(b.y0 == 1.25);
+  CHECK(b.y1 == 6.0);
+  const s::CropTransform c = s::person_crop(b, 1.2, 64);
+  const double side = 5.5 * 1.2;
+  CHECK(c.scale == Approx(64 / side));
+  double u, v;
+  c.apply(0.5 * (4 + 9.5), 0.5 * (1.25 + 6), &u, &v);  // the box centre -> the crop centre
+  CHECK(u == Approx(32));
+  CHECK(v == Approx(32));
+  // Jitter: side x (bbox_scale + js); the centre moves by the shift in crop pixels.
+  const s::CropTransform j = s::person_crop(b, 1.2, 64, 0.2, 3.0, -2.0);
+  CHECK(j.scale == Approx(64 / (5.5 * 1.4)));
+  j.apply(0.5 * (4 + 9.5), 0.5 * (1.25 + 6), &u, &v);
+  CHECK(u == Approx(32 - 3.0));
+  CHECK(v == Approx(32 + 2.0));
+  std::vector<uint8_t> empty(200, 0);
+  CHECK_FALSE(s::person_box(empty.data(), 20, 10, 20, nullptr, 0.2, &b));
+}
+
+namespace {
+
+// Side of the person's box (silhouette pixels and in-image joints) relative
+// to the crop, per sample.
+double box_fraction(const s::SampleRecord& r) {
+  const int R = r.frame.width;
+  float kp[51];
+  for (int k = 0; k < 17; ++k)
+    kp[3 * k] = r.frame.joints[2 * k], kp[3 * k + 1] = r.frame.joints[2 * k + 1], kp[3 * k + 2] = 1;
+  s::PersonBox b;
+  if (!s::person_box(r.clean_silhouette.data(), R, R, size_t(R), kp, 0.5, &b)) return 0;
+  return std::max(b.x1 - b.x0, b.y1 - b.y0) / R;
+}
+
+}  // namespace
+
+TEST_CASE("synth: framing puts the person's box x bbox_scale in the crop", "[synth]") {
+  s::SynthOptions o = s::clean_options(s::SynthOptions{});
+  o.resolution = 64;
+  o.seed = 3;
+  o.framing.enabled = true;
+  o.framing.scale_jitter = 0;
+  o.framing.centre_jitter = 0;
+  auto poses = std::make_shared<FixedFamilyPoses>();
+  s::SynthGenerator gen(o, figure_model(), poses);
+  const auto recs = gen.generate_records(0, 16, 2);
+  for (const auto& r : recs) {
+    // The box fills 1 / bbox_scale of the crop (to a pixel: the box of the
+    // framed render is measured on its own pixel grid) and is centred.
+    CHECK(box_fraction(r) == Approx(1 / 1.2).margin(2.5 / 64));
+    CHECK(r.framing.resolution == 64);
+    CHECK(r.framing.scale != 1.0);
+  }
+  // Jitter: the box's share of the crop spreads over 1 / (1.2 ± 0.2).
+  o.framing.scale_jitter = 0.2;
+  o.framing.centre_jitter = 5;
+  s::SynthGenerator jit(o, figure_model(), poses);
+  double lo = 1, hi = 0;
+  for (const auto& r : jit.generate_records(0, 32, 2)) {
+    const double f = box_fraction(r);
+    lo = std::min(lo, f), hi = std::max(hi, f);
+    CHECK(f >= 1 / 1.4 - 2.5 / 64);
+    CHECK(f <= 1 / 1.0 + 2.5 / 64);
+  }
+  CHECK(hi - lo > 0.1);
+  // Same bodies and cameras as unframed: framing draws after β, pose and t.
+  s::SynthOptions off = o;
+  off.framing.enabled = false;
+  s::SynthGenerator plain(off, figure_model(), poses);
+  const auto a = plain.generate_records(0, 4);
+  const auto f = jit.generate_records(0, 4);
+  for (int i = 0; i < 4; ++i) {
+    CHECK(a[i].pose == f[i].pose);
+    CHECK(a[i].cam_t[2] == f[i].cam_t[2]);
+    CHECK(a[i].framing.scale == 1.0);
+  }
+}
+
+TEST_CASE("synth: self-occlusion visibility hides the far arm in a side view", "[synth]") {
+  // T-pose seen from the side (yaw ±π/2): one arm points at the camera, the
+  // other away from it behind the torso. The paper's rule counts the far
+  // elbow and wrist visible (there is silhouette around them: torso and near
+  // arm); the own-part rule does not.
+  s::SynthOptions o = s::clean_options(s::SynthOptions{});
+  o.resolution = 128;
+  o.camera.t_var = {0, 0, 0};
+  for (float yaw : {float(M_PI / 2), float(-M_PI / 2)}) {
+    INFO("yaw " << yaw);
+    auto poses = std::make_shared<OnePose>(std::array<float, 3>{0.f, yaw, 0.f});
+    s::SynthGenerator old_rule(o, figure_model(6890), poses);
+    s::SynthOptions n = o;
+    n.augment.visibility_own_part = true;
+    s::SynthGenerator new_rule(n, figure_model(6890), poses);
+    const auto a = old_rule.generate_records(0, 1)[0];
+    const auto c = new_rule.generate_records(0, 1)[0];
+    // Body frame: the person's left at +x; yaw +π/2 turns +x to -z, i.e.
+    // away from the camera (camera z = -body z + t). So yaw +π/2: left arm far.
+    const int far_elbow = yaw > 0 ? 7 : 8, far_wrist = yaw > 0 ? 9 : 10;
+    const int near_elbow = yaw > 0 ? 8 : 7, near_wrist = yaw > 0 ? 10 : 9;
+    CHECK(a.frame.visible[far_elbow] == 1);
+    CHECK(a.frame.visible[far_wrist] == 1);
+    CHECK(c.frame.visible[far_elbow] == 0);
+    CHECK(c.frame.visible[far_wrist] == 0);
+    CHECK(c.frame.visible[near_elbow] == 1);
+    CHECK(c.frame.visible[near_wrist] == 1);
+    CHECK(c.frame.visible[0] == 1);  // the head is its own part
+    // Only ω (and the heatmaps of the joints it hides) change.
+    CHECK(a.frame.silhouette == c.frame.silhouette);
+    CHECK(a.frame.joints == c.frame.joints);
+  }
+}
