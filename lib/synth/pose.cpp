@@ -176,8 +176,71 @@ const char* pose_family_name(PoseFamily f) {
       return "reaching";
     case PoseFamily::kCrouching:
       return "crouching";
+    case PoseFamily::kRunning:
+      return "running";
+    case PoseFamily::kLunge:
+      return "lunge";
+    case PoseFamily::kKick:
+      return "kick";
+    case PoseFamily::kSquat:
+      return "squat";
+    case PoseFamily::kSittingFloor:
+      return "sitting_floor";
+    case PoseFamily::kTwisting:
+      return "twisting";
+    case PoseFamily::kArmsFree:
+      return "arms_free";
+    case PoseFamily::kOneLeg:
+      return "one_leg";
   }
   return "?";
+}
+
+int mirror_joint(int j) {
+  MSHAPE_CHECK(j >= 0 && j < kSmplJoints, "synth::mirror_joint: joint ", j, " out of range");
+  const int m = mirror_of(j);
+  return m < 0 ? j : m;
+}
+
+// Reflection x -> -x: M R M = R(-M n, θ) for M = diag(-1, 1, 1), so both the
+// Euler angles of R_x R_y R_z and the axis-angle vector map as
+// (x, y, z) -> (x, -y, -z); the left and right joints swap.
+void mirror_body_euler(double e[kSmplJoints][3]) {
+  double m[kSmplJoints][3];
+  for (int j = 0; j < kSmplJoints; ++j) {
+    const int s = mirror_joint(j);
+    m[j][0] = e[s][0];
+    m[j][1] = -e[s][1];
+    m[j][2] = -e[s][2];
+  }
+  for (int j = 0; j < kSmplJoints; ++j)
+    for (int k = 0; k < 3; ++k) e[j][k] = m[j][k];
+}
+
+void mirror_pose(const float* in, float* out) {
+  for (int j = 0; j < kSmplJoints; ++j) {
+    const int s = mirror_joint(j);
+    out[3 * j] = in[3 * s];
+    out[3 * j + 1] = -in[3 * s + 1];
+    out[3 * j + 2] = -in[3 * s + 2];
+  }
+}
+
+std::array<JointLimits, kSmplJoints> pose_limits(double min_std) {
+  std::array<JointLimits, kSmplJoints> L = joint_limits();
+  if (!(min_std > 0)) return L;
+  // ±2.5 floor std: a Gaussian of std 1.25·f clamped at ±2σ keeps a std of
+  // ~1.2·f. Widening about the centre keeps the right side the left's mirror
+  // and the centre joints' ay, az intervals symmetric.
+  const double width = 5.0 * min_std;
+  for (int j = 1; j < kSmplJoints; ++j)
+    for (int k = 0; k < 3; ++k) {
+      if (L[j].hi[k] - L[j].lo[k] >= width) continue;
+      const double c = 0.5 * (L[j].lo[k] + L[j].hi[k]);
+      L[j].lo[k] = c - 0.5 * width;
+      L[j].hi[k] = c + 0.5 * width;
+    }
+  return L;
 }
 
 const std::array<JointLimits, kSmplJoints>& joint_limits() {
@@ -220,27 +283,39 @@ void sample_global_orient(const GlobalOrientOptions& opt, Rng& rng, float* out) 
 void PoseSamplerOptions::visit(OptionsVisitor& v) {
   v.field("family_weights", family_weights);
   v.field("jitter", jitter);
+  v.field("mirror_probability", mirror_probability);
+  v.field("min_std", min_std);
   v.field("global_orient", global_orient);
 }
 
 void PoseSamplerOptions::check() const {
-  MSHAPE_CHECK(int(family_weights.size()) == kNumPoseFamilies,
+  const int n = int(family_weights.size());
+  MSHAPE_CHECK(n == kNumPoseFamilies || n == kNumLegacyPoseFamilies,
                "synth.pose_sampler.family_weights: expected ", kNumPoseFamilies,
-               " weights (standing, walking, sitting, reaching, crouching), got ",
-               family_weights.size());
+               " weights (standing, walking, sitting, reaching, crouching, running, lunge, "
+               "kick, squat, sitting_floor, twisting, arms_free, one_leg) or the first ",
+               kNumLegacyPoseFamilies, ", got ", n);
   double sum = 0;
-  for (double w : family_weights) {
-    MSHAPE_CHECK(w >= 0 && std::isfinite(w),
-                 "synth.pose_sampler.family_weights: weights must be >= 0");
+  for (int i = 0; i < n; ++i) {
+    const double w = family_weights[i];
+    MSHAPE_CHECK(w >= 0 && std::isfinite(w), "synth.pose_sampler.family_weights[", i, "] (",
+                 pose_family_name(PoseFamily(i)), "): must be finite and >= 0, got ", w);
     sum += w;
   }
   MSHAPE_CHECK(sum > 0, "synth.pose_sampler.family_weights: all weights are zero");
   MSHAPE_CHECK(jitter >= 0 && std::isfinite(jitter), "synth.pose_sampler.jitter: must be >= 0");
+  MSHAPE_CHECK(mirror_probability >= 0 && mirror_probability <= 1,
+               "synth.pose_sampler.mirror_probability: must be in [0, 1], got ",
+               mirror_probability);
+  MSHAPE_CHECK(min_std >= 0 && min_std <= 0.2,
+               "synth.pose_sampler.min_std: must be in [0, 0.2] radians, got ", min_std);
   global_orient.check();
 }
 
-PoseSampler::PoseSampler(PoseSamplerOptions opt) : opt_(std::move(opt)) {
+PoseSampler::PoseSampler(PoseSamplerOptions opt)
+    : opt_(std::move(opt)), limits_(pose_limits(opt_.min_std)) {
   opt_.check();
+  opt_.family_weights.resize(kNumPoseFamilies, 0.0);  // older 5-weight configs
   double acc = 0;
   for (double w : opt_.family_weights) cum_weights_.push_back(acc += w);
 }
@@ -251,7 +326,11 @@ PoseFamily PoseSampler::sample_family_id(Rng& rng) const {
   const double u = rng.uniform() * cum_weights_.back();
   for (int i = 0; i < kNumPoseFamilies; ++i)
     if (u < cum_weights_[i]) return PoseFamily(i);
-  return PoseFamily(kNumPoseFamilies - 1);
+  // u rounded up to the total: the last family with a weight (crouching for
+  // the defaults, as before the new families existed).
+  int last = kNumPoseFamilies - 1;
+  while (last > 0 && opt_.family_weights[last] == 0) --last;
+  return PoseFamily(last);
 }
 
 void PoseSampler::sample_euler(PoseFamily family, Rng& rng, double e[kSmplJoints][3]) const {
@@ -295,6 +374,38 @@ void PoseSampler::sample_euler(PoseFamily family, Rng& rng, double e[kSmplJoints
     set_side(side, kLShoulder, U(-0.6, 0.3), U(-1.45, 0.2), U(-0.6, 1.35));
     set_side(side, kLElbow, 0.0, -U(0.0, 0.5), 0.0);
     set_side(side, kLCollar, 0.0, U(-0.1, 0.1), U(0.0, 0.3));
+  };
+  // The new families below are written with the left side leading (left leg
+  // forward, left kick, ...); mirror_probability gives the right-side ones.
+  // Arm anywhere in its limit box: every sector around the shoulder, any
+  // elbow bend (left-side terms).
+  auto arm_free = [&](int side) {
+    set_side(side, kLShoulder, U(-1.2, 0.8), U(-1.5, 0.6), U(-1.45, 1.4));
+    set_side(side, kLElbow, U(-0.1, 0.1), -U(0.0, 2.4), U(-0.2, 0.2));
+    set_side(side, kLCollar, 0.0, U(-0.15, 0.15), U(-0.2, 0.4));
+    set_side(side, kLWrist, U(-0.4, 0.4), U(-0.6, 0.6), U(-0.4, 0.4));
+  };
+  // Arms out for balance: roughly horizontal, forward or sideways, elbows
+  // a little bent.
+  auto arm_balance = [&](int side) {
+    set_side(side, kLShoulder, U(-0.5, 0.5), U(-1.2, 0.3), U(-0.8, 0.4));
+    set_side(side, kLElbow, 0.0, -U(0.1, 1.0), 0.0);
+  };
+  // One of: hanging, balance, free (used by the leg-driven families).
+  auto arm_any = [&](int side) {
+    const double u = U(0.0, 1.0);
+    if (u < 0.3)
+      arm_down(side);
+    else if (u < 0.6)
+      arm_balance(side);
+    else
+      arm_free(side);
+  };
+  // Near-straight supporting leg.
+  auto leg_support = [&](int side) {
+    set_side(side, kLHip, U(-0.25, 0.15), U(-0.2, 0.2), U(0.0, 0.2));
+    set_side(side, kLKnee, U(0.0, 0.35), 0, 0);
+    set_side(side, kLAnkle, U(-0.2, 0.2), 0, 0);
   };
 
   switch (family) {
@@ -390,18 +501,174 @@ void PoseSampler::sample_euler(PoseFamily family, Rng& rng, double e[kSmplJoints
       }
       break;
     }
+    case PoseFamily::kRunning: {
+      // Left leg forward at phase π/2; the swing leg's knee folds most as it
+      // passes under the body (cos < 0 for the left leg).
+      const double phase = U(0.0, 2.0 * kPi), s = std::sin(phase), c = std::cos(phase);
+      const double flex = U(0.8, 1.5), ext = U(0.2, 0.55), fold = U(0.8, 1.8);
+      set_left(kLHip, s > 0 ? -flex * s : -ext * s, U(-0.1, 0.1), U(0.0, 0.15));
+      set_right(kLHip, s < 0 ? flex * s : ext * s, U(-0.1, 0.1), U(0.0, 0.15));
+      set_left(kLKnee, 0.3 + fold * std::max(0.0, -c), 0, 0);
+      set_right(kLKnee, 0.3 + fold * std::max(0.0, c), 0, 0);
+      set_left(kLAnkle, 0.3 * s, 0, 0);
+      set_right(kLAnkle, -0.3 * s, 0, 0);
+      // Arms swing opposite to the leg (forward is ay < 0), elbows ~90°.
+      set_left(kLShoulder, U(-0.3, 0.3), 0.7 * s, U(-1.35, -0.9));
+      set_right(kLShoulder, U(-0.3, 0.3), -0.7 * s, U(-1.35, -0.9));
+      set_left(kLElbow, 0, -U(1.0, 1.9), 0);
+      set_right(kLElbow, 0, -U(1.0, 1.9), 0);
+      e[kSpine1][0] = U(0.05, 0.4);  // forward lean
+      e[kSpine1][1] = 0.2 * s;       // counter-rotation
+      e[kNeck][0] = U(-0.3, 0.0);    // eyes ahead despite the lean
+      break;
+    }
+    case PoseFamily::kLunge: {
+      set_left(kLHip, U(-1.5, -0.7), U(-0.2, 0.2), U(0.0, 0.3));
+      set_left(kLKnee, U(0.8, 1.7), 0, 0);
+      set_left(kLAnkle, U(-0.4, 0.1), 0, 0);
+      set_right(kLHip, U(0.1, 0.6), U(-0.2, 0.2), U(0.0, 0.2));
+      set_right(kLKnee, U(0.1, 1.6), 0, 0);  // back knee up to near the floor
+      set_right(kLAnkle, U(0.0, 0.6), 0, 0);
+      e[kSpine1][0] = U(-0.2, 0.4);
+      e[kSpine1][1] = U(-0.3, 0.3);
+      arm_any(0);
+      arm_any(1);
+      break;
+    }
+    case PoseFamily::kKick: {
+      if (rng.bernoulli(0.6)) {  // front kick: leg up in front, torso back
+        set_left(kLHip, U(-2.1, -0.9), U(-0.3, 0.3), U(0.0, 0.3));
+        set_left(kLKnee, U(0.0, 1.3), 0, 0);
+        e[kSpine1][0] = U(-0.3, 0.15);
+      } else {  // side kick: leg out to the side, torso leans away (az > 0)
+        set_left(kLHip, U(-0.8, 0.1), U(-0.4, 0.4), U(0.5, 1.0));
+        set_left(kLKnee, U(0.0, 1.0), 0, 0);
+        e[kSpine1][2] = U(0.0, 0.3);
+      }
+      set_left(kLAnkle, U(0.0, 0.7), 0, 0);  // toes pointed
+      leg_support(1);
+      arm_balance(0);
+      arm_balance(1);
+      break;
+    }
+    case PoseFamily::kSquat: {
+      set_left(kLHip, U(-2.2, -1.3), U(-0.4, 0.2), U(0.2, 0.7));
+      set_right(kLHip, U(-2.2, -1.3), U(-0.4, 0.2), U(0.2, 0.7));
+      set_left(kLKnee, U(1.4, 2.4), 0, 0);
+      set_right(kLKnee, U(1.4, 2.4), 0, 0);
+      set_left(kLAnkle, U(-0.5, -0.1), 0, 0);
+      set_right(kLAnkle, U(-0.5, -0.1), 0, 0);
+      e[kSpine1][0] = U(0.0, 0.6);
+      e[kSpine2][0] = U(-0.1, 0.3);
+      for (int side = 0; side < 2; ++side) {
+        if (rng.bernoulli(0.5)) {  // arms forward for balance
+          set_side(side, kLShoulder, U(-0.4, 0.4), U(-1.5, -0.9), U(-0.6, 0.2));
+          set_side(side, kLElbow, 0, -U(0.0, 1.2), 0);
+        } else {
+          arm_any(side);
+        }
+      }
+      break;
+    }
+    case PoseFamily::kSittingFloor: {
+      if (rng.bernoulli(0.5)) {  // legs forward, knees straight or up
+        set_left(kLHip, U(-1.8, -1.1), U(-0.2, 0.2), U(0.0, 0.4));
+        set_right(kLHip, U(-1.8, -1.1), U(-0.2, 0.2), U(0.0, 0.4));
+        set_left(kLKnee, U(0.0, 2.2), 0, 0);
+        set_right(kLKnee, U(0.0, 2.2), 0, 0);
+      } else {  // cross-legged: thighs out and rotated, knees folded
+        set_left(kLHip, U(-1.6, -0.9), U(-0.6, 0.6), U(0.6, 1.0));
+        set_right(kLHip, U(-1.6, -0.9), U(-0.6, 0.6), U(0.6, 1.0));
+        set_left(kLKnee, U(1.8, 2.4), 0, 0);
+        set_right(kLKnee, U(1.8, 2.4), 0, 0);
+      }
+      set_left(kLAnkle, U(-0.3, 0.6), 0, 0);
+      set_right(kLAnkle, U(-0.3, 0.6), 0, 0);
+      e[kSpine1][0] = U(-0.1, 0.5);
+      e[kSpine2][0] = U(0.0, 0.3);
+      for (int side = 0; side < 2; ++side) {
+        if (rng.bernoulli(0.4)) {  // hand on the floor behind: arm back and down
+          set_side(side, kLShoulder, U(-0.4, 0.4), U(0.1, 0.6), U(-1.45, -1.0));
+          set_side(side, kLElbow, 0, -U(0.0, 0.3), 0);
+        } else {
+          arm_any(side);
+        }
+      }
+      break;
+    }
+    case PoseFamily::kTwisting: {
+      // Twist (ay) and side bend (az) shared over the spine and neck, so the
+      // total reaches ~70° and ~40° within each joint's limits.
+      const double twist = U(0.4, 1.0), bend = U(-0.6, 0.6);
+      e[kSpine1][1] = 0.35 * twist;
+      e[kSpine2][1] = 0.3 * twist;
+      e[kSpine3][1] = 0.3 * twist;
+      e[kNeck][1] = U(-0.5, 0.5);
+      e[kSpine1][2] = 0.3 * bend;
+      e[kSpine2][2] = 0.2 * bend;
+      e[kSpine3][2] = 0.2 * bend;
+      e[kSpine1][0] = U(-0.2, 0.5);
+      leg_support(0);
+      leg_support(1);
+      arm_any(0);
+      arm_any(1);
+      break;
+    }
+    case PoseFamily::kArmsFree: {
+      leg_support(0);
+      leg_support(1);
+      arm_free(0);
+      arm_free(1);
+      e[kSpine1][0] = U(-0.2, 0.3);
+      e[kSpine1][1] = U(-0.2, 0.2);
+      e[kNeck][0] = U(-0.4, 0.4);
+      break;
+    }
+    case PoseFamily::kOneLeg: {
+      // Standing on the right leg; the left one is lifted.
+      leg_support(1);
+      const int mode = int(rng.randint(0, 4));
+      if (mode == 0) {  // knee up in front
+        set_left(kLHip, U(-1.9, -0.8), U(-0.3, 0.3), U(0.0, 0.4));
+        set_left(kLKnee, U(1.0, 2.4), 0, 0);
+      } else if (mode == 1) {  // foot up behind (quad stretch, skater)
+        set_left(kLHip, U(0.0, 0.6), U(-0.3, 0.3), U(0.0, 0.3));
+        set_left(kLKnee, U(1.2, 2.4), 0, 0);
+      } else if (mode == 2) {  // leg out to the side
+        set_left(kLHip, U(-0.5, 0.2), U(-0.3, 0.3), U(0.4, 1.0));
+        set_left(kLKnee, U(0.0, 0.8), 0, 0);
+      } else {  // tree pose: thigh out and rotated, foot at the other knee
+        set_left(kLHip, U(-0.8, -0.2), U(-0.6, 0.0), U(0.6, 1.0));
+        set_left(kLKnee, U(1.8, 2.4), 0, 0);
+      }
+      set_left(kLAnkle, U(-0.2, 0.7), 0, 0);
+      e[kSpine1][2] = U(-0.2, 0.1);  // weight over the right leg
+      arm_any(0);
+      arm_any(1);
+      break;
+    }
   }
 
   // Random deviation on every body joint (scaled by its range), then clamp to
-  // the anatomical limits.
-  const auto& lim = joint_limits();
+  // the anatomical limits. The spread floor raises the deviation's std to
+  // 1.25·min_std where the range-scaled jitter is smaller (narrow joints:
+  // knee off-axis, feet, hands, collars); with min_std = 0 the arithmetic is
+  // the original's, bit for bit.
+  const auto& lim = limits_;
+  const double floor_std = 1.25 * opt_.min_std;
   for (int j = 1; j < kSmplJoints; ++j) {
     for (int k = 0; k < 3; ++k) {
       const double range = lim[j].hi[k] - lim[j].lo[k];
-      const double dev = rng.normal(0.0, 1.0) * opt_.jitter * std::min(1.0, range / 2.0);
+      const double n = rng.normal(0.0, 1.0);
+      double dev = n * opt_.jitter * std::min(1.0, range / 2.0);
+      if (opt_.jitter * std::min(1.0, range / 2.0) < floor_std) dev = n * floor_std;
       e[j][k] = std::clamp(e[j][k] + dev, lim[j].lo[k], lim[j].hi[k]);
     }
   }
+  // Drawn only when enabled, so that the default stream is unchanged. The
+  // limits are mirror symmetric, so the mirror image is within them too.
+  if (opt_.mirror_probability > 0 && rng.bernoulli(opt_.mirror_probability))
+    mirror_body_euler(e);
 }
 
 void PoseSampler::sample_family(PoseFamily family, Rng& rng, float* pose72) const {

@@ -12,7 +12,9 @@
 //    `fnames` [N]) in an .npz file, e.g. exported from AMASS, UP-3D or 3DPW;
 //  * PoseSampler: a built-in sampler of plausible poses (per-joint
 //    anatomical limits, families standing / walking / sitting / reaching /
-//    crouching with random amplitudes), so that training needs no dataset.
+//    crouching with random amplitudes; optional in-the-wild families,
+//    left/right mirroring and a per-dimension spread floor), so that
+//    training needs no dataset.
 // Both draw everything from the caller's Rng, so a pose is a pure function of
 // the generator state (deterministic for a (seed, sample index) pair).
 
@@ -41,22 +43,52 @@ struct GlobalOrientOptions {
   void check() const;
 };
 
+// Families of the built-in sampler. The first five are the original ones;
+// the rest cover in-the-wild photos and have weight 0 by default, so that the
+// default sampler draws exactly what it drew before they existed.
+enum class PoseFamily {
+  kStanding = 0,
+  kWalking,
+  kSitting,
+  kReaching,
+  kCrouching,
+  kRunning,       // running stride: deep hip/knee swing, bent elbows, forward lean
+  kLunge,         // one leg forward and bent, the other back
+  kKick,          // front or side kick on one leg
+  kSquat,         // deep squat, knees apart, torso upright-ish, arms forward
+  kSittingFloor,  // sitting on the ground: legs forward or crossed
+  kTwisting,      // torso twisted and bent sideways through the spine and neck
+  kArmsFree,      // each arm anywhere in its joint-limit box ("every sector")
+  kOneLeg,        // one-leg stance: the other knee up, leg back, to the side or tree pose
+};
+constexpr int kNumPoseFamilies = 13;
+constexpr int kNumLegacyPoseFamilies = 5;  // standing .. crouching
+const char* pose_family_name(PoseFamily f);
+
 struct PoseSamplerOptions {
-  // Relative weights of the families, in order standing, walking, sitting,
-  // reaching, crouching.
-  std::vector<double> family_weights = {0.25, 0.25, 0.15, 0.20, 0.15};
+  // Relative weights of the families in PoseFamily order (standing, walking,
+  // sitting, reaching, crouching, running, lunge, kick, squat, sitting_floor,
+  // twisting, arms_free, one_leg). Either all 13 or the first 5 (older
+  // configs; the rest are then 0). The new families default to 0.
+  std::vector<double> family_weights = {0.25, 0.25, 0.15, 0.20, 0.15, 0, 0, 0, 0, 0, 0, 0, 0};
   // Amplitude of the per-joint random deviation added to each family's base
   // pose (radians, std of a Gaussian, scaled per joint by its range); 0 gives
   // the family templates with only their own randomised parameters.
   double jitter = 0.12;
+  // Probability that a sample is replaced by its left/right mirror image
+  // (mirror_body_euler). 0 (default) draws nothing extra; > 0 draws one
+  // Bernoulli per sample after the body joints, before the orientation.
+  double mirror_probability = 0.0;
+  // Floor on the spread of every body-joint dimension (radians; 0 = off, the
+  // default). With f > 0: each limit interval narrower than 5f is widened to
+  // 5f about its centre (pose_limits), and the per-joint deviation has std at
+  // least 1.25f, so that every dimension of the axis-angle output has a std
+  // >= f (docs/synthetic_data.md "Spread floor"). Must be <= 0.2.
+  double min_std = 0.0;
   GlobalOrientOptions global_orient;
   void visit(OptionsVisitor& v);
   void check() const;
 };
-
-enum class PoseFamily { kStanding = 0, kWalking, kSitting, kReaching, kCrouching };
-constexpr int kNumPoseFamilies = 5;
-const char* pose_family_name(PoseFamily f);
 
 // Interface: fills pose[72] for one sample.
 class PoseSource {
@@ -78,6 +110,22 @@ struct JointLimits {
 };
 // Limits for joints 0..23 (entry 0, the root, is unbounded and unused).
 const std::array<JointLimits, kSmplJoints>& joint_limits();
+// The limits the sampler clamps to under a spread floor `min_std`: the
+// joint_limits() with every interval narrower than 5·min_std widened to that
+// width about its centre (min_std = 0: joint_limits() unchanged). Mirror
+// symmetric like joint_limits().
+std::array<JointLimits, kSmplJoints> pose_limits(double min_std);
+
+// SMPL left/right partner of joint j (itself for the centre joints).
+int mirror_joint(int j);
+// Left/right mirror image (reflection x -> -x of the body frame) of Euler
+// angles [24][3] in place: joint j takes its partner's (ax, -ay, -az). The
+// root entry is mirrored in place.
+void mirror_body_euler(double euler[kSmplJoints][3]);
+// Mirror image of an axis-angle pose[72] (global orientation included): the
+// reflection conjugates every rotation, axis (x, y, z) -> (x, -y, -z), and
+// joint j takes its partner's rotation. out may not alias in.
+void mirror_pose(const float* in72, float* out72);
 
 // Axis-angle of R_x(ax) R_y(ay) R_z(az); out[3].
 void euler_xyz_to_axis_angle(double ax, double ay, double az, float* out);
@@ -92,14 +140,19 @@ class PoseSampler : public PoseSource {
   void sample(Rng& rng, float* pose72) const override;
   // Same, with a given family; body joints only are family-dependent.
   void sample_family(PoseFamily family, Rng& rng, float* pose72) const;
-  // Euler angles [24][3] before conversion (for tests: all within limits).
+  // Euler angles [24][3] before conversion (for tests: all within limits()),
+  // the mirror draw included.
   void sample_euler(PoseFamily family, Rng& rng, double euler[kSmplJoints][3]) const;
   PoseFamily sample_family_id(Rng& rng) const;
   std::string describe() const override;
+  // The limits this sampler clamps to (pose_limits(options.min_std)).
+  const std::array<JointLimits, kSmplJoints>& limits() const { return limits_; }
+  const PoseSamplerOptions& options() const { return opt_; }
 
  private:
   PoseSamplerOptions opt_;
   std::vector<double> cum_weights_;
+  std::array<JointLimits, kSmplJoints> limits_;
 };
 
 // Axis-angle of R_x(π)·R(aa), in double: R_x(π) = diag(1,−1,−1) is the fixed
