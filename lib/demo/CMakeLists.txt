@@ -5,9 +5,9 @@
 # Two targets so the pictures and outputs build and test without the
 # detector and training stacks.
 mshape_library(demo TORCH
-  SOURCES inputs.cpp figures.cpp samples.cpp demo.cpp
+  SOURCES inputs.cpp figures.cpp samples.cpp fit.cpp demo.cpp
   DEPS mshape::core mshape::io mshape::body mshape::render mshape::data mshape::model
-       spdlog::spdlog Eigen3::Eigen ${OpenCV_LIBS})
+       mshape::geometry spdlog::spdlog Eigen3::Eigen ${OpenCV_LIBS})
 mshape_library(demo_session TORCH
   SOURCES session.cpp
   DEPS mshape::demo mshape::pipeline mshape::proxy spdlog::spdlog)

@@ -72,6 +72,7 @@ struct Record {
   data::Proxy proxy;
   std::vector<float> pose_mean, pose_var, shape_mean, shape_var, orient, rotmat, cam;
   std::vector<float> vertices;     // [V,3] mean-parameter posed mesh, body frame
+  FitMeasure fit;                  // of that mesh to the proxy
   double chi2 = std::nan("");      // outlier test against the others (NaN: single image)
   bool outlier = false, fused = true;
   std::vector<float> uncertainty;  // [V] metres
@@ -94,6 +95,24 @@ io::Json json_array(const std::vector<float>& v) {
 at::Tensor per_vertex_uncertainty(const at::Tensor& samples) {
   const auto mean = samples.mean(0, true);
   return (samples - mean).norm(2, -1).mean(0);
+}
+
+io::Json finite_or_null(double x) { return std::isfinite(x) ? io::Json(x) : io::Json(nullptr); }
+
+io::Json fit_json(const FitMeasure& f) {
+  io::Json j;
+  j["joint_distance"] = finite_or_null(f.joint_distance);
+  j["joint_count"] = f.joint_count;
+  j["silhouette_iou"] = finite_or_null(f.silhouette_iou);
+  return j;
+}
+
+// One line for index.html; "n/a" where a figure is undefined.
+std::string fit_text(const FitMeasure& f) {
+  auto fmt3 = [](double x) { return std::isfinite(x) ? fmt::format("{:.3f}", x) : "n/a"; };
+  return "joint distance " + fmt3(f.joint_distance) + " of the crop side (" +
+         std::to_string(f.joint_count) + " detected joints), silhouette IoU " +
+         fmt3(f.silhouette_iou);
 }
 
 std::string html_escape(const std::string& s) {
@@ -272,7 +291,12 @@ DemoResult run_demo(const std::vector<std::string>& inputs, const std::string& o
   };
   for (auto& r : recs) {
     const auto pm = row(r.pose_mean), sm = row(r.shape_mean), go = row(r.orient);
-    r.vertices = to_vec(body.forward(sm, pm, go).vertices[0]);
+    const auto mean_out = body.forward(sm, pm, go);
+    r.vertices = to_vec(mean_out.vertices[0]);
+    // Fit to the proxy: what a user reads to decide whether to trust the result.
+    r.fit = fit_measure(mean_out.coco_joints.defined() ? mean_out.coco_joints[0] : at::Tensor(),
+                        mean_out.vertices[0], faces_t, row(r.cam).view({3}), r.proxy);
+    res.fit.push_back(r.fit);
     const auto pose_s = model::sample_gaussian(pm, row(r.pose_var).log(), S, gen).view({S, -1});
     const auto shape_s = model::sample_gaussian(sm, row(r.shape_var).log(), S, gen).view({S, -1});
     const auto vs = body.forward(shape_s, pose_s, go.expand({S, 3}).contiguous()).vertices;
@@ -281,6 +305,7 @@ DemoResult run_demo(const std::vector<std::string>& inputs, const std::string& o
     r.unc_mean_cm = 100 * u.mean().item<double>();
     r.unc_max_cm = 100 * u.max().item<double>();
   }
+  res.fit_mean = mean_fit(res.fit);
   // Group shape (Eqn. 4, or the plain mean as the baseline).
   std::vector<float> all_m, all_v;
   for (const auto& r : recs) {
@@ -414,6 +439,7 @@ DemoResult run_demo(const std::vector<std::string>& inputs, const std::string& o
     j["outlier"] = r.outlier;
     j["outlier_chi2"] = std::isfinite(r.chi2) ? io::Json(r.chi2) : io::Json(nullptr);
     j["fused"] = r.fused;
+    j["fit"] = fit_json(r.fit);
     j["files"]["proxy"] = "images/" + r.stem + "_proxy.png";
     j["files"]["mesh"] = "images/" + r.stem + "_mesh.png";
     j["files"]["uncertainty"] = "images/" + r.stem + "_uncertainty.png";
@@ -460,6 +486,7 @@ DemoResult run_demo(const std::vector<std::string>& inputs, const std::string& o
   root["shape"]["fused_images"] = res.fused;
   root["shape"]["files"]["obj"] = "shape_tpose.obj";
   root["shape"]["files"]["ply"] = "shape_tpose.ply";
+  root["fit"] = fit_json(res.fit_mean);
   root["outlier_test"]["threshold"] = opt.outlier_threshold;
   root["outlier_test"]["dof"] = nb;
   root["outlier_test"]["keep_outliers"] = opt.keep_outliers;
@@ -502,7 +529,13 @@ DemoResult run_demo(const std::vector<std::string>& inputs, const std::string& o
       "<img src=\"shape_uncertainty.png\"></div>\n<p>Meshes: <a href=\"shape_tpose.obj\">OBJ</a>, "
       "<a href=\"shape_tpose.ply\">PLY</a>; all parameters: <a "
       "href=\"results.json\">results.json</a>"
-      "</p>\n<h2>Tape measurements</h2>\n<table><tr><th>measurement</th><th>cm</th></tr>\n";
+      "</p>\n<h2>Fit to the detections</h2>\n<p>Mean over the images: " +
+      fit_text(res.fit_mean) +
+      ".</p>\n<p>Distance of the mesh's joints from the detected ones (fraction of the crop "
+      "side, good: below about 0.02&ndash;0.04) and overlap of the mesh's silhouette with the "
+      "detected one (IoU, good: above about 0.75); worse values mean the mesh does not sit on "
+      "the person and its pose and shape should not be trusted.</p>\n"
+      "<h2>Tape measurements</h2>\n<table><tr><th>measurement</th><th>cm</th></tr>\n";
   for (const auto& [k, v] : res.measurements.named())
     h += "<tr><td>" + k.substr(0, k.size() - 3) + "</td><td>" + fmt::format("{:.1f}", v) +
          "</td></tr>\n";
@@ -516,7 +549,7 @@ DemoResult run_demo(const std::vector<std::string>& inputs, const std::string& o
          "_uncertainty.png\"></div>\n<p>Posed mesh: <a href=\"meshes/" + r.stem +
          "_posed.obj\">OBJ</a>, <a href=\"meshes/" + r.stem + "_posed.ply\">PLY</a>; mean vertex " +
          fmt::format("uncertainty {:.2f} cm (max {:.2f} cm)", r.unc_mean_cm, r.unc_max_cm) +
-         "</p>\n";
+         "</p>\n<p>Fit: " + fit_text(r.fit) + "</p>\n";
     if (std::isfinite(r.chi2))
       h += fmt::format(
           "<p>Shape consistency with the other images: &chi;&sup2; = {:.1f} "

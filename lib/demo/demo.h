@@ -25,7 +25,8 @@
 //   shape_tpose.obj|.ply           the group's fused shape (PC) in the T-pose
 //   shape_front.png, shape_side.png, shape_uncertainty.png
 //   results.json                   every parameter, variance, camera, crop,
-//                                  fused shape, measurements, skipped images, timings
+//                                  fit to the proxy (demo/fit.h), fused shape,
+//                                  measurements, skipped images, timings
 //   index.html                     all of it on one page
 
 #include <functional>
@@ -39,6 +40,7 @@
 #include "body/measure.h"
 #include "core/options.h"
 #include "data/proxy.h"
+#include "demo/fit.h"
 #include "demo/inputs.h"
 #include "model/head.h"
 
@@ -106,6 +108,10 @@ struct DemoResult {
   std::vector<double> outlier_chi2;   // [usable] each image's χ² (NaN for a single image)
   int fused = 0;                      // images in the fused shape
   bool inconsistent = false;          // kept images still disagree (e.g. a pair)
+  // How well each prediction fits its own proxy (demo/fit.h), [usable] in
+  // usable order, and the group's means.
+  std::vector<FitMeasure> fit;
+  FitMeasure fit_mean;
   std::string out_dir;
   // One-line per-stage summary, e.g. "4 images in 2.1 s (1.9 images/s): decode 0.05 s, ...".
   std::string timing_summary() const;

@@ -79,19 +79,19 @@ std::vector<float> body_to_camera(const float* vb, int64_t n, double yaw_deg) {
   return out;
 }
 
-cv::Mat render_mesh(const OrthoView& view, const float* vc, int64_t nv, const int32_t* faces,
-                    int64_t nf, const MeshStyle& style, const cv::Mat& background) {
+namespace {
+
+// Orthographic through the pinhole rasteriser: at depth Z = D + z a point
+// pre-scaled by Z / D projects to exactly k·x + u0. D is large against the
+// body's depth so the (ignored) change of normals is < 1 %. Fills the
+// pre-scaled points `p` (for shading) and the fragments.
+void rasterize_ortho(const OrthoView& view, const float* vc, int64_t nv, const int32_t* faces,
+                     int64_t nf, bool barycentrics, std::vector<float>& p,
+                     render::Fragments& frags) {
   MSHAPE_CHECK(view.width > 0 && view.height > 0 && view.k > 0, "render_mesh: invalid view (size ",
                view.width, "x", view.height, ", scale ", view.k, ")");
-  MSHAPE_CHECK(
-      background.empty() || (background.type() == CV_8UC3 && background.cols == view.width &&
-                             background.rows == view.height),
-      "render_mesh: background must be CV_8UC3 of the view's size");
-  // Orthographic through the pinhole rasteriser: at depth Z = D + z a point
-  // pre-scaled by Z / D projects to exactly k·x + u0. D is large against the
-  // body's depth so the (ignored) change of normals is < 1 %.
   const double D = 100.0;
-  std::vector<float> p(3 * nv);
+  p.resize(3 * nv);
   for (int64_t i = 0; i < nv; ++i) {
     const double Z = D + vc[3 * i + 2], f = Z / D;
     p[3 * i] = float(vc[3 * i] * f);
@@ -104,8 +104,33 @@ cv::Mat render_mesh(const OrthoView& view, const float* vc, int64_t nv, const in
   cam.cy = view.v0;
   cam.width = view.width;
   cam.height = view.height;
+  render::RasterOptions ro;
+  ro.store_barycentrics = barycentrics;
+  render::rasterize(cam, p.data(), nv, faces, nf, ro, frags);
+}
+
+}  // namespace
+
+cv::Mat render_coverage(const OrthoView& view, const float* vc, int64_t nv, const int32_t* faces,
+                        int64_t nf) {
+  std::vector<float> p;
   render::Fragments frags;
-  render::rasterize(cam, p.data(), nv, faces, nf, {}, frags);
+  rasterize_ortho(view, vc, nv, faces, nf, false, p, frags);
+  cv::Mat out(view.height, view.width, CV_8UC1);
+  uint8_t* o = out.ptr<uint8_t>();
+  for (int64_t i = 0; i < frags.num_pixels(); ++i) o[i] = frags.face_id[i] >= 0 ? 255 : 0;
+  return out;
+}
+
+cv::Mat render_mesh(const OrthoView& view, const float* vc, int64_t nv, const int32_t* faces,
+                    int64_t nf, const MeshStyle& style, const cv::Mat& background) {
+  MSHAPE_CHECK(
+      background.empty() || (background.type() == CV_8UC3 && background.cols == view.width &&
+                             background.rows == view.height),
+      "render_mesh: background must be CV_8UC3 of the view's size");
+  std::vector<float> p;
+  render::Fragments frags;
+  rasterize_ortho(view, vc, nv, faces, nf, true, p, frags);
   const uint8_t* bg = background.empty() ? nullptr : background.ptr<uint8_t>();
   cv::Mat bgc;
   if (bg && !background.isContinuous()) {

@@ -61,6 +61,12 @@ cv::Mat render_mesh(const OrthoView& view, const float* vertices_cam, int64_t nu
                     const int32_t* faces, int64_t num_faces, const MeshStyle& style,
                     const cv::Mat& background = cv::Mat());
 
+// The pixels the mesh covers through `view` (the same rasterisation as
+// render_mesh: one sample at each pixel centre), CV_8UC1 of the view's size,
+// 255 = covered, 0 = background.
+cv::Mat render_coverage(const OrthoView& view, const float* vertices_cam, int64_t num_vertices,
+                        const int32_t* faces, int64_t num_faces);
+
 // Per-vertex colours [V,3] from values through render::colormap, t = value / vmax.
 std::vector<float> colour_map(const std::vector<float>& values, double vmax);
 

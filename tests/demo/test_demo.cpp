@@ -214,6 +214,15 @@ TEST_CASE("demo end to end on the sample group writes every output", "[demo]") {
   CHECK(res.measurements.chest_cm > 40);
   CHECK(res.measurements.chest_cm < 200);
   CHECK(im.at("uncertainty_mean_cm").as_number() > 0);
+  // The fit to the proxy, per image and for the group (demo/fit.h; the exact
+  // mask and keypoints of the test front end keep every joint).
+  CHECK(im.at("fit").at("joint_count").as_number() == 17);
+  CHECK(im.at("fit").at("joint_distance").as_number() >= 0);
+  CHECK(im.at("fit").at("silhouette_iou").as_number() >= 0);
+  CHECK(im.at("fit").at("silhouette_iou").as_number() <= 1);
+  REQUIRE(res.fit.size() == 4);
+  CHECK(j.at("fit").at("joint_count").as_number() == 68);
+  CHECK(j.at("fit").at("silhouette_iou").as_number() == Approx(res.fit_mean.silhouette_iou));
   // PC of four images has a smaller variance than any one of them.
   for (int k = 0; k < 10; ++k) {
     double mn = 1e30;
@@ -224,6 +233,8 @@ TEST_CASE("demo end to end on the sample group writes every output", "[demo]") {
   const auto html = mshape::read_text_file((out / "index.html").string());
   CHECK(html.find("images/sample_4_back_uncertainty.png") != std::string::npos);
   CHECK(html.find("chest") != std::string::npos);
+  CHECK(html.find("Fit to the detections") != std::string::npos);
+  CHECK(html.find("silhouette IoU") != std::string::npos);
   CHECK(res.timing_summary().find("images/s") != std::string::npos);
   CHECK(res.times.network > 0);
 }
