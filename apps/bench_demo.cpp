@@ -1,5 +1,6 @@
 // `bench demo`: the demo end to end (decode, front end, network, uncertainty,
-// outputs) in images/s with the per-stage split, on a fixed thread count.
+// outputs) in images/s with the per-stage split, on a fixed thread count, and
+// the fit measure (demo/fit.h: joint distance, silhouette IoU; image means).
 // The session (model, body model, detectors) is loaded once; one warm-up run,
 // then --repeat timed runs over the whole group; per-stage means per image.
 //
@@ -58,8 +59,10 @@ int bench_demo_main(const std::vector<std::string>& args) {
   mshape::demo::StageTimes sum;
   double wall = 0;
   int n = 0;
+  mshape::demo::FitMeasure fit;  // the same in every run (deterministic): the last one
   for (int i = 0; i < repeat; ++i) {
     const auto res = session.run({images}, out);
+    fit = res.fit_mean;
     if (res.usable == 0) {
       std::fprintf(stderr, "bench demo: no usable image in %s\n", images.c_str());
       return 1;
@@ -81,5 +84,10 @@ int bench_demo_main(const std::vector<std::string>& args) {
       "|---|---|---|---|---|---|---|\n");
   std::printf("| %.2f | %.1f | %.1f | %.1f | %.1f | %.1f | %.1f |\n", n / wall, ms(sum.decode),
               ms(sum.front_end), ms(sum.network), ms(sum.uncertainty), ms(sum.outputs), ms(wall));
+  // The fit to the detections (demo/fit.h), means over the images.
+  std::printf(
+      "\n| fit: joint distance (crop side) | detected joints | silhouette IoU |\n"
+      "|---|---|---|\n| %.4f | %d | %.3f |\n",
+      fit.joint_distance, fit.joint_count, fit.silhouette_iou);
   return 0;
 }
