@@ -28,17 +28,6 @@ void ProxyOptions::check() const {
                supersample);
 }
 
-CropTransform square_crop(double centre_x, double centre_y, double side, int resolution) {
-  MSHAPE_CHECK(side > 0 && std::isfinite(side), "square_crop: side must be > 0, got ", side);
-  MSHAPE_CHECK(resolution > 0, "square_crop: resolution must be > 0, got ", resolution);
-  CropTransform t;
-  t.resolution = resolution;
-  t.scale = resolution / side;
-  t.offset_x = 0.5 * resolution - t.scale * centre_x;
-  t.offset_y = 0.5 * resolution - t.scale * centre_y;
-  return t;
-}
-
 cv::Mat warp_crop(const cv::Mat& image, const CropTransform& crop, bool nearest) {
   MSHAPE_CHECK(!image.empty(), "warp_crop: empty image");
   MSHAPE_CHECK(image.type() == CV_8UC1 || image.type() == CV_8UC3 || image.type() == CV_32FC1,

@@ -22,6 +22,7 @@
 #include <opencv2/core.hpp>
 
 #include "core/options.h"
+#include "synth/framing.h"
 
 namespace mshape::data {
 
@@ -51,26 +52,11 @@ struct ProxyOptions {
   void check() const;
 };
 
-// Axis-aligned scale + shift from source pixels to crop pixels.
-struct CropTransform {
-  double scale = 1.0;     // crop pixels per source pixel
-  double offset_x = 0.0;  // u' = scale * u + offset_x
-  double offset_y = 0.0;  // v' = scale * v + offset_y
-  int resolution = 0;     // crop is resolution x resolution
-
-  void apply(double u, double v, double* u_out, double* v_out) const {
-    *u_out = scale * u + offset_x;
-    *v_out = scale * v + offset_y;
-  }
-  void invert(double u_crop, double v_crop, double* u, double* v) const {
-    *u = (u_crop - offset_x) / scale;
-    *v = (v_crop - offset_y) / scale;
-  }
-};
-
-// The square box of side `side` (> 0) centred at (centre_x, centre_y), source
-// pixels, onto resolution x resolution.
-CropTransform square_crop(double centre_x, double centre_y, double side, int resolution);
+// The crop transform and the square box, shared with the training generator's
+// framing (synth/framing.h, the rule's single home; re-exported here under
+// their old names).
+using synth::CropTransform;
+using synth::square_crop;
 
 // Resamples `image` (CV_8UC1, CV_8UC3 or CV_32FC1) through `crop` into a
 // resolution x resolution image of the same type; bilinear (or nearest),

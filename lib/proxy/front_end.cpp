@@ -14,6 +14,7 @@
 #include "io/image.h"
 #include "io/json.h"
 #include "proxy/detectors.h"
+#include "synth/framing.h"
 
 namespace mshape::proxy {
 
@@ -197,26 +198,20 @@ FrontEndResult build_proxy(const cv::Mat& mask, double threshold, const Keypoint
   res.height = H;
   res.keypoints = keypoints;
   res.mask = cv::Mat::zeros(H, W, CV_8UC1);
-  int x0 = W, y0 = H, x1 = -1, y1 = -1;
   for (int y = 0; y < H; ++y) {
     const int* lab = labels.ptr<int>(y);
     uint8_t* out = res.mask.ptr<uint8_t>(y);
     for (int x = 0; x < W; ++x)
-      if (keep[lab[x]] && lab[x]) {
-        out[x] = 255;
-        x0 = std::min(x0, x), x1 = std::max(x1, x), y0 = std::min(y0, y), y1 = std::max(y1, y);
-      }
+      if (keep[lab[x]] && lab[x]) out[x] = 255;
   }
-  double bx0 = x0, by0 = y0, bx1 = x1 + 1.0, by1 = y1 + 1.0;  // continuous frame
-  for (int j = 0; j < 17; ++j)
-    if (confident(keypoints, j, person_score, W, H)) {
-      bx0 = std::min<double>(bx0, keypoints[3 * j]), bx1 = std::max<double>(bx1, keypoints[3 * j]);
-      by0 = std::min<double>(by0, keypoints[3 * j + 1]),
-      by1 = std::max<double>(by1, keypoints[3 * j + 1]);
-    }
-  const double side = std::max(bx1 - bx0, by1 - by0) * options.bbox_scale;
-  const auto crop =
-      data::square_crop(0.5 * (bx0 + bx1), 0.5 * (by0 + by1), side, options.resolution);
+  // Step 5: the box of the selected mask and the confident keypoints x
+  // bbox_scale, by synth::person_crop, the rule the training generator's
+  // framing uses too (synth.framing), so training and test framing agree.
+  synth::PersonBox box;
+  MSHAPE_CHECK(synth::person_box(res.mask.ptr<uint8_t>(0), W, H, res.mask.step[0],
+                                 keypoints.data(), person_score, &box),
+               name, ": empty person box");
+  const data::CropTransform crop = synth::person_crop(box, options.bbox_scale, options.resolution);
   res.proxy = data::make_proxy(res.mask, keypoints.data(), crop, options);
   return res;
 }
