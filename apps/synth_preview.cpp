@@ -93,8 +93,7 @@ void write_pose_grid(const s::PoseSamplerOptions& opt, mshape::body::BodyModel& 
         mshape::render::shade_lambert(frags, cam.data(), V, faces.data(), F, {}, nullptr));
   }
   int w = 0, h = 0;
-  const auto grid =
-      mshape::render::tile_grid(tiles, tile, tile, cols, 2, {200, 200, 200}, &w, &h);
+  const auto grid = mshape::render::tile_grid(tiles, tile, tile, cols, 2, {200, 200, 200}, &w, &h);
   const std::string path = dir + "/pose_grid.png";
   mshape::render::write_png(path, grid.data(), w, h, 3);
   spdlog::info("wrote {} ({} poses, {}x{} px) and pose_grid.txt", path, n, w, h);
@@ -114,17 +113,17 @@ void write_pose_std(const s::PoseSamplerOptions& opt, int n, const std::string& 
     }
   }
   static const char* kJoints[s::kSmplJoints] = {
-      "global",   "l_hip",    "r_hip",    "spine1",     "l_knee",     "r_knee",
-      "spine2",   "l_ankle",  "r_ankle",  "spine3",     "l_foot",     "r_foot",
-      "neck",     "l_collar", "r_collar", "head",       "l_shoulder", "r_shoulder",
-      "l_elbow",  "r_elbow",  "l_wrist",  "r_wrist",    "l_hand",     "r_hand"};
+      "global",  "l_hip",    "r_hip",    "spine1",  "l_knee",     "r_knee",
+      "spine2",  "l_ankle",  "r_ankle",  "spine3",  "l_foot",     "r_foot",
+      "neck",    "l_collar", "r_collar", "head",    "l_shoulder", "r_shoulder",
+      "l_elbow", "r_elbow",  "l_wrist",  "r_wrist", "l_hand",     "r_hand"};
   const std::string path = dir + "/pose_std.csv";
   std::ofstream f(path);
   f << "dim,joint,axis,std\n";
   for (int k = 0; k < s::kPoseDim; ++k) {
     const double m = sum[k] / n;
-    f << k << "," << kJoints[k / 3] << "," << "xyz"[k % 3] << ","
-      << std::sqrt(std::max(0.0, sq[k] / n - m * m)) << "\n";
+    f << k << "," << kJoints[k / 3] << ","
+      << "xyz"[k % 3] << "," << std::sqrt(std::max(0.0, sq[k] / n - m * m)) << "\n";
   }
   spdlog::info("wrote {} ({} samples)", path, n);
 }

@@ -667,8 +667,7 @@ void PoseSampler::sample_euler(PoseFamily family, Rng& rng, double e[kSmplJoints
   }
   // Drawn only when enabled, so that the default stream is unchanged. The
   // limits are mirror symmetric, so the mirror image is within them too.
-  if (opt_.mirror_probability > 0 && rng.bernoulli(opt_.mirror_probability))
-    mirror_body_euler(e);
+  if (opt_.mirror_probability > 0 && rng.bernoulli(opt_.mirror_probability)) mirror_body_euler(e);
 }
 
 void PoseSampler::sample_family(PoseFamily family, Rng& rng, float* pose72) const {

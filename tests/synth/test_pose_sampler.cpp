@@ -56,8 +56,8 @@ TEST_CASE("synth: default pose sampler reproduces the pre-option samples exactly
     }
   mshape::Rng rng(7);
   ps.sample(rng, p);
-  INFO("first sample: " << p[0] << " " << p[1] << " " << p[2] << " " << p[3] << " " << p[4]
-                        << " " << p[5] << " hashes " << all.hex() << " " << fam.hex());
+  INFO("first sample: " << p[0] << " " << p[1] << " " << p[2] << " " << p[3] << " " << p[4] << " "
+                        << p[5] << " hashes " << all.hex() << " " << fam.hex());
   CHECK(all.hex() == "9ce05e201d9ba747");
   CHECK(fam.hex() == "ed91885fedf08030");
   const double first[6] = {0.247872, -2.04518, 0.155171, -0.0866662, 0.111525, 0.142615};
@@ -69,8 +69,7 @@ namespace {
 // The options configs/cpu_wild.yaml uses: every family, mirroring, the floor.
 s::PoseSamplerOptions wild_options() {
   s::PoseSamplerOptions o;
-  o.family_weights = {0.10, 0.10, 0.08, 0.08, 0.06, 0.08, 0.07,
-                      0.05, 0.06, 0.06, 0.07, 0.12, 0.07};
+  o.family_weights = {0.10, 0.10, 0.08, 0.08, 0.06, 0.08, 0.07, 0.05, 0.06, 0.06, 0.07, 0.12, 0.07};
   o.mirror_probability = 0.5;
   o.min_std = 0.06;
   return o;
@@ -176,8 +175,7 @@ TEST_CASE("synth: mirrored pose samples are mirror images", "[synth]") {
   CHECK(std::abs(mirrored / double(n) - 0.5) < 0.04);
 }
 
-TEST_CASE("synth: every pose family stays within the joint limits on 10000 samples",
-          "[synth]") {
+TEST_CASE("synth: every pose family stays within the joint limits on 10000 samples", "[synth]") {
   const auto& base = s::joint_limits();
   for (bool wild : {false, true}) {
     s::PoseSamplerOptions o = wild ? wild_options() : s::PoseSamplerOptions{};
