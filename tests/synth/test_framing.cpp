@@ -5,10 +5,15 @@
 
 #include <torch/torch.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdint>
+#include <cstdio>
 #include <cstring>
+#include <fstream>
 #include <memory>
+#include <string>
+#include <vector>
 
 #include "body/body_model.h"
 #include "core/error.h"
@@ -239,4 +244,49 @@ TEST_CASE("synth: self-occlusion visibility hides the far arm in a side view", "
     CHECK(a.frame.silhouette == c.frame.silhouette);
     CHECK(a.frame.joints == c.frame.joints);
   }
+}
+
+// The figures of docs/synthetic_data.md ("Framing", "Visibility ω"): hidden,
+// run with build/bin/tests_synth "[.measure]" (the open body model when
+// scripts/setup.sh has built it, else the capsule figure; cpu.yaml's 64²,
+// supersample 4, the default sampler and augmentations).
+TEST_CASE("synth: measure framing and self-occlusion visibility", "[.measure]") {
+  const std::string open = std::string(MSHAPE_SOURCE_DIR) + "/data/body_models/open_body_neutral.npz";
+  const bool have_open = std::ifstream(open).good();
+  const b::BodyModel model = s::load_generator_body_model(have_open ? open : "figure");
+  const int n = 512;
+  auto stats = [&](s::SynthOptions o, const char* what) {
+    o.resolution = 64;
+    o.supersample = 4;
+    s::SynthGenerator old_rule(o, model);
+    o.augment.visibility_own_part = true;
+    s::SynthGenerator new_rule(o, model);
+    const auto a = old_rule.generate_records(0, n, 2);
+    const auto c = new_rule.generate_records(0, n, 2);
+    int64_t vis_old = 0, vis_new = 0, limbs_old = 0, limbs_new = 0;
+    std::vector<double> frac;
+    for (int i = 0; i < n; ++i) {
+      for (int k = 0; k < 17; ++k) {
+        vis_old += a[i].frame.visible[k], vis_new += c[i].frame.visible[k];
+        if (k >= 5) limbs_old += a[i].frame.visible[k], limbs_new += c[i].frame.visible[k];
+      }
+      frac.push_back(box_fraction(a[i]));
+    }
+    std::sort(frac.begin(), frac.end());
+    auto q = [&](double p) { return frac[size_t(p * (n - 1))]; };
+    std::printf("%s (%s, %d samples): visible joints old %.3f new %.3f; limb joints (5..16) old "
+                "%.3f new %.3f; box side / crop p5 %.3f p25 %.3f p50 %.3f p75 %.3f p95 %.3f, "
+                "> 1 (person cut by the crop): %.3f\n",
+                what, have_open ? "open body model" : "capsule figure", n,
+                double(vis_old) / (17.0 * n), double(vis_new) / (17.0 * n),
+                double(limbs_old) / (12.0 * n), double(limbs_new) / (12.0 * n), q(0.05), q(0.25),
+                q(0.5), q(0.75), q(0.95),
+                double(std::count_if(frac.begin(), frac.end(), [](double f) { return f >= 0.999; })) / n);
+  };
+  s::SynthOptions o;
+  stats(s::clean_options(o), "clean, camera-draw framing");
+  stats(o, "augmented, camera-draw framing");
+  o.framing.enabled = true;
+  stats(s::clean_options(o), "clean, person-box framing");
+  stats(o, "augmented, person-box framing");
 }
