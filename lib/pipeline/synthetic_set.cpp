@@ -203,7 +203,8 @@ void write_synthetic_set(const std::string& dir, const SyntheticSetOptions& opti
         }
         if (variant == 0) {
           synth::compute_visibility(s, so.augment.visibility_radius,
-                                    so.augment.visibility_min_pixels);
+                                    so.augment.visibility_min_pixels,
+                                    so.augment.visibility_own_part);
         } else {
           synth::augment(s, so.augment, rng);
         }
