@@ -50,6 +50,7 @@ constexpr std::array<std::array<int, 2>, 6> kLrSwapPairs = {
 // visibility rule; -1 pads. The limb's parts on either side of the joint; the
 // torso and pelvis (parts 0, 3, 6, 9, 12) belong to no joint, since the same
 // label covers both sides of the body.
+// clang-format off
 constexpr std::array<std::array<int, 3>, kNumCoco> kCocoJointParts = {{
     {15, -1, -1}, {15, -1, -1}, {15, -1, -1}, {15, -1, -1}, {15, -1, -1},  // face
     {13, 16, -1}, {14, 17, -1},                                            // shoulders
@@ -59,6 +60,7 @@ constexpr std::array<std::array<int, 3>, kNumCoco> kCocoJointParts = {{
     {1, 4, -1},   {2, 5, -1},                                              // knees
     {4, 7, 10},   {5, 8, 11},                                              // ankles
 }};
+// clang-format on
 
 struct AugmentOptions {
   double part_occlusion_prob = 0.1;   // per part, each of the 24: remove its pixels

@@ -18,8 +18,8 @@ CropTransform square_crop(double centre_x, double centre_y, double side, int res
   return t;
 }
 
-bool person_box(const uint8_t* mask, int width, int height, size_t row_stride,
-                const float* kp, double min_score, PersonBox* box) {
+bool person_box(const uint8_t* mask, int width, int height, size_t row_stride, const float* kp,
+                double min_score, PersonBox* box) {
   int x0 = width, y0 = height, x1 = -1, y1 = -1;
   if (mask) {
     for (int y = 0; y < height; ++y) {

@@ -74,8 +74,7 @@ TEST_CASE("framing: generator and files front end make the same crop of one body
   const int64_t V = model->num_vertices();
   std::vector<float> vcam(size_t(V) * 3), jcam(17 * 3);
   render::cam_from_body(out.vertices.contiguous().data_ptr<float>(), V, rec.cam_t, vcam.data());
-  render::cam_from_body(out.coco_joints.contiguous().data_ptr<float>(), 17, rec.cam_t,
-                        jcam.data());
+  render::cam_from_body(out.coco_joints.contiguous().data_ptr<float>(), 17, rec.cam_t, jcam.data());
   const render::Camera base = render::Camera::centred(300.0 * R / 256.0, R, R);
   const at::Tensor f = model->faces().to(at::kInt).contiguous();
   render::RasterOptions ropt;
@@ -117,8 +116,8 @@ TEST_CASE("framing: generator and files front end make the same crop of one body
   fe_opt.files.keypoints = dir + "/coco.json";
   fe_opt.files.masks = dir + "/masks";
   const auto fe = proxy::make_front_end(fe_opt);
-  const proxy::FrontEndResult res = fe->process(cv::Mat(R, R, CV_8UC3, cv::Scalar(0, 0, 0)),
-                                                "body.png");
+  const proxy::FrontEndResult res =
+      fe->process(cv::Mat(R, R, CV_8UC3, cv::Scalar(0, 0, 0)), "body.png");
   fs::remove_all(dir);
 
   // The same crop transform (photo pixels -> crop pixels).
@@ -156,9 +155,8 @@ TEST_CASE("framing: generator and files front end make the same crop of one body
       }
     }
   const double iou = double(both) / double(either);
-  INFO("silhouette IoU " << iou << ", " << either - both << " differing pixels ("
-                            << off_outline << " beyond 2 px of the outline), crop scale "
-                            << b.scale);
+  INFO("silhouette IoU " << iou << ", " << either - both << " differing pixels (" << off_outline
+                         << " beyond 2 px of the outline), crop scale " << b.scale);
   CHECK(iou > 0.95);
   CHECK(off_outline <= either / 200);
 }

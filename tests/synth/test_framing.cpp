@@ -129,8 +129,8 @@ TEST_CASE("synth: person_box and person_crop follow the front end's rule", "[syn
   float kp[51];
   for (int j = 0; j < 17; ++j) kp[3 * j] = 5.f, kp[3 * j + 1] = 3.f, kp[3 * j + 2] = 1.f;
   kp[0] = 9.5f, kp[1] = 1.25f;
-  kp[3] = 15.f, kp[4] = 9.f, kp[5] = 0.1f;   // below the score: ignored
-  kp[6] = 25.f, kp[7] = 3.f, kp[8] = 1.f;    // outside the image: ignored
+  kp[3] = 15.f, kp[4] = 9.f, kp[5] = 0.1f;  // below the score: ignored
+  kp[6] = 25.f, kp[7] = 3.f, kp[8] = 1.f;   // outside the image: ignored
   s::PersonBox b;
   REQUIRE(s::person_box(mask.data(), 20, 10, 20, kp, 0.2, &b));
   CHECK(b.x0 == 4.0);
@@ -251,7 +251,8 @@ TEST_CASE("synth: self-occlusion visibility hides the far arm in a side view", "
 // scripts/setup.sh has built it, else the capsule figure; cpu.yaml's 64²,
 // supersample 4, the default sampler and augmentations).
 TEST_CASE("synth: measure framing and self-occlusion visibility", "[.measure]") {
-  const std::string open = std::string(MSHAPE_SOURCE_DIR) + "/data/body_models/open_body_neutral.npz";
+  const std::string open =
+      std::string(MSHAPE_SOURCE_DIR) + "/data/body_models/open_body_neutral.npz";
   const bool have_open = std::ifstream(open).good();
   const b::BodyModel model = s::load_generator_body_model(have_open ? open : "figure");
   const int n = 512;
@@ -274,14 +275,14 @@ TEST_CASE("synth: measure framing and self-occlusion visibility", "[.measure]") 
     }
     std::sort(frac.begin(), frac.end());
     auto q = [&](double p) { return frac[size_t(p * (n - 1))]; };
-    std::printf("%s (%s, %d samples): visible joints old %.3f new %.3f; limb joints (5..16) old "
-                "%.3f new %.3f; box side / crop p5 %.3f p25 %.3f p50 %.3f p75 %.3f p95 %.3f, "
-                "> 1 (person cut by the crop): %.3f\n",
-                what, have_open ? "open body model" : "capsule figure", n,
-                double(vis_old) / (17.0 * n), double(vis_new) / (17.0 * n),
-                double(limbs_old) / (12.0 * n), double(limbs_new) / (12.0 * n), q(0.05), q(0.25),
-                q(0.5), q(0.75), q(0.95),
-                double(std::count_if(frac.begin(), frac.end(), [](double f) { return f >= 0.999; })) / n);
+    std::printf(
+        "%s (%s, %d samples): visible joints old %.3f new %.3f; limb joints (5..16) old "
+        "%.3f new %.3f; box side / crop p5 %.3f p25 %.3f p50 %.3f p75 %.3f p95 %.3f, "
+        "> 1 (person cut by the crop): %.3f\n",
+        what, have_open ? "open body model" : "capsule figure", n, double(vis_old) / (17.0 * n),
+        double(vis_new) / (17.0 * n), double(limbs_old) / (12.0 * n),
+        double(limbs_new) / (12.0 * n), q(0.05), q(0.25), q(0.5), q(0.75), q(0.95),
+        double(std::count_if(frac.begin(), frac.end(), [](double f) { return f >= 0.999; })) / n);
   };
   s::SynthOptions o;
   stats(s::clean_options(o), "clean, camera-draw framing");
