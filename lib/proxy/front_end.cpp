@@ -208,8 +208,8 @@ FrontEndResult build_proxy(const cv::Mat& mask, double threshold, const Keypoint
   // bbox_scale, by synth::person_crop, the rule the training generator's
   // framing uses too (synth.framing), so training and test framing agree.
   synth::PersonBox box;
-  MSHAPE_CHECK(synth::person_box(res.mask.ptr<uint8_t>(0), W, H, res.mask.step[0],
-                                 keypoints.data(), person_score, &box),
+  MSHAPE_CHECK(synth::person_box(res.mask.ptr<uint8_t>(0), W, H, res.mask.step[0], keypoints.data(),
+                                 person_score, &box),
                name, ": empty person box");
   const data::CropTransform crop = synth::person_crop(box, options.bbox_scale, options.resolution);
   res.proxy = data::make_proxy(res.mask, keypoints.data(), crop, options);

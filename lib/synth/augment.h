@@ -125,8 +125,7 @@ void apply_occluder(SampleFrame& s, const Rect& r);
 // ω from rules (1)-(3) above (rule (3) on the joint's own parts, s.parts,
 // when own_part); sets s.visible (and copies joints/visibility to the input
 // side).
-void compute_visibility(SampleFrame& s, int radius256, double min_pixels256,
-                        bool own_part = false);
+void compute_visibility(SampleFrame& s, int radius256, double min_pixels256, bool own_part = false);
 // 2D joint removal: each joint with probability p becomes invisible (rule 4).
 void remove_joints(SampleFrame& s, double prob, Rng& rng);
 // Joint noise: input joints += U(-a, a) * scale() per coordinate.

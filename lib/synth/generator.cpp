@@ -342,9 +342,8 @@ void SynthGenerator::run(int64_t first, int64_t count, int num_threads, SynthBat
       kp[3 * k + 2] = 1.f;
     }
     PersonBox box;
-    if (!person_box(mask.data(), canvas.width, canvas.height, size_t(canvas.width), kp, 0.5,
-                    &box))
-      return crop_camera(d, co, R, joints_cam);  // nothing in front of the camera
+    if (!person_box(mask.data(), canvas.width, canvas.height, size_t(canvas.width), kp, 0.5, &box))
+      return crop_camera(d, co, R, joints_cam);              // nothing in front of the camera
     box.x0 += ox, box.x1 += ox, box.y0 += oy, box.y1 += oy;  // canvas -> base pixels
     *framing = person_crop(box, fr.bbox_scale, R, jit[0], jit[1], jit[2]);
     render::Camera framed = base;
