@@ -212,6 +212,26 @@ TEST_CASE("synth: framing puts the person's box x bbox_scale in the crop", "[syn
   }
 }
 
+TEST_CASE("synth: framed samples with every augmentation do not depend on the thread count",
+          "[synth]") {
+  s::SynthOptions o;
+  o.resolution = 64;
+  o.supersample = 2;
+  o.crop.crop_prob = 0.4;
+  o.crop.extreme_crop_prob = 0.3;
+  o.framing.enabled = true;
+  o.augment.visibility_own_part = true;
+  auto poses = std::make_shared<FixedFamilyPoses>();
+  s::SynthGenerator gen(o, figure_model(), poses);
+  const s::SynthBatch one = gen.generate(0, 12, 1), two = gen.generate(0, 12, 2);
+  CHECK(hash_batch(one) == hash_batch(two));
+  CHECK(torch::isfinite(one.proxy).all().item<bool>());
+  // The paper's crops still push joints out of the framed image; those are invisible.
+  const at::Tensor outside = (one.joints2d.abs() >= 1.0).any(2);
+  CHECK(outside.sum().item<int64_t>() > 0);
+  CHECK((one.visibility.masked_select(outside) == 0).all().item<bool>());
+}
+
 TEST_CASE("synth: self-occlusion visibility hides the far arm in a side view", "[synth]") {
   // T-pose seen from the side (yaw ±π/2): one arm points at the camera, the
   // other away from it behind the torso. The paper's rule counts the far
