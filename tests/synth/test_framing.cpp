@@ -17,6 +17,7 @@
 
 #include "body/body_model.h"
 #include "core/error.h"
+#include "figure_body.h"
 #include "synth/figure_model.h"
 #include "synth/generator.h"
 #include "synth/pose.h"
@@ -26,14 +27,7 @@ namespace b = mshape::body;
 
 namespace {
 
-b::BodyModel figure_model(int64_t V = 2000) {
-  s::FigureModelOptions fo;
-  fo.num_vertices = V;
-  b::BodyModelOptions bo;
-  b::BodyModel m(s::make_figure_model(fo), bo);
-  m->to(torch::kFloat);
-  return m;
-}
+using mshape::synth::test::figure_model;
 
 // Poses that do not depend on the built-in sampler (whose families change
 // independently of this file): yaw uniform, small Gaussian joint rotations.

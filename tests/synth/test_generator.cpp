@@ -14,6 +14,7 @@
 #include "io/npy.h"
 #include "render/camera.h"
 #include "render/rasterizer.h"
+#include "figure_body.h"
 #include "synth/figure_model.h"
 #include "synth/generator.h"
 #include "synth/pose.h"
@@ -23,14 +24,7 @@ namespace b = mshape::body;
 
 namespace {
 
-b::BodyModel figure_model(int64_t V = 2000) {
-  s::FigureModelOptions fo;
-  fo.num_vertices = V;
-  b::BodyModelOptions bo;
-  b::BodyModel m(s::make_figure_model(fo), bo);
-  m->to(torch::kFloat);
-  return m;
-}
+using mshape::synth::test::figure_model;
 
 s::SynthOptions small_options(int res = 64) {
   s::SynthOptions o;
