@@ -344,6 +344,13 @@ TEST_CASE("eval ssp3d and 3dpw with detector proxies on rendered fixtures with i
   CHECK(prot.at("detector_failures").size() == 0);  // every rendered person is found
   CHECK(std::isfinite(r.results.at("single_pve_t_sc_mm").as_number()));
   CHECK_THAT(r.markdown, Contains("**proxies = detector**"));
+  // The same fixture with the dataset's own silhouettes and joints.
+  auto od = o;
+  od.proxies = "dataset";
+  const auto rd = p::run_evaluation(od, dir.sub("out_ssp3d_dataset"));
+  CHECK(rd.results.at("protocol").at("proxies").as_string() == "dataset");
+  CHECK(std::isfinite(rd.results.at("single_pve_t_sc_mm").as_number()));
+  CHECK_THAT(rd.markdown, Contains("**proxies = dataset**"));
 
   // 3DPW as SPIN writes it: imgname, center, scale, pose, shape, gender, no joints.
   mshape::data::Pw3dFixtureOptions po;
