@@ -11,6 +11,7 @@
 #include <cstdio>
 #include <cstring>
 #include <fstream>
+#include <iomanip>
 #include <memory>
 #include <string>
 #include <vector>
@@ -56,42 +57,66 @@ class OnePose : public s::PoseSource {
   std::array<float, 3> g_;
 };
 
-uint64_t fnv1a(uint64_t h, const void* p, size_t n) {
-  const auto* c = static_cast<const unsigned char*>(p);
-  for (size_t i = 0; i < n; ++i) h = (h ^ c[i]) * 1099511628211ull;
-  return h;
+// Float sums of a batch, compared with a relative tolerance: the exact bits
+// depend on the BLAS / intra-op thread count and on the CPU's kernels (the
+// body layer's AVX-512 path), so a hash of the bytes would pin one machine and
+// one OMP_NUM_THREADS; the sums still catch any change of behaviour (a
+// different crop, camera, visibility or heatmap moves them by far more).
+struct BatchSums {
+  double proxy = 0, proxy_sq = 0, silhouette = 0, joints2d = 0, camera = 0, cam_t = 0;
+  int64_t visible = 0;
+};
+
+BatchSums sums_of(const s::SynthBatch& bt) {
+  BatchSums r;
+  const at::Tensor p = bt.proxy.to(torch::kFloat64);
+  r.proxy = p.sum().item<double>();
+  r.proxy_sq = (p * p).sum().item<double>();
+  r.silhouette = p.select(1, 0).sum().item<double>();
+  r.joints2d = bt.joints2d.to(torch::kFloat64).sum().item<double>();
+  r.camera = bt.camera.to(torch::kFloat64).sum().item<double>();
+  r.cam_t = bt.cam_t.to(torch::kFloat64).sum().item<double>();
+  r.visible = bt.visibility.to(torch::kFloat64).sum().item<double>();
+  return r;
 }
 
-uint64_t hash_batch(const s::SynthBatch& bt) {
-  uint64_t h = 1469598103934665603ull;
-  for (const at::Tensor* t : {&bt.proxy, &bt.joints2d, &bt.visibility, &bt.camera, &bt.cam_t}) {
-    const at::Tensor c = t->contiguous();
-    h = fnv1a(h, c.data_ptr(), size_t(c.numel()) * c.element_size());
-  }
-  return h;
+void check_sums(const BatchSums& got, const BatchSums& want) {
+  INFO(std::setprecision(17) << "proxy " << got.proxy << " proxy_sq " << got.proxy_sq
+                             << " silhouette " << got.silhouette << " joints2d " << got.joints2d
+                             << " camera " << got.camera << " cam_t " << got.cam_t
+                             << " visible " << got.visible);
+  CHECK(got.proxy == Approx(want.proxy).epsilon(1e-5));
+  CHECK(got.proxy_sq == Approx(want.proxy_sq).epsilon(1e-5));
+  CHECK(got.silhouette == Approx(want.silhouette).epsilon(1e-5));
+  CHECK(got.joints2d == Approx(want.joints2d).epsilon(1e-6).margin(1e-4));
+  CHECK(got.camera == Approx(want.camera).epsilon(1e-9));
+  CHECK(got.cam_t == Approx(want.cam_t).epsilon(1e-6));
+  CHECK(got.visible == want.visible);
 }
 
 }  // namespace
 
 TEST_CASE("synth: default options reproduce the generator's output from before framing",
           "[synth]") {
-  // Hashes of batches made by the generator before synth.framing and
-  // augment.visibility_own_part existed (commit 1fefb80): the options' defaults
-  // must leave every bit of the proxies, targets and cameras unchanged (the
+  // Sums of batches made by the generator before synth.framing and
+  // augment.visibility_own_part existed (commit 1fefb80; recorded where the
+  // byte hashes of both batches also matched that commit's): the options'
+  // defaults must leave the proxies, targets and cameras unchanged (the
   // committed checkpoint and the synthetic evaluation set depend on them).
   s::SynthOptions o;
   o.resolution = 64;
   o.seed = 11;
   auto poses = std::make_shared<FixedFamilyPoses>();
   s::SynthGenerator gen(o, figure_model(), poses);
-  const uint64_t h_default = hash_batch(gen.generate(0, 16, 2));
+  check_sums(sums_of(gen.generate(0, 16, 2)),
+             BatchSums{12341.658160412371, 11840.02554044618, 11338, -7.5856051445007324,
+                       4405.89630651474, 34.027630573138595, 163});
   o.supersample = 2;
   o.crop.extreme_crop_prob = 0.4;
   s::SynthGenerator gen2(o, figure_model(), poses);
-  const uint64_t h_other = hash_batch(gen2.generate(5, 16, 2));
-  INFO("default " << h_default << "  supersampled + extreme crops " << h_other);
-  CHECK(h_default == 9697336907143354105ull);
-  CHECK(h_other == 4705112930090100068ull);
+  check_sums(sums_of(gen2.generate(5, 16, 2)),
+             BatchSums{12453.400838903894, 11669.572031878291, 11577.5, -25.790270507335663,
+                       5118.4955701828003, 35.395058177411556, 142});
 }
 
 TEST_CASE("synth: framing options are range-checked with their key paths", "[synth]") {
@@ -218,7 +243,11 @@ TEST_CASE("synth: framed samples with every augmentation do not depend on the th
   auto poses = std::make_shared<FixedFamilyPoses>();
   s::SynthGenerator gen(o, figure_model(), poses);
   const s::SynthBatch one = gen.generate(0, 12, 1), two = gen.generate(0, 12, 2);
-  CHECK(hash_batch(one) == hash_batch(two));
+  CHECK(torch::equal(one.proxy, two.proxy));
+  CHECK(torch::equal(one.joints2d, two.joints2d));
+  CHECK(torch::equal(one.visibility, two.visibility));
+  CHECK(torch::equal(one.camera, two.camera));
+  CHECK(torch::equal(one.cam_t, two.cam_t));
   CHECK(torch::isfinite(one.proxy).all().item<bool>());
   // The paper's crops still push joints out of the framed image; those are invisible.
   const at::Tensor outside = (one.joints2d.abs() >= 1.0).any(2);
