@@ -177,7 +177,8 @@ struct Context {
 // proxies = detector: the front end on the dataset's photos (evaluate.h).
 class DetectorProxies {
  public:
-  DetectorProxies(const EvalOptions& o, const ModelInfo& info) : context_(o.detector_context) {
+  DetectorProxies(const EvalOptions& o, const ModelInfo& info)
+      : context_(o.detector_context), crop_to_box_(o.front_end.type != "files") {
     proxy::FrontEndOptions fo = o.front_end;
     fo.proxy = info.proxy_encoding(fo.proxy);
     encoding_ = fo.proxy;
@@ -188,11 +189,16 @@ class DetectorProxies {
   // the square of side tight_side x detector_context around it, so it selects
   // that person among several; that square is cut at the photo's own
   // resolution (zero outside the photo), capped at 1024 px a side.
+  // The files front end reads keypoints and masks given in the photo's own
+  // pixels, one person per image: it gets the whole photo.
   data::Proxy make(const std::string& image_path, double cx, double cy, double tight_side) {
     const cv::Mat photo = io::load_image_rgb(image_path);
-    const double side = std::max(1.0, tight_side * context_);
-    const int px = int(std::clamp(std::round(side), 32.0, 1024.0));
-    const cv::Mat view = data::warp_crop(photo, data::square_crop(cx, cy, side, px));
+    cv::Mat view = photo;
+    if (crop_to_box_) {
+      const double side = std::max(1.0, tight_side * context_);
+      const int px = int(std::clamp(std::round(side), 32.0, 1024.0));
+      view = data::warp_crop(photo, data::square_crop(cx, cy, side, px));
+    }
     try {
       return front_end_->process(view, image_path).proxy;
     } catch (const proxy::NoPersonError& e) {
@@ -209,6 +215,7 @@ class DetectorProxies {
 
  private:
   double context_;
+  bool crop_to_box_;
   data::ProxyOptions encoding_;
   std::unique_ptr<proxy::ProxyFrontEnd> front_end_;
   std::vector<std::string> failures_;

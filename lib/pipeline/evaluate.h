@@ -22,9 +22,11 @@
 //             labelled person is picked by the dataset's own box: the front
 //             end sees the square of side tight box x detector_context centred
 //             on it (SSP-3D: bbox_centres / bbox_whs; 3DPW: SPIN's center and
-//             200·scale / 1.2). An image in which it finds no person is scored
-//             with an all-zero proxy (the network sees nothing) and listed
-//             under detector_failures, so N never silently shrinks.
+//             200·scale / 1.2; the files front end, whose keypoints and masks
+//             are in the photo's pixels, gets the whole photo). An image in
+//             which it finds no person is scored with an all-zero proxy (the
+//             network sees nothing) and listed under detector_failures, so N
+//             never silently shrinks.
 //   dataset   SSP-3D: the dataset's silhouettes and joints2D (data/proxy.h);
 //             3DPW: the ground-truth mesh's silhouette rendered with a camera
 //             fitted to the npz's 2D joints, and heatmaps of those joints

@@ -14,6 +14,7 @@
 #include "core/error.h"
 #include "core/fs.h"
 #include "data/fixtures.h"
+#include "data/ssp3d.h"
 #include "eval_fixtures.h"
 #include "io/json.h"
 #include "pipeline/evaluate.h"
@@ -351,6 +352,40 @@ TEST_CASE("eval ssp3d and 3dpw with detector proxies on rendered fixtures with i
   CHECK(rd.results.at("protocol").at("proxies").as_string() == "dataset");
   CHECK(std::isfinite(rd.results.at("single_pve_t_sc_mm").as_number()));
   CHECK_THAT(rd.markdown, Contains("**proxies = dataset**"));
+  // The files front end (a user's own detector) on the same photos: keypoints
+  // and masks in the photo's pixels, so it sees the whole photo.
+  {
+    const auto ds = mshape::data::load_ssp3d([&] {
+      mshape::data::Ssp3dOptions lo;
+      lo.root = dir.sub("ssp3d");
+      return lo;
+    }());
+    mshape::io::Json::Array images, anns;
+    for (int64_t i = 0; i < ds.size(); ++i) {
+      mshape::io::Json im, a;
+      im["id"] = i + 1;
+      im["file_name"] = ds.fnames[size_t(i)];
+      images.push_back(im);
+      mshape::io::Json::Array kp;
+      for (int k = 0; k < 17; ++k)
+        for (int c = 0; c < 3; ++c) kp.emplace_back(double(ds.joints2d[i][k][c].item<float>()));
+      a["image_id"] = i + 1;
+      a["keypoints"] = mshape::io::Json(std::move(kp));
+      anns.push_back(a);
+    }
+    mshape::io::Json root;
+    root["images"] = mshape::io::Json(std::move(images));
+    root["annotations"] = mshape::io::Json(std::move(anns));
+    mshape::io::save_json(dir.sub("ssp3d_keypoints.json"), root);
+  }
+  auto of = o;
+  of.front_end.type = "files";
+  of.front_end.files.keypoints = dir.sub("ssp3d_keypoints.json");
+  of.front_end.files.masks = dir.sub("ssp3d/silhouettes");
+  const auto rf = p::run_evaluation(of, dir.sub("out_ssp3d_files"));
+  CHECK(rf.results.at("protocol").at("detector_failures").size() == 0);
+  CHECK(rf.results.at("protocol").at("front_end").as_string().find("files") != std::string::npos);
+  CHECK(std::isfinite(rf.results.at("single_pve_t_sc_mm").as_number()));
 
   // 3DPW as SPIN writes it: imgname, center, scale, pose, shape, gender, no joints.
   mshape::data::Pw3dFixtureOptions po;
