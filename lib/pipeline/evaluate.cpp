@@ -957,9 +957,10 @@ EvalResult evaluate_pw3d(Context& c) {
     const auto pose = d.pose.slice(0, i, i + n);
     const auto vt = gt.posed(betas, pose, g).contiguous();  // [n,V,3] camera-frame orientation
     const int64_t V = vt.size(1);
-    // COCO joints of the ground truth for the camera fit, from the same model.
+    // COCO joints of the ground truth for the camera fit of the dataset
+    // proxies, from the same model (the detector protocol fits no camera).
     torch::Tensor coco;
-    {
+    if (!det) {
       torch::NoGradGuard no_grad;
       std::vector<torch::Tensor> cs;
       for (int64_t k = 0; k < n; ++k) {
