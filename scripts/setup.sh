@@ -22,6 +22,7 @@ PACKAGES=(
   libopencv-dev           # images: core, imgproc, imgcodecs
   libjpeg-dev libpng-dev  # integrity checks of JPEG/PNG input (io/image.cpp)
   python3-numpy python3-scipy   # only for scripts/convert_smpl_pkl.py (never at run time)
+  chromium                # headless browser for the demo's 3D viewer test (tests/demo/test_viewer.cpp)
 )
 
 SUDO=""
@@ -70,5 +71,14 @@ if ! bash scripts/fetch_models.sh; then
     exit 1
   fi
   echo "[setup] warning: detector models not fetched; the embedded front end (docs/detectors.md) needs them, and the detector tests will be SKIPPED"
+fi
+if ! bash scripts/fetch_three.sh; then
+  # The same rule for three.js, the demo's 3D viewer (docs/demo.md): without it
+  # index.html says how to get it and the viewer test is SKIPPED, except in CI.
+  if [ "${CI:-}" = "true" ]; then
+    echo "[setup] error: three.js not fetched (CI=true); scripts/fetch_three.sh says why" >&2
+    exit 1
+  fi
+  echo "[setup] warning: three.js not fetched; the demo's index.html will have no 3D viewer, and the viewer test will be SKIPPED"
 fi
 echo "[setup] done: binaries in ${BUILD_DIR}/bin"
