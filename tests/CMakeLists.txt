@@ -43,6 +43,7 @@ if(TARGET tests_pipeline)
   target_compile_definitions(tests_pipeline PRIVATE MSHAPE_TRAIN_BIN="$<TARGET_FILE:train>")
   add_dependencies(tests_pipeline train)
 endif()
+mshape_test(refine TORCH DEPS mshape::refine mshape::demo)
 mshape_test(demo TORCH DEPS mshape::demo)
 mshape_test(demo_session TORCH DEPS mshape::demo_session)
 

@@ -2,7 +2,7 @@ mshape_library(pipeline TORCH
   SOURCES distributed.cpp objective.cpp trainer.cpp
           model_file.cpp predictor.cpp synthetic_set.cpp evaluate.cpp
   DEPS mshape::core mshape::io mshape::geometry mshape::body mshape::synth mshape::model mshape::eval
-       mshape::data mshape::render mshape::proxy)
+       mshape::data mshape::render mshape::proxy mshape::refine)
 # Multi-process training needs c10d's Gloo (cmake/torch_features.cmake).
 include(${PROJECT_SOURCE_DIR}/cmake/torch_features.cmake)
 if(MSHAPE_HAVE_GLOO)

@@ -31,6 +31,7 @@
 
 #include "body/body_model.h"
 #include "core/options.h"
+#include "model/distributions.h"
 #include "model/head.h"
 #include "pipeline/model_file.h"
 
@@ -46,16 +47,8 @@ struct PredictorOptions {
   void check() const;
 };
 
-// Per-image distributions, CPU float32.
-struct Distributions {
-  at::Tensor shape_mean;     // [N,NB] μβ
-  at::Tensor shape_var;      // [N,NB] σ²β
-  at::Tensor pose_mean;      // [N,69] μθ, axis-angle of joints 1..23
-  at::Tensor pose_var;       // [N,69] σ²θ
-  at::Tensor global_orient;  // [N,3] axis-angle γ, body frame (camera via render/camera.h's flip)
-  at::Tensor cam;            // [N,3] weak-perspective (s, tx, ty)
-  int64_t size() const { return shape_mean.defined() ? shape_mean.size(0) : 0; }
-};
+// Per-image distributions, CPU float32 (model/distributions.h).
+using model::Distributions;
 
 class Predictor {
  public:

@@ -1,0 +1,482 @@
+#include "refine/refine.h"
+
+#include <torch/torch.h>
+
+#include <spdlog/spdlog.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <map>
+
+#include <opencv2/imgproc.hpp>
+
+#include "core/error.h"
+
+namespace mshape::refine {
+
+void RefineOptions::check() const {
+  MSHAPE_CHECK(steps >= 0 && steps <= 100000, "steps must be in [0, 100000], got ", steps);
+  MSHAPE_CHECK(lr > 0 && std::isfinite(lr), "lr must be > 0, got ", lr);
+  MSHAPE_CHECK(final_lr_factor > 0 && final_lr_factor <= 1, "final_lr_factor must be in (0, 1]");
+  MSHAPE_CHECK(tolerance >= 0, "tolerance must be >= 0");
+  MSHAPE_CHECK(joint_std > 0, "joint_std must be > 0 (a fraction of the crop side)");
+  MSHAPE_CHECK(robust_scale > 0, "robust_scale must be > 0");
+  MSHAPE_CHECK(silhouette_weight >= 0, "silhouette_weight must be >= 0 (0: no silhouette term)");
+  MSHAPE_CHECK(silhouette_std > 0, "silhouette_std must be > 0");
+  MSHAPE_CHECK(silhouette_points >= 1, "silhouette_points must be >= 1");
+  MSHAPE_CHECK(silhouette_vertices >= 1, "silhouette_vertices must be >= 1");
+  MSHAPE_CHECK(orient_std > 0 && camera_std > 0, "orient_std and camera_std must be > 0");
+  MSHAPE_CHECK(prior_max_pose_std > 0 && prior_max_shape_std > 0,
+               "prior_max_pose_std and prior_max_shape_std must be > 0");
+  MSHAPE_CHECK(min_joints >= 1 && min_joints <= 17, "min_joints must be in [1, 17], got ",
+               min_joints);
+  MSHAPE_CHECK(min_joint_weight >= 0, "min_joint_weight must be >= 0");
+}
+
+const char* status_name(RefineStatus s) {
+  switch (s) {
+    case RefineStatus::kRefined: return "refined";
+    case RefineStatus::kTooFewJoints: return "too_few_joints";
+    case RefineStatus::kInvalidPrior: return "invalid_prior";
+    case RefineStatus::kNoImprovement: return "no_improvement";
+  }
+  return "?";
+}
+
+Target target_from_proxy(const data::Proxy& proxy) {
+  const int R = proxy.resolution;
+  TORCH_CHECK(R > 0 && proxy.data.size() == size_t(18) * R * R,
+              "target_from_proxy: malformed proxy");
+  Target t;
+  t.resolution = R;
+  t.joints = proxy.joints;
+  for (int k = 0; k < 17; ++k) {
+    const float c = proxy.confidence[size_t(k)];
+    t.weight[size_t(k)] =
+        proxy.visible[size_t(k)] && std::isfinite(c) ? std::clamp(c, 0.f, 1.f) : 0.f;
+  }
+  t.silhouette.assign(proxy.data.begin(), proxy.data.begin() + int64_t(R) * R);
+  return t;
+}
+
+Target target_from_tensor(const at::Tensor& proxy) {
+  TORCH_CHECK(proxy.dim() == 3 && proxy.size(0) == 18 && proxy.size(1) == proxy.size(2) &&
+                  proxy.scalar_type() == torch::kFloat32 && proxy.device().is_cpu(),
+              "target_from_tensor: proxy must be [18,R,R] float32 on the CPU");
+  const auto p = proxy.contiguous();
+  const int R = int(p.size(1));
+  const float* d = p.data_ptr<float>();
+  Target t;
+  t.resolution = R;
+  t.silhouette.assign(d, d + int64_t(R) * R);
+  for (int k = 0; k < 17; ++k) {
+    const float* h = d + int64_t(k + 1) * R * R;
+    int best = 0;
+    for (int i = 1; i < R * R; ++i)
+      if (h[i] > h[best]) best = i;
+    if (!(h[best] > 0)) continue;  // dropped joint: all-zero heatmap
+    const int r = best / R, c = best % R;
+    // Parabolic sub-pixel peak along each axis (the heatmap is a sampled
+    // Gaussian, whose log is a parabola: fit it through the three samples).
+    auto offset = [&](int i0, int step, int pos) {
+      if (pos <= 0 || pos >= R - 1) return 0.0;
+      const double a = h[i0 - step], b = h[i0], cc = h[i0 + step];
+      if (!(a > 0 && cc > 0)) return 0.0;
+      const double la = std::log(a), lb = std::log(b), lc = std::log(cc);
+      const double den = la - 2 * lb + lc;
+      return den < 0 ? std::clamp(0.5 * (la - lc) / den, -0.5, 0.5) : 0.0;
+    };
+    t.joints[size_t(2 * k)] = float(c + 0.5 + offset(best, 1, c));
+    t.joints[size_t(2 * k + 1)] = float(r + 0.5 + offset(best, R, r));
+    t.weight[size_t(k)] = 1.f;
+  }
+  return t;
+}
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+// ρ as a function of the squared scaled residual s = e²: s / (1 + s/τ²).
+torch::Tensor robust(const torch::Tensor& s, double tau) { return s / (1 + s / (tau * tau)); }
+// dρ/ds, the Gauss–Newton weight of a residual.
+torch::Tensor robust_weight(const torch::Tensor& s, double tau) {
+  return (1 + s / (tau * tau)).pow(-2);
+}
+
+// Pixels of the mask (> 0.5) with a 4-neighbour outside it, not on the crop's
+// edge (a mask cut by the crop is truncation, not the person's outline),
+// raster order, every k-th so that at most `count` remain. Pixel centres.
+std::vector<float> boundary_points(const std::vector<float>& sil, int R, int count) {
+  std::vector<float> pts;
+  auto in = [&](int r, int c) { return sil[size_t(r) * R + c] > 0.5f; };
+  for (int r = 1; r < R - 1; ++r)
+    for (int c = 1; c < R - 1; ++c)
+      if (in(r, c) && (!in(r - 1, c) || !in(r + 1, c) || !in(r, c - 1) || !in(r, c + 1))) {
+        pts.push_back(float(c + 0.5));
+        pts.push_back(float(r + 0.5));
+      }
+  const int64_t n = int64_t(pts.size() / 2);
+  if (n <= count) return pts;
+  std::vector<float> out;
+  for (int64_t i = 0; i < count; ++i) {
+    const int64_t j = i * n / count;
+    out.push_back(pts[size_t(2 * j)]);
+    out.push_back(pts[size_t(2 * j + 1)]);
+  }
+  return out;
+}
+
+// Distance (pixels) of every pixel to the nearest mask pixel; 0 inside.
+std::vector<float> outside_distance(const std::vector<float>& sil, int R) {
+  cv::Mat outside(R, R, CV_8UC1);
+  for (int i = 0; i < R * R; ++i) outside.data[i] = sil[size_t(i)] > 0.5f ? 0 : 255;
+  cv::Mat dt;
+  cv::distanceTransform(outside, dt, cv::DIST_L2, cv::DIST_MASK_PRECISE);
+  std::vector<float> out(size_t(R) * R);
+  for (int r = 0; r < R; ++r)
+    for (int c = 0; c < R; ++c) out[size_t(r) * R + c] = dt.at<float>(r, c);
+  return out;
+}
+
+bool finite_positive(const at::Tensor& v) {
+  return torch::isfinite(v).all().item<bool>() && (v > 0).all().item<bool>();
+}
+
+}  // namespace
+
+RefineResult refine_group(body::BodyModelImpl& body, const model::Distributions& prior,
+                          const std::vector<Target>& targets, const std::vector<int64_t>& group_of,
+                          const RefineOptions& opt) {
+  opt.check();
+  const auto t0 = Clock::now();
+  const int64_t N = prior.size();
+  const int64_t NB = body.num_betas();
+  TORCH_CHECK(N >= 1, "refine_group: no image");
+  TORCH_CHECK(int64_t(targets.size()) == N && int64_t(group_of.size()) == N,
+              "refine_group: ", N, " prior rows but ", targets.size(), " targets and ",
+              group_of.size(), " group indices");
+  TORCH_CHECK(prior.shape_mean.sizes() == at::IntArrayRef({N, NB}) &&
+                  prior.shape_var.sizes() == at::IntArrayRef({N, NB}),
+              "refine_group: shape_mean/shape_var must be [N,", NB, "]");
+  TORCH_CHECK(prior.pose_mean.sizes() == at::IntArrayRef({N, 69}) &&
+                  prior.pose_var.sizes() == at::IntArrayRef({N, 69}),
+              "refine_group: pose_mean/pose_var must be [N,69]");
+  TORCH_CHECK(prior.global_orient.sizes() == at::IntArrayRef({N, 3}) &&
+                  prior.cam.sizes() == at::IntArrayRef({N, 3}),
+              "refine_group: global_orient and cam must be [N,3]");
+
+  // The answer starts as the network's; images that are refined overwrite it.
+  auto cpu = [](const at::Tensor& t) { return t.detach().to(torch::kCPU, torch::kFloat).clone(); };
+  RefineResult res;
+  res.refined.shape_mean = cpu(prior.shape_mean);
+  res.refined.shape_var = cpu(prior.shape_var);
+  res.refined.pose_mean = cpu(prior.pose_mean);
+  res.refined.pose_var = cpu(prior.pose_var);
+  res.refined.global_orient = cpu(prior.global_orient);
+  res.refined.cam = cpu(prior.cam);
+  res.images.resize(size_t(N));
+
+  // 1. Which images take part.
+  std::vector<int64_t> active;
+  for (int64_t i = 0; i < N; ++i) {
+    auto& rep = res.images[size_t(i)];
+    const auto& t = targets[size_t(i)];
+    TORCH_CHECK(t.resolution > 0, "refine_group: target ", i, " has no resolution");
+    TORCH_CHECK(t.silhouette.empty() || t.silhouette.size() == size_t(t.resolution) * t.resolution,
+                "refine_group: target ", i, " silhouette is not R x R");
+    for (int k = 0; k < 17; ++k) {
+      const float w = t.weight[size_t(k)];
+      const float u = t.joints[size_t(2 * k)], v = t.joints[size_t(2 * k + 1)];
+      rep.joints_used += std::isfinite(w) && w >= opt.min_joint_weight && std::isfinite(u) &&
+                         std::isfinite(v);
+    }
+    const bool prior_ok =
+        finite_positive(res.refined.pose_var[i]) && finite_positive(res.refined.shape_var[i]) &&
+        torch::isfinite(res.refined.pose_mean[i]).all().item<bool>() &&
+        torch::isfinite(res.refined.shape_mean[i]).all().item<bool>() &&
+        torch::isfinite(res.refined.global_orient[i]).all().item<bool>() &&
+        torch::isfinite(res.refined.cam[i]).all().item<bool>() &&
+        res.refined.cam[i][0].item<float>() > 0;
+    if (!prior_ok) {
+      rep.status = RefineStatus::kInvalidPrior;
+      rep.reason = "the network's distribution has a non-finite or non-positive value";
+    } else if (rep.joints_used < opt.min_joints) {
+      rep.status = RefineStatus::kTooFewJoints;
+      rep.reason = str_cat(rep.joints_used, " usable joint(s), refinement needs ", opt.min_joints);
+    } else {
+      active.push_back(i);
+    }
+  }
+  if (active.empty() || opt.steps == 0) {
+    res.seconds = std::chrono::duration<double>(Clock::now() - t0).count();
+    return res;
+  }
+
+  // 2. The active images' data on the body's device and dtype.
+  const auto dev = body.device();
+  const auto dt = body.dtype();
+  const auto fo = torch::TensorOptions().dtype(dt).device(dev);
+  const int64_t A = int64_t(active.size());
+  const auto aidx = torch::tensor(active, torch::kInt64);
+  auto take = [&](const at::Tensor& t) { return t.index_select(0, aidx).to(dev, dt); };
+  const auto mu_pose = take(res.refined.pose_mean);
+  const auto sd_pose = take(res.refined.pose_var).sqrt().clamp_max(opt.prior_max_pose_std);
+  const auto orient0 = take(res.refined.global_orient);
+  const auto cam0 = take(res.refined.cam);
+  // Groups of active images, renumbered 0..G-1 in first-seen order.
+  std::map<int64_t, int64_t> gid;
+  std::vector<int64_t> g_of(static_cast<size_t>(A));
+  for (int64_t a = 0; a < A; ++a) {
+    const int64_t g = group_of[size_t(active[size_t(a)])];
+    const auto it = gid.find(g);
+    g_of[size_t(a)] = it == gid.end() ? (gid[g] = int64_t(gid.size())) : it->second;
+  }
+  const int64_t G = int64_t(gid.size());
+  const auto gidx = torch::tensor(g_of, torch::kInt64).to(dev);
+  // β prior per group: the product of its images' Gaussians (Eqn. 4).
+  const auto prec_img = 1.0 / take(res.refined.shape_var);
+  const auto prec_g = torch::zeros({G, NB}, fo).index_add_(0, gidx, prec_img);
+  const auto mu_g =
+      torch::zeros({G, NB}, fo).index_add_(0, gidx, prec_img * take(res.refined.shape_mean)) /
+      prec_g;
+  const auto sd_g = prec_g.rsqrt().clamp_max(opt.prior_max_shape_std);
+  const auto group_size = torch::zeros({G}, fo).index_add_(0, gidx, torch::ones({A}, fo));
+
+  // Targets: joints [A,17,2] as crop-side fractions, weights [A,17].
+  std::vector<float> jt(size_t(A) * 34), jw(size_t(A) * 17);
+  std::vector<int64_t> res_of(static_cast<size_t>(A));
+  for (int64_t a = 0; a < A; ++a) {
+    const auto& t = targets[size_t(active[size_t(a)])];
+    res_of[size_t(a)] = t.resolution;
+    for (int k = 0; k < 17; ++k) {
+      const float w = t.weight[size_t(k)];
+      const float u = t.joints[size_t(2 * k)], v = t.joints[size_t(2 * k + 1)];
+      const bool use = std::isfinite(w) && w >= opt.min_joint_weight && std::isfinite(u) &&
+                       std::isfinite(v);
+      jw[size_t(17 * a + k)] = use ? w : 0.f;
+      jt[size_t(34 * a + 2 * k)] = use ? u / float(t.resolution) : 0.f;
+      jt[size_t(34 * a + 2 * k + 1)] = use ? v / float(t.resolution) : 0.f;
+    }
+  }
+  const auto joints_t = torch::from_blob(jt.data(), {A, 17, 2}, torch::kFloat).to(dev, dt).clone();
+  const auto joints_w = torch::from_blob(jw.data(), {A, 17}, torch::kFloat).to(dev, dt).clone();
+  // Silhouette: distance maps [A,1,R,R] (crop-side fractions) and boundary
+  // points [A,P,2] (fractions, padded; mask [A,P]). Images of another
+  // resolution than the first active one, or without a mask, get none.
+  const bool use_sil = opt.silhouette_weight > 0;
+  const int R = int(res_of[0]);
+  const int P = opt.silhouette_points;
+  torch::Tensor dist_maps, bpts, bmask, has_sil;
+  if (use_sil) {
+    std::vector<float> dm(size_t(A) * R * R, 0.f), bp(size_t(A) * P * 2, 0.f), bm(size_t(A) * P, 0.f),
+        hs(size_t(A), 0.f);
+    for (int64_t a = 0; a < A; ++a) {
+      const auto& t = targets[size_t(active[size_t(a)])];
+      if (t.resolution != R || t.silhouette.empty()) continue;
+      const auto pts = boundary_points(t.silhouette, R, P);
+      if (pts.empty()) continue;
+      const auto d = outside_distance(t.silhouette, R);
+      for (size_t i = 0; i < d.size(); ++i) dm[size_t(a) * R * R + i] = d[i] / float(R);
+      for (size_t i = 0; i < pts.size(); ++i) bp[size_t(a) * P * 2 + i] = pts[i] / float(R);
+      for (size_t i = 0; i < pts.size() / 2; ++i) bm[size_t(a) * P + i] = 1.f;
+      hs[size_t(a)] = 1.f;
+    }
+    dist_maps = torch::from_blob(dm.data(), {A, 1, R, R}, torch::kFloat).to(dev, dt).clone();
+    bpts = torch::from_blob(bp.data(), {A, P, 2}, torch::kFloat).to(dev, dt).clone();
+    bmask = torch::from_blob(bm.data(), {A, P}, torch::kFloat).to(dev, dt).clone();
+    has_sil = torch::from_blob(hs.data(), {A}, torch::kFloat).to(dev, dt).clone();
+  }
+  const int64_t V = body.num_vertices();
+  const int64_t K = std::min<int64_t>(opt.silhouette_vertices, V);
+  const auto sub_v = torch::div(torch::arange(K, torch::kInt64) * V, K, "floor").to(dev);
+  const auto flip = torch::tensor({1.0, -1.0}, fo);  // camera y = −body y (diag(1,−1,−1))
+
+  // 3. The parameters (whitened offsets from the network's answer).
+  auto z_pose = torch::zeros({A, 69}, fo).requires_grad_(true);
+  auto z_beta = torch::zeros({G, NB}, fo).requires_grad_(true);
+  auto z_orient = torch::zeros({A, 3}, fo).requires_grad_(true);
+  auto z_scale = torch::zeros({A, 1}, fo).requires_grad_(true);
+  auto z_trans = torch::zeros({A, 2}, fo).requires_grad_(true);
+  const double tau = opt.robust_scale;
+  const double inv_j2 = 1.0 / (opt.joint_std * opt.joint_std);
+  const double inv_s2 = 1.0 / (opt.silhouette_std * opt.silhouette_std);
+
+  struct Eval {
+    torch::Tensor energy;       // [A] per image, data + prior
+    torch::Tensor joint_sq;     // [A,17] squared joint distances (fractions²)
+    torch::Tensor proj;         // [A,17,2] projected joints (fractions)
+    torch::Tensor beta_img;     // [A,NB]
+  };
+  // z_beta_img: [A,NB] per-image copy of the group offsets (or undefined: use z_beta).
+  auto evaluate = [&](const torch::Tensor& zb_img) {
+    Eval e;
+    const auto zb = zb_img.defined() ? zb_img : z_beta.index_select(0, gidx);
+    const auto beta = mu_g.index_select(0, gidx) + sd_g.index_select(0, gidx) * zb;
+    const auto pose = mu_pose + sd_pose * z_pose;
+    const auto orient = orient0 + opt.orient_std * z_orient;
+    const auto s = cam0.slice(1, 0, 1) * (opt.camera_std * z_scale).exp();  // [A,1]
+    const auto t = cam0.slice(1, 1, 3) + opt.camera_std * z_trans;          // [A,2]
+    const auto out = use_sil ? body.forward(beta, pose, orient) : body.forward_joints(beta, pose, orient);
+    TORCH_CHECK(out.coco_joints.defined(), "refine_group: the body model has no COCO joints");
+    // Crop-side fractions: (n + 1)/2 with n = s·(flip·xy + t) (demo/fit.h).
+    auto project = [&](const torch::Tensor& p) {  // [A,M,3] -> [A,M,2]
+      const auto xy = p.slice(2, 0, 2) * flip;
+      return (s.unsqueeze(1) * (xy + t.unsqueeze(1)) + 1) * 0.5;
+    };
+    e.proj = project(out.coco_joints);
+    e.joint_sq = (e.proj - joints_t).pow(2).sum(-1);                      // [A,17]
+    auto energy = 0.5 * (joints_w * robust(e.joint_sq * inv_j2, tau)).sum(1);
+    if (use_sil) {
+      const auto pv = project(out.vertices);                              // [A,V,2]
+      // Vertex -> mask: distance map at the projected vertex (grid_sample,
+      // align_corners false = the pixel-centre convention of the crop).
+      const auto grid = (pv * 2 - 1).unsqueeze(1);                        // [A,1,V,2]
+      const auto d = torch::nn::functional::grid_sample(
+                         dist_maps, grid,
+                         torch::nn::functional::GridSampleFuncOptions()
+                             .mode(torch::kBilinear)
+                             .padding_mode(torch::kBorder)
+                             .align_corners(false))
+                         .view({A, V});
+      const auto to_mask = robust(d.pow(2) * inv_s2, tau).mean(1);
+      // Mask boundary -> nearest (subsampled) vertex.
+      const auto pk = pv.index_select(1, sub_v);                          // [A,K,2]
+      const auto d2 = (bpts.unsqueeze(2) - pk.unsqueeze(1)).pow(2).sum(-1).amin(2);  // [A,P]
+      const auto to_mesh = (robust(d2 * inv_s2, tau) * bmask).sum(1) / bmask.sum(1).clamp_min(1);
+      energy = energy + opt.silhouette_weight * 0.5 * has_sil * (to_mask + to_mesh);
+    }
+    const auto prior_img = 0.5 * (z_pose.pow(2).sum(1) + z_orient.pow(2).sum(1) +
+                                  z_scale.pow(2).sum(1) + z_trans.pow(2).sum(1));
+    // The group's β prior, shared out over its images for the per-image report.
+    const auto prior_beta = 0.5 * z_beta.pow(2).sum(1) / group_size;     // [G]
+    e.energy = energy + prior_img + prior_beta.index_select(0, gidx);
+    e.beta_img = beta;
+    return e;
+  };
+  auto joint_rmse = [&](const torch::Tensor& sq) {  // [A,17] -> [A]
+    return ((joints_w * sq).sum(1) / joints_w.sum(1).clamp_min(1e-12)).sqrt();
+  };
+
+  // 4. The loop.
+  std::vector<torch::Tensor> params = {z_pose, z_beta, z_orient, z_scale, z_trans};
+  torch::optim::Adam adam(params, torch::optim::AdamOptions(opt.lr));
+  torch::Tensor e0_img, rmse0;
+  {
+    torch::NoGradGuard ng;
+    const auto e = evaluate({});
+    e0_img = e.energy.detach().clone();
+    rmse0 = joint_rmse(e.joint_sq).detach().clone();
+  }
+  const double e0 = e0_img.sum().item<double>();
+  double best = e0;
+  std::vector<torch::Tensor> best_params;
+  for (const auto& p : params) best_params.push_back(p.detach().clone());
+  std::vector<double> history;
+  int steps = 0;
+  bool nonfinite = false;
+  for (int k = 0; k < opt.steps; ++k) {
+    const double lr = opt.lr * std::pow(opt.final_lr_factor, double(k) / std::max(1, opt.steps));
+    static_cast<torch::optim::AdamOptions&>(adam.param_groups()[0].options()).lr(lr);
+    adam.zero_grad();
+    const auto e = evaluate({});
+    const auto total = e.energy.sum();
+    const double tv = total.item<double>();
+    if (!std::isfinite(tv)) {
+      nonfinite = true;
+      break;
+    }
+    if (tv < best) {
+      best = tv;
+      for (size_t i = 0; i < params.size(); ++i) best_params[i] = params[i].detach().clone();
+    }
+    history.push_back(tv);
+    const size_t h = history.size();
+    if (h > 10 && history[h - 11] - tv < opt.tolerance * std::abs(tv)) break;
+    total.backward();
+    bool finite_grad = true;
+    for (const auto& p : params) finite_grad = finite_grad && torch::isfinite(p.grad()).all().item<bool>();
+    if (!finite_grad) {
+      nonfinite = true;
+      break;
+    }
+    adam.step();
+    ++steps;
+  }
+  res.steps = steps;
+  // The lowest objective seen (the last step's update is never evaluated, so
+  // it is not trusted).
+  {
+    torch::NoGradGuard ng;
+    for (size_t i = 0; i < params.size(); ++i) params[i].copy_(best_params[i]);
+  }
+  if (nonfinite) spdlog::warn("refinement: a non-finite value at step {}; kept the best iterate", steps);
+
+  // 5. Per-group acceptance and the Laplace posterior at the optimum.
+  torch::Tensor e1_img, rmse1, post_pose_var, post_beta_var;
+  {
+    // Per-image copies of the β offsets, so the curvature of each image's
+    // joints in β is its own.
+    const auto zb_img = z_beta.detach().index_select(0, gidx).clone().requires_grad_(true);
+    const auto e = evaluate(zb_img);
+    e1_img = e.energy.detach().clone();
+    rmse1 = joint_rmse(e.joint_sq.detach());
+    // Gauss–Newton residuals of the joint term: r = sqrt(c·ρ'(s))·(π(J) − j)/σ,
+    // so that ½ Σ c ρ(s) ≈ ½ ‖r‖² to second order at the optimum.
+    const auto gn_w = (joints_w * robust_weight(e.joint_sq.detach() * inv_j2, tau)).sqrt();
+    const auto r = ((e.proj - joints_t) * std::sqrt(inv_j2) * gn_w.unsqueeze(-1)).view({A, 34});
+    auto h_pose = torch::zeros({A, 69}, fo), h_beta = torch::zeros({A, NB}, fo);
+    for (int m = 0; m < 34; ++m) {
+      const auto g = torch::autograd::grad({r.select(1, m).sum()}, {z_pose, zb_img}, {},
+                                           /*retain_graph=*/m + 1 < 34, false, true);
+      if (g[0].defined()) h_pose += g[0].pow(2);
+      if (g[1].defined()) h_beta += g[1].pow(2);
+    }
+    post_pose_var = sd_pose.pow(2) / (1 + h_pose);
+    const auto h_g = torch::ones({G, NB}, fo).index_add_(0, gidx, h_beta);
+    post_beta_var = sd_g.pow(2) / h_g;
+  }
+  const auto e0_g = torch::zeros({G}, fo).index_add_(0, gidx, e0_img);
+  const auto e1_g = torch::zeros({G}, fo).index_add_(0, gidx, e1_img);
+  const auto improved = (e1_g < e0_g) & torch::isfinite(e1_g);
+
+  torch::NoGradGuard ng;
+  const auto beta_g = (mu_g + sd_g * z_beta).to(torch::kCPU, torch::kFloat);
+  const auto beta_var_g = post_beta_var.to(torch::kCPU, torch::kFloat);
+  const auto pose = (mu_pose + sd_pose * z_pose).to(torch::kCPU, torch::kFloat);
+  const auto pose_var = post_pose_var.to(torch::kCPU, torch::kFloat);
+  const auto orient = (orient0 + opt.orient_std * z_orient).to(torch::kCPU, torch::kFloat);
+  const auto s = (cam0.slice(1, 0, 1) * (opt.camera_std * z_scale).exp()).to(torch::kCPU, torch::kFloat);
+  const auto t = (cam0.slice(1, 1, 3) + opt.camera_std * z_trans).to(torch::kCPU, torch::kFloat);
+  const auto e0c = e0_img.to(torch::kCPU, torch::kDouble), e1c = e1_img.to(torch::kCPU, torch::kDouble);
+  const auto r0c = rmse0.to(torch::kCPU, torch::kDouble), r1c = rmse1.to(torch::kCPU, torch::kDouble);
+  const auto imp = improved.to(torch::kCPU);
+  for (int64_t a = 0; a < A; ++a) {
+    const int64_t i = active[size_t(a)], g = g_of[size_t(a)];
+    auto& rep = res.images[size_t(i)];
+    rep.energy_before = e0c[a].item<double>();
+    rep.joint_rmse_before = r0c[a].item<double>();
+    if (!imp[g].item<bool>()) {
+      rep.status = RefineStatus::kNoImprovement;
+      rep.reason = nonfinite ? "a non-finite value during the fit; the network's answer is kept"
+                             : "the fit did not lower the objective; the network's answer is kept";
+      rep.energy_after = rep.energy_before;
+      rep.joint_rmse_after = rep.joint_rmse_before;
+      continue;
+    }
+    rep.energy_after = e1c[a].item<double>();
+    rep.joint_rmse_after = r1c[a].item<double>();
+    res.refined.pose_mean[i].copy_(pose[a]);
+    res.refined.pose_var[i].copy_(pose_var[a]);
+    res.refined.shape_mean[i].copy_(beta_g[g]);
+    res.refined.shape_var[i].copy_(beta_var_g[g]);
+    res.refined.global_orient[i].copy_(orient[a]);
+    res.refined.cam[i][0] = s[a][0];
+    res.refined.cam[i].slice(0, 1, 3).copy_(t[a]);
+  }
+  res.seconds = std::chrono::duration<double>(Clock::now() - t0).count();
+  return res;
+}
+
+}  // namespace mshape::refine

@@ -1,0 +1,161 @@
+#pragma once
+// Test-time refinement: the network's per-image Gaussians are a learnt prior,
+// and the body is fitted to the image's own 2D evidence under it (the idea of
+// the paper's successor, HierProb3D, ICCV 2021; issue #15).
+//
+//   refine::RefineOptions opt;                       // in-class defaults
+//   std::vector<refine::Target> targets = {refine::target_from_proxy(proxy)};
+//   auto r = refine::refine_group(*body, prior, targets, /*groups=*/{0}, opt);
+//   r.refined.pose_mean;   // [N,69], same fields as the network's (model/distributions.h)
+//   r.images[0].status;    // RefineStatus::kRefined, or why the network's answer was kept
+//
+// What is optimised, per group of images of one person: θ_i, γ_i and the
+// weak-perspective camera (s_i, t_i) of every image, and one β shared by the
+// group. All in whitened coordinates around the network's answer, so that
+// one Adam step size fits every parameter and the prior is ½‖z‖²:
+//   θ_i = μθ_i + σθ_i ⊙ zθ_i              (σθ clamped to prior_max_pose_std)
+//   β   = μ_PC + σ_PC ⊙ zβ                (the group's product of Gaussians, Eqn. 4)
+//   γ_i = γ̂_i + orient_std · zγ_i         (axis-angle offset)
+//   s_i = ŝ_i · exp(camera_std · zs_i),  t_i = t̂_i + camera_std · zt_i
+//
+// Objective (a negative log posterior up to constants):
+//   E = Σ_i ½ Σ_k c_ik ρ(‖π(J_ik) − j_ik‖ / (joint_std · R))            2D joints
+//     + silhouette_weight · Σ_i ½ [ mean_v ρ(d_mask(π(v))/ (silhouette_std·R))
+//                                 + mean_m ρ(min_v ‖m − π(v)‖ / (silhouette_std·R)) ]
+//     + ½ Σ_i (‖zθ_i‖² + ‖zγ_i‖² + ‖zs_i‖² + ‖zt_i‖²) + ½ ‖zβ‖²        prior
+// with π the training's weak-perspective projection into crop pixels
+// (demo/fit.h's convention), J the body's COCO-17 joints, j the target
+// joints with weights c (0 = not used), d_mask the distance transform of the
+// target silhouette (0 inside), m points on the silhouette's boundary, and ρ
+// the Geman–McClure-type robust kernel ρ(e) = e² / (1 + e²/τ²), τ = robust_scale
+// (quadratic for small residuals, bounded by τ² for outliers).
+//
+// Loop: Adam at lr·(final_lr_factor)^(step/steps), at most `steps` steps,
+// early stop when the objective improved by less than `tolerance` (relative)
+// over the last 10 steps. The iterate with the lowest objective is returned.
+// Deterministic: no random draw anywhere (the silhouette's boundary points
+// are a fixed stride subsample).
+//
+// Safety (never diverge, always say what happened, per image):
+//  - fewer than min_joints usable joints: the image keeps the network's
+//    answer (kTooFewJoints) and does not take part (no silhouette either);
+//  - a non-finite or non-positive prior variance, or a non-finite mean:
+//    kInvalidPrior, the network's answer;
+//  - the group's objective not lowered, or any non-finite value during the
+//    loop: kNoImprovement, the network's answer for the whole group.
+//
+// Uncertainty after refinement (pose_var, shape_var of `refined`): a diagonal
+// Laplace approximation at the optimum, in the whitened coordinates:
+// precision = 1 (prior) + the Gauss–Newton curvature of the 2D joint term
+// (robust weights at the optimum); σ²_post = σ²_prior / precision. The
+// silhouette term is left out of the curvature: its chamfer over subsampled
+// points is piecewise and its curvature would overstate the certainty
+// (docs/refinement.md).
+
+#include <array>
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include <ATen/core/Tensor.h>
+
+#include "body/body_model.h"
+#include "core/options.h"
+#include "data/proxy.h"
+#include "model/distributions.h"
+
+namespace mshape::refine {
+
+struct RefineOptions {
+  int steps = 80;                  // Adam steps at most
+  double lr = 0.08;                // in whitened units (σ of the prior) per step
+  double final_lr_factor = 0.1;    // lr decays geometrically to lr·factor at `steps`
+  double tolerance = 1e-4;         // relative improvement over 10 steps below which it stops
+  double joint_std = 0.01;         // 2D joint noise, fraction of the crop side
+  double robust_scale = 4.0;       // τ: residuals beyond ~τ σ count as outliers
+  double silhouette_weight = 10;   // 0: no silhouette term
+  double silhouette_std = 0.01;    // silhouette distance scale, fraction of the crop side
+  int silhouette_points = 256;     // boundary points of the target mask per image
+  int silhouette_vertices = 800;   // vertices (fixed stride) for the mask-to-mesh distance
+  double orient_std = 0.3;         // prior σ of the γ offset, radians
+  double camera_std = 0.2;         // prior σ of log s and of t
+  double prior_max_pose_std = 0.6;   // σθ used for whitening is clamped to this, radians
+  double prior_max_shape_std = 2.5;  // σβ likewise
+  int min_joints = 4;              // fewer usable target joints: the network's answer is kept
+  double min_joint_weight = 1e-3;  // target joints with a weight below this are not used
+  void visit(OptionsVisitor& v) {
+    v.field("steps", steps);
+    v.field("lr", lr);
+    v.field("final_lr_factor", final_lr_factor);
+    v.field("tolerance", tolerance);
+    v.field("joint_std", joint_std);
+    v.field("robust_scale", robust_scale);
+    v.field("silhouette_weight", silhouette_weight);
+    v.field("silhouette_std", silhouette_std);
+    v.field("silhouette_points", silhouette_points);
+    v.field("silhouette_vertices", silhouette_vertices);
+    v.field("orient_std", orient_std);
+    v.field("camera_std", camera_std);
+    v.field("prior_max_pose_std", prior_max_pose_std);
+    v.field("prior_max_shape_std", prior_max_shape_std);
+    v.field("min_joints", min_joints);
+    v.field("min_joint_weight", min_joint_weight);
+  }
+  void check() const;
+};
+
+// The 2D evidence of one image, in the crop frame of its proxy (R x R pixels,
+// the continuous pixel frame of render/camera.h).
+struct Target {
+  int resolution = 0;
+  std::array<float, 17 * 2> joints{};  // COCO-17 (u, v), crop pixels
+  std::array<float, 17> weight{};      // per joint, >= 0 (0: not used)
+  std::vector<float> silhouette;       // [R*R] row-major, person where > 0.5 (may be empty)
+};
+
+// From the front end's proxy: the joints it drew (Proxy::visible) with their
+// confidence clamped to [0, 1] as weight, and its silhouette channel.
+Target target_from_proxy(const data::Proxy& proxy);
+// From a proxy tensor [18,R,R] float32 CPU (the network's input: channel 0
+// silhouette, 1..17 heatmaps): each joint at its heatmap's maximum with a
+// parabolic sub-pixel offset, weight 1; an all-zero heatmap (the joint was
+// dropped) gives weight 0.
+Target target_from_tensor(const at::Tensor& proxy);
+
+enum class RefineStatus {
+  kRefined,        // fitted
+  kTooFewJoints,   // fewer than min_joints usable joints: network's answer
+  kInvalidPrior,   // a non-finite or non-positive variance / non-finite mean: network's answer
+  kNoImprovement,  // the objective did not go down (or went non-finite): network's answer
+};
+const char* status_name(RefineStatus s);  // "refined", "too_few_joints", ...
+
+struct ImageReport {
+  RefineStatus status = RefineStatus::kRefined;
+  std::string reason;         // one line for kTooFewJoints / kInvalidPrior / kNoImprovement
+  int joints_used = 0;
+  double energy_before = 0;   // this image's share of E at the network's answer (data + prior)
+  double energy_after = 0;    // and at the returned answer
+  double joint_rmse_before = 0, joint_rmse_after = 0;  // crop-side fractions, used joints (weighted)
+};
+
+struct RefineResult {
+  // Same fields, shapes and meanings as the network's (CPU float32).
+  // shape_mean/shape_var: every image of a group carries the group's β and
+  // its posterior variance (images kept at the network's answer carry their own).
+  model::Distributions refined;
+  std::vector<ImageReport> images;  // [N]
+  int steps = 0;                    // Adam steps run (max over groups)
+  double seconds = 0;
+};
+
+// body: float32 or float64, any device; the network's prior: `prior` [N,...]
+// (any device; its cam must have s > 0); targets [N] (one per image, in the
+// prior's order); group_of [N]: the group index of each image (images of one
+// person share β). Groups are refined independently (batched together).
+// Throws (TORCH_CHECK) on shapes that do not match; never on bad data.
+RefineResult refine_group(body::BodyModelImpl& body, const model::Distributions& prior,
+                          const std::vector<Target>& targets, const std::vector<int64_t>& group_of,
+                          const RefineOptions& options);
+
+}  // namespace mshape::refine

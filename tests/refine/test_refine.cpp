@@ -1,0 +1,315 @@
+// Test-time refinement (refine/refine.h): recovery of a known body from its
+// exact 2D joints and silhouette under a perturbed prior, the degenerate and
+// bad-prior guards (never diverge, keep the network's answer and say so),
+// determinism, the Laplace posterior, and the heatmap target reader.
+
+#include <catch2/catch.hpp>
+
+#include <torch/torch.h>
+
+#include <unistd.h>
+
+#include <cmath>
+#include <filesystem>
+
+#include <opencv2/imgproc.hpp>
+
+#include "body/body_model.h"
+#include "body/model_data.h"
+#include "body/open_model.h"
+#include "data/proxy.h"
+#include "demo/figures.h"
+#include "demo/fit.h"
+#include "refine/refine.h"
+
+namespace fs = std::filesystem;
+namespace rf = mshape::refine;
+
+namespace {
+
+mshape::body::BodyModel& body_model() {
+  static mshape::body::BodyModel model = [] {
+    const auto dir = fs::temp_directory_path() / ("mshape_test_refine_" + std::to_string(::getpid()));
+    fs::create_directories(dir);
+    const auto path = (dir / "open.npz").string();
+    mshape::body::save_open_body_model(path, mshape::body::build_open_body_model());
+    mshape::body::BodyModel m(mshape::body::load_body_model(path, 10),
+                              mshape::body::BodyModelOptions());
+    fs::remove_all(dir);
+    return m;
+  }();
+  return model;
+}
+
+at::Tensor faces() { return body_model()->faces().to(torch::kInt32).contiguous(); }
+
+struct Truth {
+  at::Tensor betas, pose, orient, cam;  // [1,10], [1,69], [1,3], [1,3]
+};
+
+Truth truth() {
+  Truth t;
+  t.betas = torch::zeros({1, 10});
+  t.betas[0][0] = 0.8;
+  t.betas[0][1] = -0.5;
+  t.pose = torch::zeros({1, 69});
+  t.pose[0][47] = -1.0;  // left shoulder about z: arm down
+  t.pose[0][50] = 1.1;   // right shoulder
+  t.pose[0][52] = 0.6;   // left elbow (joint 18) about y
+  t.pose[0][9] = 0.5;    // left knee (joint 4) bent
+  t.orient = torch::tensor({{0.05f, 0.3f, 0.02f}});
+  t.cam = torch::tensor({{0.9f, 0.02f, 0.08f}});
+  return t;
+}
+
+// The exact evidence of `t` through its weak-perspective camera (the fit
+// measure's convention): all 17 joints and the mesh's coverage.
+mshape::data::Proxy exact_proxy(const Truth& t, int R) {
+  torch::NoGradGuard ng;
+  const auto b = body_model()->forward(t.betas, t.pose, t.orient);
+  float cam[3] = {t.cam[0][0].item<float>(), t.cam[0][1].item<float>(), t.cam[0][2].item<float>()};
+  mshape::data::CropTransform id;
+  id.resolution = R;
+  const auto view = mshape::demo::weak_perspective_view(cam, id, 1.0, R, R);
+  const auto v = b.vertices[0].contiguous();
+  const auto vc = mshape::demo::camera_from_body(v.data_ptr<float>(), v.size(0));
+  const auto f = faces();
+  const cv::Mat cover =
+      mshape::demo::render_coverage(view, vc.data(), v.size(0), f.data_ptr<int32_t>(), f.size(0));
+  mshape::data::Proxy p;
+  p.resolution = R;
+  p.data.assign(size_t(18) * R * R, 0.f);
+  for (int i = 0; i < R * R; ++i) p.data[size_t(i)] = cover.data[i] ? 1.f : 0.f;
+  const auto j = b.coco_joints[0].contiguous();
+  const auto jc = mshape::demo::camera_from_body(j.data_ptr<float>(), 17);
+  for (int k = 0; k < 17; ++k) {
+    p.joints[size_t(2 * k)] = float(view.k * jc[size_t(3 * k)] + view.u0);
+    p.joints[size_t(2 * k + 1)] = float(view.k * jc[size_t(3 * k + 1)] + view.v0);
+    p.visible[size_t(k)] = 1;
+    p.confidence[size_t(k)] = 0.9f;
+  }
+  p.crop.resolution = R;
+  return p;
+}
+
+// A prior centred away from the truth: the network got the arms, the
+// orientation, the shape and the camera somewhat wrong.
+mshape::model::Distributions perturbed_prior(const Truth& t) {
+  mshape::model::Distributions d;
+  d.pose_mean = t.pose.clone();
+  d.pose_mean[0][47] = -0.6;
+  d.pose_mean[0][50] = 0.7;
+  d.pose_mean[0][9] = 0.2;
+  d.pose_var = torch::full({1, 69}, 0.25f * 0.25f);
+  d.shape_mean = t.betas * 0.3;
+  d.shape_var = torch::full({1, 10}, 1.0f);
+  d.global_orient = t.orient + torch::tensor({{0.0f, -0.2f, 0.0f}});
+  d.cam = t.cam * torch::tensor({{0.92f, 1.f, 1.f}}) + torch::tensor({{0.f, 0.04f, -0.03f}});
+  return d;
+}
+
+double fit_distance(const mshape::model::Distributions& d, int64_t i,
+                    const mshape::data::Proxy& p) {
+  torch::NoGradGuard ng;
+  const auto b = body_model()->forward(d.shape_mean.slice(0, i, i + 1),
+                                       d.pose_mean.slice(0, i, i + 1),
+                                       d.global_orient.slice(0, i, i + 1));
+  return mshape::demo::fit_measure(b.coco_joints[0], b.vertices[0], faces(), d.cam[i], p)
+      .joint_distance;
+}
+
+double fit_iou(const mshape::model::Distributions& d, int64_t i, const mshape::data::Proxy& p) {
+  torch::NoGradGuard ng;
+  const auto b = body_model()->forward(d.shape_mean.slice(0, i, i + 1),
+                                       d.pose_mean.slice(0, i, i + 1),
+                                       d.global_orient.slice(0, i, i + 1));
+  return mshape::demo::fit_measure(b.coco_joints[0], b.vertices[0], faces(), d.cam[i], p)
+      .silhouette_iou;
+}
+
+bool equal(const mshape::model::Distributions& a, const mshape::model::Distributions& b) {
+  return a.pose_mean.equal(b.pose_mean) && a.pose_var.equal(b.pose_var) &&
+         a.shape_mean.equal(b.shape_mean) && a.shape_var.equal(b.shape_var) &&
+         a.global_orient.equal(b.global_orient) && a.cam.equal(b.cam);
+}
+
+}  // namespace
+
+TEST_CASE("refinement fits a perturbed prior to exact evidence", "[refine]") {
+  const auto t = truth();
+  const int R = 128;
+  const auto proxy = exact_proxy(t, R);
+  const auto prior = perturbed_prior(t);
+  rf::RefineOptions opt;
+  const auto r = rf::refine_group(*body_model(), prior, {rf::target_from_proxy(proxy)}, {0}, opt);
+  REQUIRE(r.images.size() == 1);
+  CHECK(r.images[0].status == rf::RefineStatus::kRefined);
+  CHECK(r.images[0].joints_used == 17);
+  CHECK(r.steps > 5);
+  const double before = fit_distance(prior, 0, proxy), after = fit_distance(r.refined, 0, proxy);
+  INFO("joint distance before " << before << " after " << after << ", IoU "
+                                << fit_iou(prior, 0, proxy) << " -> " << fit_iou(r.refined, 0, proxy)
+                                << ", steps " << r.steps);
+  CHECK(before > 0.03);
+  CHECK(after < 0.4 * before);
+  CHECK(after < 0.012);
+  CHECK(fit_iou(r.refined, 0, proxy) > fit_iou(prior, 0, proxy));
+  CHECK(r.images[0].energy_after < r.images[0].energy_before);
+  CHECK(r.images[0].joint_rmse_after < r.images[0].joint_rmse_before);
+  // The arms moved towards the truth.
+  const double e0 = std::abs(prior.pose_mean[0][47].item<double>() - t.pose[0][47].item<double>());
+  const double e1 =
+      std::abs(r.refined.pose_mean[0][47].item<double>() - t.pose[0][47].item<double>());
+  CHECK(e1 < 0.6 * e0);
+  // Laplace: the posterior is never wider than the (clamped) prior, and the
+  // joint evidence narrows what it sees (the shoulder's swing).
+  CHECK((r.refined.pose_var <= prior.pose_var * (1 + 1e-5)).all().item<bool>());
+  CHECK(r.refined.pose_var[0][47].item<double>() < 0.5 * prior.pose_var[0][47].item<double>());
+  CHECK((r.refined.shape_var <= prior.shape_var * (1 + 1e-5)).all().item<bool>());
+  CHECK(torch::isfinite(r.refined.pose_mean).all().item<bool>());
+
+  // Deterministic: the same inputs give the same answer to the bit.
+  const auto r2 = rf::refine_group(*body_model(), prior, {rf::target_from_proxy(proxy)}, {0}, opt);
+  CHECK(equal(r.refined, r2.refined));
+}
+
+TEST_CASE("refinement of a group shares one shape", "[refine]") {
+  const auto t = truth();
+  auto t2 = t;
+  t2.orient = torch::tensor({{0.0f, -0.6f, 0.0f}});
+  t2.cam = torch::tensor({{0.85f, -0.03f, 0.05f}});
+  const int R = 96;
+  const auto p1 = exact_proxy(t, R), p2 = exact_proxy(t2, R);
+  auto a = perturbed_prior(t), b = perturbed_prior(t2);
+  mshape::model::Distributions d;
+  d.pose_mean = torch::cat({a.pose_mean, b.pose_mean});
+  d.pose_var = torch::cat({a.pose_var, b.pose_var});
+  d.shape_mean = torch::cat({a.shape_mean, b.shape_mean * 1.5});
+  d.shape_var = torch::cat({a.shape_var, b.shape_var});
+  d.global_orient = torch::cat({a.global_orient, b.global_orient});
+  d.cam = torch::cat({a.cam, b.cam});
+  rf::RefineOptions opt;
+  opt.silhouette_weight = 0;  // the joints-only path
+  const auto r = rf::refine_group(*body_model(), d,
+                                  {rf::target_from_proxy(p1), rf::target_from_proxy(p2)}, {7, 7}, opt);
+  CHECK(r.images[0].status == rf::RefineStatus::kRefined);
+  CHECK(r.images[1].status == rf::RefineStatus::kRefined);
+  CHECK(r.refined.shape_mean[0].equal(r.refined.shape_mean[1]));
+  CHECK(r.refined.shape_var[0].equal(r.refined.shape_var[1]));
+  CHECK(fit_distance(r.refined, 0, p1) < 0.5 * fit_distance(d, 0, p1));
+  CHECK(fit_distance(r.refined, 1, p2) < 0.5 * fit_distance(d, 1, p2));
+  // Two groups: each keeps its own shape.
+  const auto s = rf::refine_group(*body_model(), d,
+                                  {rf::target_from_proxy(p1), rf::target_from_proxy(p2)}, {0, 1}, opt);
+  CHECK(!s.refined.shape_mean[0].equal(s.refined.shape_mean[1]));
+}
+
+TEST_CASE("refinement never diverges: degenerate evidence and bad priors keep the network's answer",
+          "[refine]") {
+  const auto t = truth();
+  const int R = 64;
+  auto proxy = exact_proxy(t, R);
+  const auto prior = perturbed_prior(t);
+  rf::RefineOptions opt;
+
+  SECTION("one keypoint") {
+    proxy.visible.fill(0);
+    proxy.visible[0] = 1;
+    const auto r = rf::refine_group(*body_model(), prior, {rf::target_from_proxy(proxy)}, {0}, opt);
+    CHECK(r.images[0].status == rf::RefineStatus::kTooFewJoints);
+    CHECK(r.images[0].joints_used == 1);
+    CHECK(r.images[0].reason.find("1 usable joint") != std::string::npos);
+    CHECK(equal(r.refined, prior));
+  }
+  SECTION("no limbs visible (face only) and an empty mask") {
+    proxy.visible.fill(0);
+    for (int k = 0; k < 3; ++k) proxy.visible[size_t(k)] = 1;
+    std::fill(proxy.data.begin(), proxy.data.end(), 0.f);
+    const auto r = rf::refine_group(*body_model(), prior, {rf::target_from_proxy(proxy)}, {0}, opt);
+    CHECK(r.images[0].status == rf::RefineStatus::kTooFewJoints);
+    CHECK(equal(r.refined, prior));
+  }
+  SECTION("a NaN or zero variance") {
+    auto bad = prior;
+    bad.pose_var = prior.pose_var.clone();
+    bad.pose_var[0][5] = std::nanf("");
+    auto r = rf::refine_group(*body_model(), bad, {rf::target_from_proxy(proxy)}, {0}, opt);
+    CHECK(r.images[0].status == rf::RefineStatus::kInvalidPrior);
+    CHECK(r.refined.pose_mean.equal(bad.pose_mean));
+    bad.pose_var[0][5] = 0.f;
+    r = rf::refine_group(*body_model(), bad, {rf::target_from_proxy(proxy)}, {0}, opt);
+    CHECK(r.images[0].status == rf::RefineStatus::kInvalidPrior);
+  }
+  SECTION("an absurdly wide prior stays bounded") {
+    auto wide = prior;
+    wide.pose_var = torch::full({1, 69}, 1e6f);
+    wide.shape_var = torch::full({1, 10}, 1e6f);
+    const auto r = rf::refine_group(*body_model(), wide, {rf::target_from_proxy(proxy)}, {0}, opt);
+    CHECK(torch::isfinite(r.refined.pose_mean).all().item<bool>());
+    CHECK(torch::isfinite(r.refined.pose_var).all().item<bool>());
+    // At most steps · lr whitened units at the clamped σ from the prior.
+    const double bound = opt.steps * opt.lr * opt.prior_max_pose_std + 1e-4;
+    CHECK((r.refined.pose_mean - wide.pose_mean).abs().max().item<double>() <= bound);
+    CHECK((r.refined.pose_var <= opt.prior_max_pose_std * opt.prior_max_pose_std + 1e-5)
+              .all()
+              .item<bool>());
+    CHECK(fit_distance(r.refined, 0, proxy) <= fit_distance(wide, 0, proxy) + 1e-6);
+  }
+  SECTION("evidence that contradicts everything: a joint far outside the crop") {
+    for (int k = 0; k < 17; ++k) proxy.joints[size_t(2 * k)] += 5000;  // all joints absurd
+    const auto r = rf::refine_group(*body_model(), prior, {rf::target_from_proxy(proxy)}, {0}, opt);
+    CHECK(torch::isfinite(r.refined.pose_mean).all().item<bool>());
+    // Robust kernel: absurd joints are bounded outliers, the prior holds the body.
+    CHECK((r.refined.pose_mean - prior.pose_mean).abs().max().item<double>() < 1.0);
+  }
+  SECTION("no steps") {
+    opt.steps = 0;
+    const auto r = rf::refine_group(*body_model(), prior, {rf::target_from_proxy(proxy)}, {0}, opt);
+    CHECK(equal(r.refined, prior));
+  }
+}
+
+TEST_CASE("refinement options and inputs are checked", "[refine]") {
+  rf::RefineOptions o;
+  CHECK_NOTHROW(o.check());
+  o.lr = 0;
+  CHECK_THROWS_WITH(o.check(), Catch::Contains("lr must be > 0"));
+  o = {};
+  o.min_joints = 0;
+  CHECK_THROWS(o.check());
+  const auto t = truth();
+  const auto prior = perturbed_prior(t);
+  CHECK_THROWS(rf::refine_group(*body_model(), prior, {}, {}, rf::RefineOptions{}));
+  CHECK(std::string(rf::status_name(rf::RefineStatus::kTooFewJoints)) == "too_few_joints");
+}
+
+TEST_CASE("heatmap targets: joints at the drawn peaks, dropped joints unused", "[refine]") {
+  const auto t = truth();
+  const int R = 64;
+  // A proxy drawn by the same function as the training's (data::make_proxy).
+  cv::Mat sil(R, R, CV_8UC1, cv::Scalar(0));
+  cv::rectangle(sil, cv::Rect(20, 10, 24, 44), cv::Scalar(255), cv::FILLED);
+  float j[17 * 3];
+  for (int k = 0; k < 17; ++k) {
+    j[3 * k] = 12.3f + 2.1f * k;
+    j[3 * k + 1] = 8.7f + 2.6f * k;
+    j[3 * k + 2] = k == 5 ? 0.0f : 0.9f;  // joint 5 below the threshold
+  }
+  mshape::data::CropTransform id;
+  id.resolution = R;
+  mshape::data::ProxyOptions po;
+  po.resolution = R;
+  const auto p = mshape::data::make_proxy(sil, j, id, po);
+  const auto tensor = torch::from_blob(const_cast<float*>(p.data.data()), {18, R, R}).clone();
+  const auto tg = rf::target_from_tensor(tensor);
+  CHECK(tg.resolution == R);
+  CHECK(tg.weight[5] == 0.f);
+  for (int k = 0; k < 17; ++k) {
+    if (k == 5) continue;
+    CHECK(tg.weight[size_t(k)] == 1.f);
+    CHECK(std::abs(tg.joints[size_t(2 * k)] - p.joints[size_t(2 * k)]) < 0.15);
+    CHECK(std::abs(tg.joints[size_t(2 * k + 1)] - p.joints[size_t(2 * k + 1)]) < 0.15);
+  }
+  CHECK(tg.silhouette.size() == size_t(R) * R);
+  CHECK_THROWS(rf::target_from_tensor(torch::zeros({17, R, R})));
+}
