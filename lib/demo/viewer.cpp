@@ -8,6 +8,7 @@
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
+#include <map>
 #include <set>
 #include <system_error>
 #include <utility>
@@ -128,7 +129,7 @@ const char* const kViewerJs = R"JS(// mshape demo: the interactive 3D viewer (li
     return u.buffer;  // little-endian, as the demo wrote it (every browser's byte order)
   }
   var index = new THREE.BufferAttribute(new Uint32Array(buffer(D.faces)), 1);
-  var stops = D.colormap, vmax = D.vmax_cm;
+  var stops = D.colormap;
   function colour(t, out, k) {  // render::colormap: piecewise linear through 5 stops
     if (!(t > 0)) t = 0;
     if (t > 1) t = 1;
@@ -173,7 +174,7 @@ const char* const kViewerJs = R"JS(// mshape demo: the interactive 3D viewer (li
     var rgb = new Float32Array(3 * D.num_vertices);
     if (m.uncertainty) {
       var u = new Float32Array(buffer(m.uncertainty));
-      for (var v = 0; v < D.num_vertices; ++v) colour(vmax > 0 ? 100 * u[v] / vmax : 0, rgb, 3 * v);
+      for (var v = 0; v < D.num_vertices; ++v) colour(m.vmax_cm > 0 ? 100 * u[v] / m.vmax_cm : 0, rgb, 3 * v);
     } else {
       for (var k = 0; k < rgb.length; k += 3) { rgb[k] = 0.72; rgb[k + 1] = 0.76; rgb[k + 2] = 0.86; }
     }
@@ -207,8 +208,15 @@ const char* const kViewerJs = R"JS(// mshape demo: the interactive 3D viewer (li
     camera.updateProjectionMatrix();
     render();
   }
-  function legend(m) {
-    var on = !!m.uncertainty;
+  function legend(m) {  // 0 at the bottom, the mesh's vmax_cm at the top, 5 ticks
+    var on = !!m.uncertainty, vmax = m.vmax_cm, ticks = el('ticks');
+    var digits = vmax >= 10 ? 0 : (vmax >= 1 ? 1 : 2);
+    ticks.textContent = '';
+    for (var t = 0; t <= 4; ++t) {
+      var span = document.createElement('span');
+      span.textContent = (vmax * t / 4).toFixed(digits);
+      ticks.appendChild(span);
+    }
     el('legend').style.visibility = on ? 'visible' : 'hidden';
     el('caption').textContent = on ? 'per-vertex uncertainty, cm'
                                    : 'no uncertainty for this mesh (plain colour)';
@@ -257,18 +265,12 @@ const char* const kViewerJs = R"JS(// mshape demo: the interactive 3D viewer (li
   } else {
     el('variants').textContent = variants[0] === 'refined' ? 'refined meshes' : 'network meshes';
   }
-  // Colour bar: the same map, 0 at the bottom, vmax at the top, 5 ticks.
+  // Colour bar: the same map as the meshes.
   var grad = [];
   for (var i = 0; i <= 4; ++i)
     grad.push('rgb(' + stops[i].map(function (x) { return Math.round(255 * x); }).join(',') +
               ') ' + (25 * i) + '%');
   el('bar').style.background = 'linear-gradient(to top, ' + grad.join(', ') + ')';
-  var digits = vmax >= 10 ? 0 : (vmax >= 1 ? 1 : 2);
-  for (var t = 0; t <= 4; ++t) {
-    var span = document.createElement('span');
-    span.textContent = (vmax * t / 4).toFixed(digits);
-    el('ticks').appendChild(span);
-  }
   controls.addEventListener('change', render);
   canvas.addEventListener('dblclick', function () { frame(state.name); render(); });
   window.addEventListener('resize', resize);
@@ -319,7 +321,7 @@ bool write_viewer(const std::string& out_dir, const std::vector<ViewerMesh>& mes
     MSHAPE_CHECK(faces[i] >= 0 && faces[i] < nv, "write_viewer: face ", i / 3, " has vertex index ",
                  faces[i], ", outside 0..", nv - 1);
   std::set<std::pair<std::string, std::string>> seen;
-  double max_unc_cm = 0;
+  std::map<std::string, double> max_unc_cm;  // per name, over its variants
   for (const auto& m : meshes) {
     MSHAPE_CHECK(!m.name.empty(), "write_viewer: a mesh has an empty name");
     MSHAPE_CHECK(m.variant == "network" || m.variant == "refined", "write_viewer: mesh '", m.name,
@@ -335,7 +337,7 @@ bool write_viewer(const std::string& out_dir, const std::vector<ViewerMesh>& mes
                  "write_viewer: mesh '", m.name, "' (", m.variant, "): ", m.uncertainty.size(),
                  " uncertainty values, expected ", nv, " or none");
     for (float u : m.uncertainty)
-      if (std::isfinite(u)) max_unc_cm = std::max(max_unc_cm, 100.0 * u);
+      if (std::isfinite(u)) max_unc_cm[m.name] = std::max(max_unc_cm[m.name], 100.0 * u);
   }
 
   const std::string three = find_three_dir(options.three_dir);
@@ -359,14 +361,11 @@ bool write_viewer(const std::string& out_dir, const std::vector<ViewerMesh>& mes
     write_file_atomic(dir + "/" + f.second, bytes.data(), bytes.size());
   }
 
-  const double vmax = options.uncertainty_max_cm > 0 ? options.uncertainty_max_cm
-                                                     : nice_ceiling(max_unc_cm);
   io::Json data;
   data["format"] = 1;
   data["num_vertices"] = nv;
   data["num_faces"] = int64_t(faces.size() / 3);
   data["faces"] = base64_le32(faces);  // int32 >= 0: the same bytes as uint32
-  data["vmax_cm"] = vmax;
   io::Json::Array stops;
   for (int i = 0; i <= 4; ++i) {
     const auto c = render::colormap(float(i) / 4.f);
@@ -378,6 +377,8 @@ bool write_viewer(const std::string& out_dir, const std::vector<ViewerMesh>& mes
     io::Json j;
     j["name"] = m.name;
     j["variant"] = m.variant;
+    j["vmax_cm"] = options.uncertainty_max_cm > 0 ? options.uncertainty_max_cm
+                                                  : nice_ceiling(max_unc_cm[m.name]);
     j["vertices"] = base64_le32(m.vertices);
     j["uncertainty"] = m.uncertainty.empty() ? io::Json(nullptr) : io::Json(base64_le32(m.uncertainty));
     list.push_back(j);

@@ -20,16 +20,19 @@
 // meshes.js format (format: 1), arrays as base64 of little-endian binary:
 //   faces: uint32 [F,3]; meshes[i].vertices: float32 [V,3] (metres, body frame,
 //   y up); meshes[i].uncertainty: float32 [V] metres, or null (plain colour);
-//   vmax_cm: the colour bar's top, shared by all meshes; colormap: the five
-//   stops of render::colormap at t = 0, 0.25, ..., 1 (the PNGs' colour map,
-//   which is piecewise linear through them, so the page's colours are the
-//   pictures' colours). About 150 kB per 6890-vertex mesh and 220 kB of faces.
+//   meshes[i].vmax_cm: its colour bar's top, the same for every variant of a
+//   name (so the toggle compares like with like) but per name (a posed mesh's
+//   hands can be 20x as uncertain as the fused shape: one scale for all would
+//   leave the fused shape one flat colour); colormap: the five stops of
+//   render::colormap at t = 0, 0.25, ..., 1 (the PNGs' colour map, which is
+//   piecewise linear through them, so the page's colours are the pictures'
+//   colours). About 150 kB per 6890-vertex mesh and 220 kB of faces.
 //
 // The page (viewer.js): one mesh shown at a time, chosen in a list of the
 // names of the current variant; a "network / refined" toggle when both
 // variants exist (the same name in the other variant replaces the shown mesh,
 // the camera stays, so the two can be compared); drag to rotate, wheel to
-// zoom, right-drag to pan (THREE.OrbitControls); a colour bar in cm. When
+// zoom, right-drag to pan (THREE.OrbitControls); the mesh's colour bar in cm. When
 // three.js or WebGL is missing the page says so in the viewer's place.
 // Nothing is logged to the browser console unless something is wrong.
 
@@ -52,8 +55,10 @@ struct ViewerOptions {
   // The folder scripts/fetch_three.sh fills (three.min.js, OrbitControls.js,
   // LICENSE). A relative path is looked up as find_three_dir() says.
   std::string three_dir = "third_party/three";
-  double uncertainty_max_cm = 0;  // colour-bar top for all meshes; 0 = automatic
-                                  // (nice_ceiling of the largest uncertainty)
+  double uncertainty_max_cm = 0;  // colour-bar top for all meshes; 0 = automatic, per
+                                  // name: nice_ceiling of the largest uncertainty of
+                                  // the meshes of that name (both variants), as each
+                                  // PNG picks its own
   void visit(OptionsVisitor& v) {
     v.field("three_dir", three_dir);
     v.field("uncertainty_max_cm", uncertainty_max_cm);

@@ -207,8 +207,10 @@ TEST_CASE("viewer: meshes.js holds every mesh and the faces exactly, and three.j
   CHECK(d.at("num_vertices").as_int() == nv);
   CHECK(d.at("num_faces").as_int() == int64_t(body.faces.size() / 3));
   CHECK(decode<int32_t>(d.at("faces").as_string()) == body.faces);
-  // Automatic colour-bar top: nice_ceiling of the largest value, 2.4 cm -> 2.5.
-  CHECK(d.at("vmax_cm").as_number() == Approx(2.5));
+  // Automatic colour-bar top: per name, over both variants (the refined fused
+  // shape has none of its own), nice_ceiling of the largest value, 2.4 cm -> 2.5.
+  for (size_t i = 0; i < meshes.size(); ++i)
+    CHECK(d.at("meshes").at(i).at("vmax_cm").as_number() == Approx(2.5));
   REQUIRE(d.at("colormap").size() == 5);
   REQUIRE(d.at("meshes").size() == meshes.size());
   for (size_t i = 0; i < meshes.size(); ++i) {
@@ -226,7 +228,20 @@ TEST_CASE("viewer: meshes.js holds every mesh and the faces exactly, and three.j
 
   opt.uncertainty_max_cm = 4;
   REQUIRE(mshape::demo::write_viewer(tmp.sub("out"), meshes, body.faces, opt));
-  CHECK(read_meshes_js(dir + "/meshes.js").at("vmax_cm").as_number() == 4);
+  const auto d4 = read_meshes_js(dir + "/meshes.js");
+  for (size_t i = 0; i < meshes.size(); ++i)
+    CHECK(d4.at("meshes").at(i).at("vmax_cm").as_number() == 4);
+  // Per name: a name with ten times the uncertainty gets its own scale.
+  auto more = meshes;
+  for (float& u : more[1].uncertainty) u *= 10;
+  for (float& u : more[3].uncertainty) u *= 10;
+  opt.uncertainty_max_cm = 0;
+  REQUIRE(mshape::demo::write_viewer(tmp.sub("out"), more, body.faces, opt));
+  const auto dn = read_meshes_js(dir + "/meshes.js");
+  CHECK(dn.at("meshes").at(0).at("vmax_cm").as_number() == Approx(2.5));
+  CHECK(dn.at("meshes").at(1).at("vmax_cm").as_number() == Approx(25));
+  CHECK(dn.at("meshes").at(2).at("vmax_cm").as_number() == Approx(2.5));
+  CHECK(dn.at("meshes").at(3).at("vmax_cm").as_number() == Approx(25));
 }
 
 TEST_CASE("viewer: without three.js nothing is written and the reason says how to fetch it",
@@ -408,4 +423,47 @@ TEST_CASE("viewer: a page whose three.js is missing reports errors and says so (
   for (const auto& e : browser.errors())
     viewer_said = viewer_said || e.find("three.js is missing") != std::string::npos;
   CHECK(viewer_said);
+}
+
+// A page the demo wrote, e.g. MSHAPE_VIEWER_PAGE=out/samples/index.html
+// build/bin/tests_demo "[.viewer_page]": no console error, and every mesh of
+// every variant draws something. Hidden (needs a demo run); no page, no test.
+TEST_CASE("viewer: a demo's index.html in headless chromium (MSHAPE_VIEWER_PAGE)",
+          "[.viewer_page][browser]") {
+  const char* env = std::getenv("MSHAPE_VIEWER_PAGE");
+  if (!env || !*env) {
+    WARN("SKIPPED: set MSHAPE_VIEWER_PAGE to a demo's index.html");
+    return;
+  }
+  const std::string exe = chromium();
+  if (exe.empty()) return;
+  const std::string page = fs::absolute(env).string();
+  REQUIRE(fs::exists(page));
+  const char* shots_env = std::getenv("MSHAPE_VIEWER_SHOTS");
+  const std::string shots = shots_env && *shots_env ? shots_env : "";
+  if (!shots.empty()) fs::create_directories(shots);
+  mshape::test::HeadlessBrowser browser(exe, 1200, 900, 90);
+  browser.navigate("file://" + page);
+  INFO("console:" << joined(browser.console()));
+  REQUIRE(browser.evaluate("!!(window.MSHAPE_VIEWER && window.MSHAPE_VIEWER.ready)").as_bool());
+  browser.evaluate("document.getElementById('mshape-viewer').scrollIntoView()");
+  const auto rect = browser.evaluate(
+      "(() => { const r = document.getElementById('mshape-viewer-canvas').getBoundingClientRect();"
+      " return {x: r.x, y: r.y, width: r.width, height: r.height}; })()");
+  const auto list = browser.evaluate(
+      "MSHAPE_VIEWER_DATA.meshes.map(m => ({name: m.name, variant: m.variant}))");
+  REQUIRE(list.size() > 0);
+  for (size_t i = 0; i < list.size(); ++i) {
+    const std::string name = list.at(i).at("name").as_string(),
+                      variant = list.at(i).at("variant").as_string();
+    browser.evaluate("MSHAPE_VIEWER.select(" + mshape::io::to_json(variant) + ", " +
+                     mshape::io::to_json(name) + ")");
+    const Picture p = canvas_picture(
+        browser.screenshot(), rect,
+        shots.empty() ? "" : shots + "/page_" + std::to_string(i) + ".png");
+    INFO(variant << " / " << name << ": " << p.changed << " of " << p.total << " drawn");
+    CHECK(p.changed > p.total / 50);
+  }
+  CHECK(browser.errors().empty());
+  if (!browser.errors().empty()) FAIL("console errors:" << joined(browser.errors()));
 }
