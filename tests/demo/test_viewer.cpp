@@ -391,6 +391,21 @@ TEST_CASE("viewer: the page in headless chromium has no console error and draws 
   INFO("posed " << posed.changed << ", after the drag " << turned.changed);
   CHECK(std::abs(turned.changed - posed.changed) > posed.changed / 10);
 
+  // (5) Network meshes only (demo --refine=false): no toggle, the same list.
+  auto network_only = test_meshes();
+  network_only.resize(2);
+  const std::string out2 = tmp.sub("out2");
+  REQUIRE(mshape::demo::write_viewer(out2, network_only, test_body().faces, opt));
+  browser.navigate("file://" + write_page(out2));
+  REQUIRE(browser.evaluate("window.MSHAPE_VIEWER.ready === true").as_bool());
+  CHECK(browser.evaluate("document.querySelectorAll('#mshape-viewer-variants input').length").as_int() == 0);
+  CHECK(browser.evaluate("document.getElementById('mshape-viewer-variants').textContent").as_string() ==
+        "network meshes");
+  CHECK(browser.evaluate("document.querySelectorAll('#mshape-viewer-list button').length").as_int() == 2);
+  const Picture only = canvas_picture(browser.screenshot(), rect, shot("5_network_only"));
+  CHECK(only.changed > only.total / 20);
+  CHECK(only.coloured > only.changed / 2);
+
   CHECK(browser.errors().empty());
   if (!browser.errors().empty()) FAIL("console errors:" << joined(browser.errors()));
 }
