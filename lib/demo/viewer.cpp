@@ -80,11 +80,20 @@ std::string escape_html(const std::string& s) {
   std::string out;
   for (char c : s) {
     switch (c) {
-      case '&': out += "&amp;"; break;
-      case '<': out += "&lt;"; break;
-      case '>': out += "&gt;"; break;
-      case '"': out += "&quot;"; break;
-      default: out += c;
+      case '&':
+        out += "&amp;";
+        break;
+      case '<':
+        out += "&lt;";
+        break;
+      case '>':
+        out += "&gt;";
+        break;
+      case '"':
+        out += "&quot;";
+        break;
+      default:
+        out += c;
     }
   }
   return out;
@@ -96,7 +105,8 @@ namespace {
 
 // The page logic. Classic script (no modules: they do not load from file://),
 // ES2017, the THREE global of three.min.js r147.
-const char* const kViewerJs = R"JS(// mshape demo: the interactive 3D viewer (lib/demo/viewer.h). Needs three.min.js,
+const char* const kViewerJs =
+    R"JS(// mshape demo: the interactive 3D viewer (lib/demo/viewer.h). Needs three.min.js,
 // OrbitControls.js and meshes.js loaded before it, and the HTML of viewer_html_block().
 (function () {
   'use strict';
@@ -328,8 +338,8 @@ bool write_viewer(const std::string& out_dir, const std::vector<ViewerMesh>& mes
                  "': variant '", m.variant, "', expected network or refined");
     MSHAPE_CHECK(seen.insert({m.variant, m.name}).second, "write_viewer: mesh '", m.name,
                  "' given twice in variant ", m.variant);
-    MSHAPE_CHECK(m.vertices.size() == n3, "write_viewer: mesh '", m.name, "' (", m.variant, "): ",
-                 m.vertices.size() / 3.0, " vertices, expected ", nv, " as the first mesh");
+    MSHAPE_CHECK(m.vertices.size() == n3, "write_viewer: mesh '", m.name, "' (", m.variant,
+                 "): ", m.vertices.size() / 3.0, " vertices, expected ", nv, " as the first mesh");
     for (size_t i = 0; i < n3; ++i)
       MSHAPE_CHECK(std::isfinite(m.vertices[i]), "write_viewer: mesh '", m.name, "' (", m.variant,
                    "): vertex ", i / 3, " is not finite");
@@ -380,13 +390,15 @@ bool write_viewer(const std::string& out_dir, const std::vector<ViewerMesh>& mes
     j["vmax_cm"] = options.uncertainty_max_cm > 0 ? options.uncertainty_max_cm
                                                   : nice_ceiling(max_unc_cm[m.name]);
     j["vertices"] = base64_le32(m.vertices);
-    j["uncertainty"] = m.uncertainty.empty() ? io::Json(nullptr) : io::Json(base64_le32(m.uncertainty));
+    j["uncertainty"] =
+        m.uncertainty.empty() ? io::Json(nullptr) : io::Json(base64_le32(m.uncertainty));
     list.push_back(j);
   }
   data["meshes"] = list;
-  const std::string js = "// mshape demo: meshes for viewer.js (lib/demo/viewer.h, format 1)\n"
-                         "window.MSHAPE_VIEWER_DATA = " +
-                         io::to_json(data) + ";\n";
+  const std::string js =
+      "// mshape demo: meshes for viewer.js (lib/demo/viewer.h, format 1)\n"
+      "window.MSHAPE_VIEWER_DATA = " +
+      io::to_json(data) + ";\n";
   write_file_atomic(dir + "/meshes.js", js);
   write_file_atomic(dir + "/viewer.js", std::string(kViewerJs));
   spdlog::debug("3D viewer: {} mesh(es), {} vertices, meshes.js {:.2f} MB, three.js from {}",
@@ -431,6 +443,5 @@ std::string viewer_missing_html(const std::string& why) {
   return "<p class=\"mshape-viewer-missing\"><b>3D viewer not included:</b> " + escape_html(why) +
          ". Then rerun the demo; the meshes are also in the OBJ / PLY files.</p>\n";
 }
-
 
 }  // namespace mshape::demo

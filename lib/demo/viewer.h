@@ -45,9 +45,9 @@
 namespace mshape::demo {
 
 struct ViewerMesh {
-  std::string name;     // shown in the mesh list, e.g. "fused shape (T-pose)", "img1 posed"
-  std::string variant;  // "network" or "refined"; meshes of one name in both variants swap
-  std::vector<float> vertices;     // [V,3] float32, metres, body frame (y up), all finite
+  std::string name;             // shown in the mesh list, e.g. "fused shape (T-pose)", "img1 posed"
+  std::string variant;          // "network" or "refined"; meshes of one name in both variants swap
+  std::vector<float> vertices;  // [V,3] float32, metres, body frame (y up), all finite
   std::vector<float> uncertainty;  // [V] metres per vertex; empty = plain colour
 };
 

@@ -97,25 +97,25 @@ class HeadlessBrowser {
     if (::pipe(in) != 0 || ::pipe(out) != 0) throw std::runtime_error("pipe() failed");
     const std::string log = profile_.sub("browser.log");
     const std::string secs = std::to_string(int(timeout_s) + 1);
-    std::vector<std::string> args = {"timeout",
-                                     "-k",
-                                     "5",
-                                     secs,
-                                     exe,
-                                     "--headless",
-                                     "--no-sandbox",
-                                     "--use-angle=swiftshader",
-                                     "--enable-unsafe-swiftshader",
-                                     "--remote-debugging-pipe",
-                                     "--no-first-run",
-                                     "--no-default-browser-check",
-                                     "--disable-extensions",
-                                     "--hide-scrollbars",
-                                     "--mute-audio",
-                                     "--user-data-dir=" + profile_.sub("profile"),
-                                     "--window-size=" + std::to_string(width) + "," +
-                                         std::to_string(height),
-                                     "about:blank"};
+    std::vector<std::string> args = {
+        "timeout",
+        "-k",
+        "5",
+        secs,
+        exe,
+        "--headless",
+        "--no-sandbox",
+        "--use-angle=swiftshader",
+        "--enable-unsafe-swiftshader",
+        "--remote-debugging-pipe",
+        "--no-first-run",
+        "--no-default-browser-check",
+        "--disable-extensions",
+        "--hide-scrollbars",
+        "--mute-audio",
+        "--user-data-dir=" + profile_.sub("profile"),
+        "--window-size=" + std::to_string(width) + "," + std::to_string(height),
+        "about:blank"};
     pid_ = ::fork();
     if (pid_ < 0) throw std::runtime_error("fork() failed");
     if (pid_ == 0) {
@@ -189,7 +189,8 @@ class HeadlessBrowser {
     p["url"] = url;
     loaded_ = false;  // before the call: the event may come before its reply
     const io::Json r = call("Page.navigate", p);
-    if (r.contains("errorText")) throw std::runtime_error(url + ": " + r.at("errorText").as_string());
+    if (r.contains("errorText"))
+      throw std::runtime_error(url + ": " + r.at("errorText").as_string());
     while (!loaded_) handle(receive());
   }
 
@@ -202,7 +203,8 @@ class HeadlessBrowser {
     p["awaitPromise"] = true;
     const io::Json r = call("Runtime.evaluate", p);
     if (r.contains("exceptionDetails"))
-      throw std::runtime_error("evaluate(" + expression + "): " + describe_exception(r.at("exceptionDetails")));
+      throw std::runtime_error("evaluate(" + expression +
+                               "): " + describe_exception(r.at("exceptionDetails")));
     const io::Json& res = r.at("result");
     return res.contains("value") ? res.at("value") : io::Json();
   }

@@ -128,9 +128,10 @@ std::vector<T> decode(const std::string& b64) {
 std::string write_page(const std::string& dir) {
   const std::string page = dir + "/index.html";
   mshape::write_file_atomic(
-      page, "<!DOCTYPE html>\n<html><head><meta charset=\"utf-8\"><title>viewer test</title></head>"
-            "<body style=\"margin:10px;background:#fff;font-family:sans-serif\">\n<h2>3D view</h2>\n" +
-                mshape::demo::viewer_html_block() + "</body></html>\n");
+      page,
+      "<!DOCTYPE html>\n<html><head><meta charset=\"utf-8\"><title>viewer test</title></head>"
+      "<body style=\"margin:10px;background:#fff;font-family:sans-serif\">\n<h2>3D view</h2>\n" +
+          mshape::demo::viewer_html_block() + "</body></html>\n");
   return page;
 }
 
@@ -149,8 +150,10 @@ Picture canvas_picture(const std::vector<unsigned char>& png, const mshape::io::
   if (!save_as.empty()) cv::imwrite(save_as, img);
   const int x0 = int(std::ceil(rect.at("x").as_number())) + 2,
             y0 = int(std::ceil(rect.at("y").as_number())) + 2;
-  const int x1 = std::min(img.cols, int(rect.at("x").as_number() + rect.at("width").as_number()) - 2);
-  const int y1 = std::min(img.rows, int(rect.at("y").as_number() + rect.at("height").as_number()) - 2);
+  const int x1 =
+      std::min(img.cols, int(rect.at("x").as_number() + rect.at("width").as_number()) - 2);
+  const int y1 =
+      std::min(img.rows, int(rect.at("y").as_number() + rect.at("height").as_number()) - 2);
   REQUIRE(x1 - x0 > 100);
   REQUIRE(y1 - y0 > 100);
   const cv::Vec3b bg = img.at<cv::Vec3b>(y0, x0);
@@ -180,8 +183,10 @@ std::string joined(const std::vector<std::string>& lines) {
 
 }  // namespace
 
-TEST_CASE("viewer: meshes.js holds every mesh and the faces exactly, and three.js and its licence are copied",
-          "[viewer]") {
+TEST_CASE(
+    "viewer: meshes.js holds every mesh and the faces exactly, and three.js and its licence are "
+    "copied",
+    "[viewer]") {
   TempDir tmp("mshape_test_viewer");
   // A stand-in three.js folder: the writer copies, it does not parse.
   const std::string three = tmp.sub("three");
@@ -250,7 +255,8 @@ TEST_CASE("viewer: without three.js nothing is written and the reason says how t
   ViewerOptions opt;
   opt.three_dir = tmp.sub("no_three_here");
   std::string why;
-  CHECK_FALSE(mshape::demo::write_viewer(tmp.sub("out"), test_meshes(), test_body().faces, opt, &why));
+  CHECK_FALSE(
+      mshape::demo::write_viewer(tmp.sub("out"), test_meshes(), test_body().faces, opt, &why));
   CHECK(why.find(opt.three_dir) != std::string::npos);
   CHECK(why.find("scripts/fetch_three.sh") != std::string::npos);
   CHECK_FALSE(fs::exists(tmp.sub("out/viewer")));
@@ -318,9 +324,10 @@ TEST_CASE("viewer: bad input is one error naming the mesh", "[viewer]") {
   CHECK(err(test_meshes(), body.faces).find("uncertainty_max_cm") != std::string::npos);
 }
 
-TEST_CASE("viewer: the page in headless chromium has no console error and draws the mesh, and "
-          "the toggle, the list and a drag change the picture",
-          "[viewer][browser]") {
+TEST_CASE(
+    "viewer: the page in headless chromium has no console error and draws the mesh, and "
+    "the toggle, the list and a drag change the picture",
+    "[viewer][browser]") {
   const std::string three = three_dir();
   if (three.empty()) return;
   const std::string exe = chromium();
@@ -335,23 +342,30 @@ TEST_CASE("viewer: the page in headless chromium has no console error and draws 
   const char* shots_env = std::getenv("MSHAPE_VIEWER_SHOTS");
   const std::string shots = shots_env && *shots_env ? shots_env : "";
   if (!shots.empty()) fs::create_directories(shots);
-  const auto shot = [&](const char* name) { return shots.empty() ? "" : shots + "/" + name + ".png"; };
+  const auto shot = [&](const char* name) {
+    return shots.empty() ? "" : shots + "/" + name + ".png";
+  };
 
   mshape::test::HeadlessBrowser browser(exe, 1000, 800, 60);
   browser.navigate("file://" + page);
   const std::string log = browser.browser_log();
   INFO("console:" << joined(browser.console()) << "\nbrowser log (tail):\n"
                   << log.substr(log.size() > 3000 ? log.size() - 3000 : 0));
-  REQUIRE(browser.evaluate("window.MSHAPE_VIEWER && window.MSHAPE_VIEWER.ready === true").as_bool());
+  REQUIRE(
+      browser.evaluate("window.MSHAPE_VIEWER && window.MSHAPE_VIEWER.ready === true").as_bool());
   CHECK(browser.evaluate("String(window.MSHAPE_VIEWER.error)").as_string() == "null");
   CHECK(browser.evaluate("THREE.REVISION").as_string() == "147");
   CHECK(browser.evaluate("window.MSHAPE_VIEWER.variant").as_string() == "network");
   CHECK(browser.evaluate("window.MSHAPE_VIEWER.name").as_string() == "fused shape (T-pose)");
   // UI: two variants, two meshes listed, five ticks up to 2.5 cm.
-  CHECK(browser.evaluate("document.querySelectorAll('#mshape-viewer-variants input').length").as_int() == 2);
-  CHECK(browser.evaluate("document.querySelectorAll('#mshape-viewer-list button').length").as_int() == 2);
-  CHECK(browser.evaluate("document.getElementById('mshape-viewer-ticks').textContent").as_string() ==
-        "0.00.61.31.92.5");
+  CHECK(browser.evaluate("document.querySelectorAll('#mshape-viewer-variants input').length")
+            .as_int() == 2);
+  CHECK(
+      browser.evaluate("document.querySelectorAll('#mshape-viewer-list button').length").as_int() ==
+      2);
+  CHECK(
+      browser.evaluate("document.getElementById('mshape-viewer-ticks').textContent").as_string() ==
+      "0.00.61.31.92.5");
   const auto rect = browser.evaluate(
       "(() => { const r = document.getElementById('mshape-viewer-canvas').getBoundingClientRect();"
       " return {x: r.x, y: r.y, width: r.width, height: r.height}; })()");
@@ -360,12 +374,13 @@ TEST_CASE("viewer: the page in headless chromium has no console error and draws 
   const Picture net = canvas_picture(browser.screenshot(), rect, shot("1_network"));
   INFO("network: " << net.changed << " of " << net.total << " pixels drawn, " << net.coloured
                    << " coloured");
-  CHECK(net.changed > net.total / 20);   // the body covers well over 5 % of the canvas
+  CHECK(net.changed > net.total / 20);    // the body covers well over 5 % of the canvas
   CHECK(net.coloured > net.changed / 2);  // and is in the colour map's colours
 
   // (2) Toggle to refined: the same name swaps in, the refined fused shape has
   // no uncertainty (plain colour, legend hidden).
-  browser.evaluate("document.querySelector('#mshape-viewer-variants input[value=refined]').click()");
+  browser.evaluate(
+      "document.querySelector('#mshape-viewer-variants input[value=refined]').click()");
   CHECK(browser.evaluate("window.MSHAPE_VIEWER.variant").as_string() == "refined");
   CHECK(browser.evaluate("window.MSHAPE_VIEWER.name").as_string() == "fused shape (T-pose)");
   CHECK(browser.evaluate("document.getElementById('mshape-viewer-legend').style.visibility")
@@ -398,10 +413,13 @@ TEST_CASE("viewer: the page in headless chromium has no console error and draws 
   REQUIRE(mshape::demo::write_viewer(out2, network_only, test_body().faces, opt));
   browser.navigate("file://" + write_page(out2));
   REQUIRE(browser.evaluate("window.MSHAPE_VIEWER.ready === true").as_bool());
-  CHECK(browser.evaluate("document.querySelectorAll('#mshape-viewer-variants input').length").as_int() == 0);
-  CHECK(browser.evaluate("document.getElementById('mshape-viewer-variants').textContent").as_string() ==
-        "network meshes");
-  CHECK(browser.evaluate("document.querySelectorAll('#mshape-viewer-list button').length").as_int() == 2);
+  CHECK(browser.evaluate("document.querySelectorAll('#mshape-viewer-variants input').length")
+            .as_int() == 0);
+  CHECK(browser.evaluate("document.getElementById('mshape-viewer-variants').textContent")
+            .as_string() == "network meshes");
+  CHECK(
+      browser.evaluate("document.querySelectorAll('#mshape-viewer-list button').length").as_int() ==
+      2);
   const Picture only = canvas_picture(browser.screenshot(), rect, shot("5_network_only"));
   CHECK(only.changed > only.total / 20);
   CHECK(only.coloured > only.changed / 2);
@@ -410,9 +428,10 @@ TEST_CASE("viewer: the page in headless chromium has no console error and draws 
   if (!browser.errors().empty()) FAIL("console errors:" << joined(browser.errors()));
 }
 
-TEST_CASE("viewer: a page whose three.js is missing reports errors and says so (the browser check "
-          "is not vacuous)",
-          "[viewer][browser]") {
+TEST_CASE(
+    "viewer: a page whose three.js is missing reports errors and says so (the browser check "
+    "is not vacuous)",
+    "[viewer][browser]") {
   const std::string three = three_dir();
   if (three.empty()) return;
   const std::string exe = chromium();
@@ -465,17 +484,17 @@ TEST_CASE("viewer: a demo's index.html in headless chromium (MSHAPE_VIEWER_PAGE)
   const auto rect = browser.evaluate(
       "(() => { const r = document.getElementById('mshape-viewer-canvas').getBoundingClientRect();"
       " return {x: r.x, y: r.y, width: r.width, height: r.height}; })()");
-  const auto list = browser.evaluate(
-      "MSHAPE_VIEWER_DATA.meshes.map(m => ({name: m.name, variant: m.variant}))");
+  const auto list =
+      browser.evaluate("MSHAPE_VIEWER_DATA.meshes.map(m => ({name: m.name, variant: m.variant}))");
   REQUIRE(list.size() > 0);
   for (size_t i = 0; i < list.size(); ++i) {
     const std::string name = list.at(i).at("name").as_string(),
                       variant = list.at(i).at("variant").as_string();
     browser.evaluate("MSHAPE_VIEWER.select(" + mshape::io::to_json(variant) + ", " +
                      mshape::io::to_json(name) + ")");
-    const Picture p = canvas_picture(
-        browser.screenshot(), rect,
-        shots.empty() ? "" : shots + "/page_" + std::to_string(i) + ".png");
+    const Picture p =
+        canvas_picture(browser.screenshot(), rect,
+                       shots.empty() ? "" : shots + "/page_" + std::to_string(i) + ".png");
     INFO(variant << " / " << name << ": " << p.changed << " of " << p.total << " drawn");
     CHECK(p.changed > p.total / 50);
   }
