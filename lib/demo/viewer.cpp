@@ -240,6 +240,8 @@ const char* const kViewerJs =
     scene.add(shown);
     state.variant = variant;
     state.name = name;
+    var radios = el('variants').getElementsByTagName('input');  // also when called as select()
+    for (var r = 0; r < radios.length; ++r) radios[r].checked = radios[r].value === variant;
     if (reframe) frame(name);
     legend(m);
     list();

@@ -492,6 +492,11 @@ TEST_CASE("viewer: a demo's index.html in headless chromium (MSHAPE_VIEWER_PAGE)
                       variant = list.at(i).at("variant").as_string();
     browser.evaluate("MSHAPE_VIEWER.select(" + mshape::io::to_json(variant) + ", " +
                      mshape::io::to_json(name) + ")");
+    // The toggle shows the selected variant (when there is a toggle).
+    CHECK(browser
+              .evaluate("(document.querySelector('#mshape-viewer-variants input:checked') || "
+                        "{value: MSHAPE_VIEWER.variant}).value")
+              .as_string() == variant);
     const Picture p =
         canvas_picture(browser.screenshot(), rect,
                        shots.empty() ? "" : shots + "/page_" + std::to_string(i) + ".png");
