@@ -34,7 +34,9 @@
 // the camera stays, so the two can be compared); drag to rotate, wheel to
 // zoom, right-drag to pan (THREE.OrbitControls); the mesh's colour bar in cm. When
 // three.js or WebGL is missing the page says so in the viewer's place.
-// Nothing is logged to the browser console unless something is wrong.
+// Nothing is logged to the browser console unless something is wrong. For
+// tests and automation the page sets window.MSHAPE_VIEWER = {ready, variant,
+// name, error, select(variant, name)} (tests/demo/test_viewer.cpp).
 
 #include <cstdint>
 #include <string>
