@@ -4,6 +4,7 @@ mshape_library(body TORCH
     lbs.cpp
     blend_gemm.cpp
     skin_kernel.cpp
+    skin_grad.cpp
     body_model.cpp
     random_model.cpp
     benchmark.cpp

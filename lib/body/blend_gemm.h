@@ -7,17 +7,20 @@
 // K·48 floats, ~42 KB for SMPL, and stays in L1 while every row block of the
 // batch streams past it); OpenBLAS 0.3.21 runs its AVX2 kernels on this
 // machine's Zen 5 and takes ~1.7x longer for this shape (docs/performance.md).
-// Everything else (float64, CUDA, CPUs without AVX-512) uses torch::addmm.
-// The backward is grad_coeffs = grad·dirs (torch::mm), as autograd of addmm
-// would compute it; the directions and template get no gradient.
+// On CPUs with AVX2+FMA but not AVX-512F the same scheme runs with panels of
+// 16 columns. Everything else (float64, CUDA, other CPUs) uses torch::addmm.
+// The backward is grad_coeffs = grad·dirs, as autograd of addmm would compute
+// it, by a kernel of its own on the row-major dirs (AVX2+FMA CPUs, float32)
+// or torch::mm; the directions and template get no gradient.
 
 #include <ATen/core/Tensor.h>
 
 namespace mshape::body {
 
-// Panels for blend_shapes() from dirs [N, K] (row-major, float32, CPU), or an
-// undefined tensor when the kernel cannot run here (no AVX-512F, other dtype or
-// device) so that callers need no checks of their own.
+// Panels for blend_shapes() from dirs [N, K] (row-major, float32, CPU):
+// [panels, K, 48] on AVX-512F CPUs, [panels, K, 16] on AVX2+FMA ones, or an
+// undefined tensor when no kernel can run here (other CPU, dtype or device) so
+// that callers need no checks of their own.
 at::Tensor pack_blend_dirs(const at::Tensor& dirs);
 
 // template_flat [N], coeffs [B, K], dirs [N, K] (same dtype and device),

@@ -1,9 +1,10 @@
 #pragma once
 // CPU features for the body layer's hand-written kernels.
 //
-// MSHAPE_HAVE_AVX512_KERNEL is 1 where the AVX-512F kernels are compiled
-// (x86-64 with GCC or Clang: they use target attributes and <immintrin.h>),
-// 0 elsewhere; cpu_has_avx512f() says whether this CPU can run them.
+// MSHAPE_HAVE_AVX512_KERNEL is 1 where the AVX-512F and AVX2+FMA kernels are
+// compiled (x86-64 with GCC or Clang: they use target attributes and
+// <immintrin.h>), 0 elsewhere; cpu_has_avx512f() and cpu_has_avx2_fma() say
+// whether this CPU can run them.
 
 #if defined(__x86_64__) && defined(__GNUC__)
 #include <immintrin.h>
@@ -19,6 +20,17 @@ namespace mshape::body {
 inline bool cpu_has_avx512f() {
 #if MSHAPE_HAVE_AVX512_KERNEL
   static const bool has = __builtin_cpu_supports("avx512f");
+  return has;
+#else
+  return false;
+#endif
+}
+
+// Whether this CPU runs AVX2 with FMA (checked once; false where the kernels
+// are not compiled).
+inline bool cpu_has_avx2_fma() {
+#if MSHAPE_HAVE_AVX512_KERNEL
+  static const bool has = __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
   return has;
 #else
   return false;

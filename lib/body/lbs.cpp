@@ -3,6 +3,7 @@
 #include <ATen/Parallel.h>
 #include <torch/torch.h>
 
+#include "body/skin_grad.h"
 #include "body/skin_kernel.h"
 #include "geometry/rotation.h"
 
@@ -224,7 +225,9 @@ RigidTransforms chain_generic(const at::Tensor& rot, const at::Tensor& joints,
 // applied at once. Unlike the GEMM route it never writes the [V,B,12] T to
 // memory. Compiled for AVX-512F, AVX2 and baseline x86-64, chosen at load time;
 // float32 on AVX-512F CPUs takes body/skin_kernel.h instead (16 vertices per
-// register block: ~4x this loop on dense weights).
+// register block: ~4x this loop on dense weights), and on other AVX2+FMA CPUs
+// the forward of body/skin_grad.h (8 vertices per register block). This loop
+// remains for float64 and CPUs without AVX2.
 
 template <class T>
 inline void skin_fused_impl(const T* w, const T* a, const T* vp, int64_t nv, int64_t nj,
@@ -358,6 +361,51 @@ struct ApplyFunction : public torch::autograd::Function<ApplyFunction> {
   }
 };
 
+// ---------------------------------------------------------------------------
+// Skinning with gradients, fused (body/skin_grad.h): forward and backward
+// without the [V,B,12] blended transforms in memory. The GEMM route above
+// writes them in the forward (W·A), and its backward writes their gradient
+// and reads both back strided, then runs Wᵀ·dT: at B = 32 on an AVX2 machine
+// that was ~35 of the ~45 ms of a forward+backward (docs/performance.md).
+// Recomputing T in the backward costs one more pass of Σ_j w_j A_j.
+struct SkinFunction : public torch::autograd::Function<SkinFunction> {
+  // rel [B,J,3,4], vp [B,V,3], weights [V,J] (no gradient) -> [B,V,3]
+  static at::Tensor forward(AutogradContext* ctx, const at::Tensor& rel_in,
+                            const at::Tensor& vp_in, const at::Tensor& weights) {
+    auto a = rel_in.contiguous();
+    auto vp = vp_in.contiguous();
+    auto w = weights.contiguous();
+    const int64_t b = vp.size(0), nv = vp.size(1), nj = a.size(1);
+    auto out = torch::empty({b, nv, 3}, vp.options());
+    AT_DISPATCH_FLOATING_TYPES(vp.scalar_type(), "skin_forward", [&] {
+      skin_forward(w.data_ptr<scalar_t>(), a.data_ptr<scalar_t>(), vp.data_ptr<scalar_t>(), nv,
+                   nj, b, out.data_ptr<scalar_t>());
+    });
+    ctx->save_for_backward({a, vp});
+    ctx->saved_data["weights"] = w;
+    return out;
+  }
+
+  static variable_list backward(AutogradContext* ctx, variable_list grads) {
+    auto saved = ctx->get_saved_variables();
+    const auto& a = saved[0];
+    const auto& vp = saved[1];
+    const auto w = ctx->saved_data["weights"].toTensor();
+    const bool need_a = ctx->needs_input_grad(0), need_vp = ctx->needs_input_grad(1);
+    if (!need_a && !need_vp) return {at::Tensor(), at::Tensor(), at::Tensor()};
+    auto g = grads[0].contiguous();
+    const int64_t b = vp.size(0), nv = vp.size(1), nj = a.size(1);
+    auto ga = torch::empty_like(a);
+    at::Tensor gvp = need_vp ? torch::empty_like(vp) : at::Tensor();
+    AT_DISPATCH_FLOATING_TYPES(vp.scalar_type(), "skin_backward", [&] {
+      skin_backward(w.data_ptr<scalar_t>(), a.data_ptr<scalar_t>(), vp.data_ptr<scalar_t>(),
+                    g.data_ptr<scalar_t>(), nv, nj, b, ga.data_ptr<scalar_t>(),
+                    need_vp ? gvp.data_ptr<scalar_t>() : nullptr);
+    });
+    return {need_a ? ga : at::Tensor(), gvp, at::Tensor()};
+  }
+};
+
 void check_same(const at::Tensor& ref, const at::Tensor& t, const char* fn, const char* arg) {
   TORCH_CHECK(t.scalar_type() == ref.scalar_type() && t.device() == ref.device(), fn,
               ": argument '", arg, "' must have dtype ", ref.scalar_type(), " on ", ref.device(),
@@ -417,9 +465,16 @@ at::Tensor skin_vertices(const at::Tensor& weights, const at::Tensor& rel_transf
       (weights.requires_grad() || rel_transforms.requires_grad() || v_posed.requires_grad());
   if (fused && v_posed.device().is_cpu() && !needs_grad) {
     auto w = weights.contiguous();
-    auto ac = a.contiguous();
     auto vp = v_posed.contiguous();
     auto out = torch::empty({b, nv, 3}, vp.options());
+    if (vp.scalar_type() == at::kFloat && !skin_avx512_available() && skin_avx2_available()) {
+      // The forward of the gradient path: AVX2 blocks, body-major A.
+      auto rc = rel_transforms.contiguous();
+      skin_forward(w.data_ptr<float>(), rc.data_ptr<float>(), vp.data_ptr<float>(), nv, nj, b,
+                   out.data_ptr<float>());
+      return out;
+    }
+    auto ac = a.contiguous();
     if (vp.scalar_type() == at::kFloat && skin_avx512_available()) {
       skin_avx512(w.data_ptr<float>(), ac.data_ptr<float>(), vp.data_ptr<float>(), nv, nj, b,
                   out.data_ptr<float>());
@@ -431,6 +486,10 @@ at::Tensor skin_vertices(const at::Tensor& weights, const at::Tensor& rel_transf
     });
     return out;
   }
+  // With gradients: the fused kernels, unless the weights need a gradient
+  // too (they do not in BodyModel), then the GEMM route.
+  if (fused && v_posed.device().is_cpu() && !weights.requires_grad())
+    return SkinFunction::apply(rel_transforms, v_posed, weights);
   auto tm = weights.mm(a);  // [V, B*12]
   if (fused && v_posed.device().is_cpu()) return ApplyFunction::apply(tm, v_posed);
   auto t4 = tm.view({nv, b, 3, 4});

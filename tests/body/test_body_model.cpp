@@ -11,6 +11,7 @@
 #include "body/lbs.h"
 #include "body/model_data.h"
 #include "body/random_model.h"
+#include "body/skin_grad.h"
 #include "body/skin_kernel.h"
 #include "common/test_support.h"
 #include "core/error.h"
@@ -535,15 +536,19 @@ TEST_CASE("loader errors name the file and the key", "[body]") {
 
 TEST_CASE("blend-shape kernel equals addmm: values, gradients, batch and column tails", "[body]") {
   torch::manual_seed(5);
-  for (int64_t n : {int64_t(48), int64_t(100), int64_t(20670)}) {
-    const int64_t k = 217;
+  // Column counts around the panel widths (16, 48) and the backward's
+  // 256-row chunks; K around its 24-column blocks.
+  for (auto [n, k] : {std::pair<int64_t, int64_t>{48, 217}, {100, 217}, {300, 25}, {17, 8},
+                      {20670, 217}}) {
+    INFO("N " << n << ", K " << k);
     auto dirs = torch::randn({n, k}) * 0.01;
     auto tmpl = torch::randn({n});
     auto packed = b::pack_blend_dirs(dirs);
     if (!packed.defined()) {
-      WARN("no AVX-512F on this CPU: blend_shapes uses addmm only");
+      WARN("no AVX-512F or AVX2+FMA on this CPU: blend_shapes uses addmm only");
     }
-    for (int64_t batch : {int64_t(1), int64_t(7), int64_t(8), int64_t(33)}) {
+    for (int64_t batch : {int64_t(1), int64_t(5), int64_t(7), int64_t(8), int64_t(33)}) {
+      INFO("B " << batch);
       auto c = torch::randn({batch, k}).requires_grad_(true);
       auto c_ref = c.detach().clone().requires_grad_(true);
       auto out = b::blend_shapes(tmpl, c, dirs, packed);
@@ -607,4 +612,80 @@ TEST_CASE("AVX-512 skinning kernel equals float64 LBS: vertex and batch tails, s
   CHECK(torch::isnan(out.select(1, 17)).all().item<bool>());
   CHECK(torch::isfinite(out.narrow(1, 0, 17)).all().item<bool>());
   CHECK(torch::isfinite(out.narrow(1, 18, 2)).all().item<bool>());
+}
+
+TEST_CASE("fused skinning with gradients equals autograd of the plain ops: SIMD blocks, tails",
+          "[body]") {
+  auto gen = at::detail::createCPUGenerator(13);
+  const int64_t nj = 24;
+  if (!b::skin_avx2_available()) WARN("no AVX2+FMA on this CPU: only the portable loop is tested");
+  for (int64_t nv : {int64_t(1), int64_t(7), int64_t(8), int64_t(9), int64_t(100)}) {
+    for (int64_t batch : {int64_t(1), int64_t(3), int64_t(8), int64_t(9)}) {
+      INFO("V " << nv << ", B " << batch);
+      auto w = torch::rand({nv, nj}, gen, kF64);
+      w = w * (w > 0.6).to(kF64);  // sparse, joint 5 off everywhere
+      w.select(1, 5).zero_();
+      auto a = torch::randn({batch, nj, 3, 4}, gen, kF64).requires_grad_(true);
+      auto vp = torch::randn({batch, nv, 3}, gen, kF64).requires_grad_(true);
+      auto g = torch::randn({batch, nv, 3}, gen, kF64);
+      auto ref = b::skin_vertices(w, a, vp, false);
+      auto grads = torch::autograd::grad({(ref * g).sum()}, {a, vp});
+      // float64, portable loop: to rounding.
+      {
+        auto out = torch::empty_like(vp);
+        auto ga = torch::empty_like(a);
+        auto gvp = torch::empty_like(vp);
+        auto ad = a.detach().contiguous(), vd = vp.detach().contiguous();
+        b::skin_forward(w.data_ptr<double>(), ad.data_ptr<double>(), vd.data_ptr<double>(), nv,
+                        nj, batch, out.data_ptr<double>());
+        b::skin_backward(w.data_ptr<double>(), ad.data_ptr<double>(), vd.data_ptr<double>(),
+                         g.data_ptr<double>(), nv, nj, batch, ga.data_ptr<double>(),
+                         gvp.data_ptr<double>());
+        CHECK(max_abs(out - ref) < 1e-12);
+        CHECK(max_abs(ga - grads[0]) < 1e-12);
+        CHECK(max_abs(gvp - grads[1]) < 1e-12);
+      }
+      // float32, SIMD blocks and the portable loop.
+      auto f = [](const torch::Tensor& x) { return x.detach().to(torch::kFloat32).contiguous(); };
+      auto wf = f(w), af = f(a), vf = f(vp), gf = f(g);
+      for (bool simd : {true, false}) {
+        INFO("simd " << simd);
+        auto out = torch::full({batch, nv, 3}, 7.0f);
+        auto ga = torch::full({batch, nj, 3, 4}, 7.0f);
+        auto gvp = torch::full({batch, nv, 3}, 7.0f);
+        b::skin_forward(wf.data_ptr<float>(), af.data_ptr<float>(), vf.data_ptr<float>(), nv, nj,
+                        batch, out.data_ptr<float>(), simd);
+        b::skin_backward(wf.data_ptr<float>(), af.data_ptr<float>(), vf.data_ptr<float>(),
+                         gf.data_ptr<float>(), nv, nj, batch, ga.data_ptr<float>(),
+                         gvp.data_ptr<float>(), simd);
+        CHECK(max_abs(out.to(kF64) - ref) < 1e-4);
+        CHECK(max_abs(ga.to(kF64) - grads[0]) < 1e-4 * std::max(1.0, max_abs(grads[0])));
+        CHECK(max_abs(gvp.to(kF64) - grads[1]) < 1e-4);
+        // Without gvp only ga is written.
+        auto ga2 = torch::full({batch, nj, 3, 4}, 7.0f);
+        b::skin_backward(wf.data_ptr<float>(), af.data_ptr<float>(), vf.data_ptr<float>(),
+                         gf.data_ptr<float>(), nv, nj, batch, ga2.data_ptr<float>(), nullptr,
+                         simd);
+        CHECK(max_abs(ga2 - ga) == 0.0);
+      }
+      // The public entry point in float32 with autograd takes the fused kernels.
+      auto a32 = f(a).requires_grad_(true), v32 = f(vp).requires_grad_(true);
+      auto out32 = b::skin_vertices(wf, a32, v32, true);
+      (out32 * gf).sum().backward();
+      CHECK(max_abs(out32.detach().to(kF64) - ref) < 1e-4);
+      CHECK(max_abs(a32.grad().to(kF64) - grads[0]) < 1e-4 * std::max(1.0, max_abs(grads[0])));
+      CHECK(max_abs(v32.grad().to(kF64) - grads[1]) < 1e-4);
+    }
+  }
+  // A NaN weight reaches only its own vertex's output and gradient.
+  auto w = torch::full({20, nj}, 1.0f / nj);
+  w[17][3] = std::numeric_limits<float>::quiet_NaN();
+  auto a = torch::randn({2, nj, 3, 4}).requires_grad_(true);
+  auto vp = torch::randn({2, 20, 3}).requires_grad_(true);
+  auto out = b::skin_vertices(w, a, vp, true);
+  out.sum().backward();
+  CHECK(torch::isnan(out.select(1, 17)).all().item<bool>());
+  CHECK(torch::isfinite(out.narrow(1, 0, 17)).all().item<bool>());
+  CHECK(torch::isnan(vp.grad().select(1, 17)).all().item<bool>());
+  CHECK(torch::isfinite(vp.grad().narrow(1, 0, 17)).all().item<bool>());
 }
