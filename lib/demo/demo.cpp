@@ -18,6 +18,7 @@
 #include "core/error.h"
 #include "core/fs.h"
 #include "demo/figures.h"
+#include "geometry/rotation.h"
 #include "io/image.h"
 #include "io/json.h"
 #include "io/mesh.h"
@@ -30,6 +31,8 @@ namespace fs = std::filesystem;
 
 void DemoOptions::check() const {
   images.check();
+  refinement.check();
+  viewer.check();
   MSHAPE_CHECK(uncertainty_samples >= 2 && uncertainty_samples <= 10000,
                "demo.uncertainty_samples must be in [2, 10000], got ", uncertainty_samples);
   MSHAPE_CHECK(uncertainty_max_cm >= 0, "demo.uncertainty_max_cm must be >= 0 (0 = automatic)");
@@ -52,7 +55,9 @@ std::string DemoResult::timing_summary() const {
       usable, " image(s) in ", fmt::format("{:.2f}", wall_seconds), " s (",
       fmt::format("{:.2f}", wall_seconds > 0 ? usable / wall_seconds : 0.0), " images/s): decode ",
       fmt::format("{:.3f}", times.decode), " s, front end ", fmt::format("{:.3f}", times.front_end),
-      " s, network ", fmt::format("{:.3f}", times.network), " s, uncertainty ",
+      " s, network ", fmt::format("{:.3f}", times.network), " s, ",
+      times.refine > 0 ? fmt::format("refinement {:.3f} s, ", times.refine) : std::string(),
+      "uncertainty ",
       fmt::format("{:.3f}", times.uncertainty), " s, outputs ",
       fmt::format("{:.3f}", times.outputs), " s (stages ", fmt::format("{:.2f}", t), " s)");
 }
@@ -64,19 +69,26 @@ double since(Clock::time_point t0) {
   return std::chrono::duration<double>(Clock::now() - t0).count();
 }
 
+// One answer for one image: the network's, or the refined one.
+struct Estimate {
+  std::vector<float> pose_mean, pose_var, shape_mean, shape_var, orient, rotmat, cam;
+  std::vector<float> vertices;     // [V,3] mean-parameter posed mesh, body frame
+  FitMeasure fit;                  // of that mesh to the proxy
+  std::vector<float> uncertainty;  // [V] metres
+  double unc_mean_cm = 0, unc_max_cm = 0;
+};
+
 struct Record {
   std::string path, stem;
   int width = 0, height = 0;  // decoded photo
   cv::Mat photo;              // downscaled for pictures
   double photo_scale = 1;     // picture pixels per photo pixel
   data::Proxy proxy;
-  std::vector<float> pose_mean, pose_var, shape_mean, shape_var, orient, rotmat, cam;
-  std::vector<float> vertices;     // [V,3] mean-parameter posed mesh, body frame
-  FitMeasure fit;                  // of that mesh to the proxy
-  double chi2 = std::nan("");      // outlier test against the others (NaN: single image)
+  Estimate net;                // the network's answer
+  Estimate ref;                // refined (options.refine; the network's where it was kept)
+  refine::ImageReport report;  // how refinement went
+  double chi2 = std::nan("");  // outlier test against the others (NaN: single image)
   bool outlier = false, fused = true;
-  std::vector<float> uncertainty;  // [V] metres
-  double unc_mean_cm = 0, unc_max_cm = 0;
 };
 
 std::vector<float> to_vec(const at::Tensor& t) {
@@ -95,6 +107,32 @@ io::Json json_array(const std::vector<float>& v) {
 at::Tensor per_vertex_uncertainty(const at::Tensor& samples) {
   const auto mean = samples.mean(0, true);
   return (samples - mean).norm(2, -1).mean(0);
+}
+
+at::Tensor row_tensor(const std::vector<float>& v) {
+  return torch::from_blob(const_cast<float*>(v.data()), {1, int64_t(v.size())}, torch::kFloat32)
+      .clone();
+}
+
+// The mean-parameter mesh of `e`, its fit to the proxy (what a user reads to
+// decide whether to trust the result), and the per-vertex uncertainty: S
+// samples of (θ, β) through the body model, mean distance of each vertex from
+// the sample mean (supplementary, "Uncertainty Visualisation").
+void pose_estimate(Estimate& e, body::BodyModelImpl& body, const at::Tensor& faces,
+                   const data::Proxy& proxy, int S, at::Generator& gen) {
+  const auto pm = row_tensor(e.pose_mean), sm = row_tensor(e.shape_mean), go = row_tensor(e.orient);
+  const auto mean_out = body.forward(sm, pm, go);
+  e.vertices = to_vec(mean_out.vertices[0]);
+  e.fit = fit_measure(mean_out.coco_joints.defined() ? mean_out.coco_joints[0] : at::Tensor(),
+                      mean_out.vertices[0], faces, row_tensor(e.cam).view({3}), proxy);
+  const auto pose_s = model::sample_gaussian(pm, row_tensor(e.pose_var).log(), S, gen).view({S, -1});
+  const auto shape_s =
+      model::sample_gaussian(sm, row_tensor(e.shape_var).log(), S, gen).view({S, -1});
+  const auto vs = body.forward(shape_s, pose_s, go.expand({S, 3}).contiguous()).vertices;
+  const auto u = per_vertex_uncertainty(vs);
+  e.uncertainty = to_vec(u);
+  e.unc_mean_cm = 100 * u.mean().item<double>();
+  e.unc_max_cm = 100 * u.max().item<double>();
 }
 
 io::Json finite_or_null(double x) { return std::isfinite(x) ? io::Json(x) : io::Json(nullptr); }
@@ -160,6 +198,69 @@ std::vector<cv::Mat> front_and_side(const std::vector<float>& vb, const std::vec
   };
   return {render_mesh(rescale(fv), front.data(), nv, faces.data(), nf, style),
           render_mesh(rescale(sv), side.data(), nv, faces.data(), nf, style)};
+}
+
+// What the per-image pictures and files need besides the estimate.
+struct Pictures {
+  std::string out_dir;
+  const std::vector<int32_t>* faces = nullptr;
+  int64_t nv = 0, nf = 0;
+  MeshStyle skin;
+  double overlay_opacity = 0.7, uncertainty_max_cm = 0;
+};
+
+// One estimate's pictures and mesh files, and its keys in `j`:
+//   images/<stem><tag>_mesh.png         mean mesh over the photo (its camera)
+//   images/<stem><tag>_uncertainty.png  per-vertex uncertainty, colour bar in cm
+//   meshes/<stem><mesh>.obj|.ply        <mesh> = "_posed" for the network ("" tag),
+//                                       "_refined" for the refined one
+void write_estimate(const Record& r, const Estimate& e, const std::string& tag, const Pictures& p,
+                    io::Json& j) {
+  const auto& faces = *p.faces;
+  // Mean mesh over the photo through the estimate's weak-perspective camera.
+  const auto vc = camera_from_body(e.vertices.data(), p.nv);
+  const auto view =
+      weak_perspective_view(e.cam.data(), r.proxy.crop, r.photo_scale, r.photo.cols, r.photo.rows);
+  MeshStyle over = p.skin;
+  over.opacity = float(p.overlay_opacity);
+  const cv::Mat photo = r.photo.isContinuous() ? r.photo : r.photo.clone();
+  const std::string mesh_png = "images/" + r.stem + tag + "_mesh.png";
+  const std::string unc_png = "images/" + r.stem + tag + "_uncertainty.png";
+  const std::string mesh_stem = "meshes/" + r.stem + (tag.empty() ? "_posed" : tag);
+  const std::string& root = p.out_dir;
+  io::save_png(root + "/" + mesh_png,
+               hconcat({photo, render_mesh(view, vc.data(), p.nv, faces.data(), p.nf, over, photo)}));
+  // Uncertainty: the camera view and the side, coloured, with a colour bar in cm.
+  std::vector<float> cm(e.uncertainty.size());
+  for (size_t v = 0; v < cm.size(); ++v) cm[v] = 100 * e.uncertainty[v];
+  const double vmax = p.uncertainty_max_cm > 0 ? p.uncertainty_max_cm : nice_ceiling(e.unc_max_cm);
+  const auto colours = colour_map(cm, vmax);
+  MeshStyle unc;
+  unc.vertex_rgb = colours.data();
+  const auto views = front_and_side(e.vertices, faces, 384, unc);
+  io::save_png(root + "/" + unc_png, with_colour_bar(hconcat({views[0], views[1]}), vmax, "cm"));
+  // Posed mesh files.
+  const io::MeshView mv{e.vertices.data(), p.nv, faces.data(), p.nf, nullptr};
+  const std::string comment = std::string("mshape demo: ") +
+                              (tag.empty() ? "mean posed mesh of " : "refined posed mesh of ") +
+                              r.path;
+  io::save_obj(root + "/" + mesh_stem + ".obj", mv, comment);
+  io::save_ply(root + "/" + mesh_stem + ".ply", mv, comment);
+
+  j["pose_mean"] = json_array(e.pose_mean);
+  j["pose_var"] = json_array(e.pose_var);
+  j["shape_mean"] = json_array(e.shape_mean);
+  j["shape_var"] = json_array(e.shape_var);
+  j["global_orient"] = json_array(e.orient);
+  j["global_rotmat"] = json_array(e.rotmat);
+  j["camera"] = json_array(e.cam);
+  j["uncertainty_mean_cm"] = e.unc_mean_cm;
+  j["uncertainty_max_cm"] = e.unc_max_cm;
+  j["fit"] = fit_json(e.fit);
+  j["files"]["mesh"] = mesh_png;
+  j["files"]["uncertainty"] = unc_png;
+  j["files"]["obj"] = mesh_stem + ".obj";
+  j["files"]["ply"] = mesh_stem + ".ply";
 }
 
 }  // namespace
@@ -264,17 +365,17 @@ DemoResult run_demo(const std::vector<std::string>& inputs, const std::string& o
     const auto pv = pred.pose_var(), sv = pred.shape_var(), go = pred.global_orient();
     for (size_t i = b0; i < b1; ++i) {
       const int64_t k = int64_t(i - b0);
-      auto& r = recs[i];
-      r.pose_mean = to_vec(pred.pose_mean[k]);
-      r.pose_var = to_vec(pv[k]);
-      r.shape_mean = to_vec(pred.shape_mean[k]);
-      r.shape_var = to_vec(sv[k]);
-      r.orient = to_vec(go[k]);
-      r.rotmat = to_vec(pred.global_rotmat[k]);
-      r.cam = to_vec(pred.cam[k]);
+      auto& e = recs[i].net;
+      e.pose_mean = to_vec(pred.pose_mean[k]);
+      e.pose_var = to_vec(pv[k]);
+      e.shape_mean = to_vec(pred.shape_mean[k]);
+      e.shape_var = to_vec(sv[k]);
+      e.orient = to_vec(go[k]);
+      e.rotmat = to_vec(pred.global_rotmat[k]);
+      e.cam = to_vec(pred.cam[k]);
     }
   }
-  const int64_t nb = int64_t(recs.front().shape_mean.size());
+  const int64_t nb = int64_t(recs.front().net.shape_mean.size());
   MSHAPE_CHECK(nb == body.num_betas(), "demo: the network predicts ", nb,
                " shape coefficients but the body model uses ", body.num_betas());
   res.times.network += since(t0);
@@ -285,32 +386,16 @@ DemoResult run_demo(const std::vector<std::string>& inputs, const std::string& o
   t0 = Clock::now();
   auto gen = at::make_generator<at::CPUGeneratorImpl>(uint64_t(opt.seed));
   const int S = opt.uncertainty_samples;
-  auto row = [](const std::vector<float>& v) {
-    return torch::from_blob(const_cast<float*>(v.data()), {1, int64_t(v.size())}, torch::kFloat32)
-        .clone();
-  };
   for (auto& r : recs) {
-    const auto pm = row(r.pose_mean), sm = row(r.shape_mean), go = row(r.orient);
-    const auto mean_out = body.forward(sm, pm, go);
-    r.vertices = to_vec(mean_out.vertices[0]);
-    // Fit to the proxy: what a user reads to decide whether to trust the result.
-    r.fit = fit_measure(mean_out.coco_joints.defined() ? mean_out.coco_joints[0] : at::Tensor(),
-                        mean_out.vertices[0], faces_t, row(r.cam).view({3}), r.proxy);
-    res.fit.push_back(r.fit);
-    const auto pose_s = model::sample_gaussian(pm, row(r.pose_var).log(), S, gen).view({S, -1});
-    const auto shape_s = model::sample_gaussian(sm, row(r.shape_var).log(), S, gen).view({S, -1});
-    const auto vs = body.forward(shape_s, pose_s, go.expand({S, 3}).contiguous()).vertices;
-    const auto u = per_vertex_uncertainty(vs);
-    r.uncertainty = to_vec(u);
-    r.unc_mean_cm = 100 * u.mean().item<double>();
-    r.unc_max_cm = 100 * u.max().item<double>();
+    pose_estimate(r.net, body, faces_t, r.proxy, S, gen);
+    res.fit.push_back(r.net.fit);
   }
   res.fit_mean = mean_fit(res.fit);
   // Group shape (Eqn. 4, or the plain mean as the baseline).
   std::vector<float> all_m, all_v;
   for (const auto& r : recs) {
-    all_m.insert(all_m.end(), r.shape_mean.begin(), r.shape_mean.end());
-    all_v.insert(all_v.end(), r.shape_var.begin(), r.shape_var.end());
+    all_m.insert(all_m.end(), r.net.shape_mean.begin(), r.net.shape_mean.end());
+    all_v.insert(all_v.end(), r.net.shape_var.begin(), r.net.shape_var.end());
   }
   const int64_t N = int64_t(recs.size());
   const auto means = torch::from_blob(all_m.data(), {N, nb}, torch::kFloat32).clone();
@@ -376,42 +461,98 @@ DemoResult run_demo(const std::vector<std::string>& inputs, const std::string& o
   }
   res.times.uncertainty += since(t0);
 
+  // 4b. Refinement (refine/refine.h): the fused images share one β; an
+  // outlier (another person, a bad detection) is refined on its own. Its
+  // samples use a generator of their own, so the network's pictures are the
+  // same with refinement on or off.
+  std::vector<float> ref_tpose_v, ref_tpose_unc;
+  if (opt.refine) {
+    t0 = Clock::now();
+    auto stack = [&](std::vector<float> Estimate::*f) {
+      std::vector<float> all;
+      for (const auto& r : recs) all.insert(all.end(), (r.net.*f).begin(), (r.net.*f).end());
+      return torch::from_blob(all.data(), {N, int64_t(all.size()) / N}, torch::kFloat32).clone();
+    };
+    model::Distributions prior;
+    prior.pose_mean = stack(&Estimate::pose_mean);
+    prior.pose_var = stack(&Estimate::pose_var);
+    prior.shape_mean = stack(&Estimate::shape_mean);
+    prior.shape_var = stack(&Estimate::shape_var);
+    prior.global_orient = stack(&Estimate::orient);
+    prior.cam = stack(&Estimate::cam);
+    std::vector<refine::Target> targets;
+    std::vector<int64_t> group_of;
+    for (int64_t i = 0; i < N; ++i) {
+      targets.push_back(refine::target_from_proxy(recs[size_t(i)].proxy));
+      group_of.push_back(recs[size_t(i)].fused ? 0 : i + 1);
+    }
+    const auto rr = refine::refine_group(body, prior, targets, group_of, opt.refinement);
+    res.refine_steps = rr.steps;
+    res.times.refine += since(t0);
+    t0 = Clock::now();
+    auto gen_ref = at::make_generator<at::CPUGeneratorImpl>(uint64_t(opt.seed) + 1);
+    const auto rot = geometry::axis_angle_to_matrix(rr.refined.global_orient);
+    for (int64_t i = 0; i < N; ++i) {
+      auto& r = recs[size_t(i)];
+      r.report = rr.images[size_t(i)];
+      if (r.report.status != refine::RefineStatus::kRefined) {
+        r.ref = r.net;
+        spdlog::info("{}: not refined ({}): {}", r.path, refine::status_name(r.report.status),
+                     r.report.reason);
+      } else {
+        r.ref.pose_mean = to_vec(rr.refined.pose_mean[i]);
+        r.ref.pose_var = to_vec(rr.refined.pose_var[i]);
+        r.ref.shape_mean = to_vec(rr.refined.shape_mean[i]);
+        r.ref.shape_var = to_vec(rr.refined.shape_var[i]);
+        r.ref.orient = to_vec(rr.refined.global_orient[i]);
+        r.ref.rotmat = to_vec(rot[i]);
+        r.ref.cam = to_vec(rr.refined.cam[i]);
+        pose_estimate(r.ref, body, faces_t, r.proxy, S, gen_ref);
+      }
+      res.refined_fit.push_back(r.ref.fit);
+      res.refine_reports.push_back(r.report);
+    }
+    res.refined_fit_mean = mean_fit(res.refined_fit);
+    // The refined fused shape: the fused images' shared β (every refined fused
+    // image carries it); the network's fused shape when none was refined.
+    res.refined_shape_mean = res.fused_shape_mean;
+    res.refined_shape_var = res.fused_shape_var;
+    for (const auto& r : recs)
+      if (r.fused && r.report.status == refine::RefineStatus::kRefined) {
+        res.refined_shape_mean = r.ref.shape_mean;
+        res.refined_shape_var = r.ref.shape_var;
+        break;
+      }
+    const auto rm = row_tensor(res.refined_shape_mean);
+    ref_tpose_v = to_vec(body.tpose(rm).vertices[0]);
+    const auto rs = model::sample_gaussian(rm, row_tensor(res.refined_shape_var).log(), S, gen_ref)
+                        .view({S, nb});
+    ref_tpose_unc = to_vec(per_vertex_uncertainty(body.tpose(rs).vertices));
+    spdlog::info("refinement: {} step(s) in {:.2f} s; joint distance {:.3f} -> {:.3f}, IoU {:.3f} -> {:.3f}",
+                 rr.steps, rr.seconds, res.fit_mean.joint_distance,
+                 res.refined_fit_mean.joint_distance, res.fit_mean.silhouette_iou,
+                 res.refined_fit_mean.silhouette_iou);
+    res.times.uncertainty += since(t0);
+  }
+
   // 5. Outputs.
   t0 = Clock::now();
-  const std::string img_dir = out_dir + "/images", mesh_dir = out_dir + "/meshes";
+  const std::string img_dir = out_dir + "/images";
   MeshStyle skin;
   skin.shade.colour = {0.72f, 0.76f, 0.86f};
+  Pictures pics;
+  pics.out_dir = out_dir;
+  pics.faces = &faces;
+  pics.nv = nv;
+  pics.nf = nf;
+  pics.skin = skin;
+  pics.overlay_opacity = opt.overlay_opacity;
+  pics.uncertainty_max_cm = opt.uncertainty_max_cm;
   io::Json::Array images_json;
   for (size_t i = 0; i < recs.size(); ++i) {
     const auto& r = recs[i];
     // Proxy.
     io::save_png(img_dir + "/" + r.stem + "_proxy.png", proxy_picture(r.proxy, 256));
-    // Mean mesh over the photo through the network's weak-perspective camera.
-    const auto vc = camera_from_body(r.vertices.data(), nv);
-    const auto view = weak_perspective_view(r.cam.data(), r.proxy.crop, r.photo_scale, r.photo.cols,
-                                            r.photo.rows);
-    MeshStyle over = skin;
-    over.opacity = float(opt.overlay_opacity);
-    const cv::Mat photo = r.photo.isContinuous() ? r.photo : r.photo.clone();
-    io::save_png(img_dir + "/" + r.stem + "_mesh.png",
-                 hconcat({photo, render_mesh(view, vc.data(), nv, faces.data(), nf, over, photo)}));
-    // Uncertainty: the camera view and the side, coloured, with a colour bar in cm.
-    std::vector<float> cm(r.uncertainty.size());
-    for (size_t v = 0; v < cm.size(); ++v) cm[v] = 100 * r.uncertainty[v];
-    const double vmax =
-        opt.uncertainty_max_cm > 0 ? opt.uncertainty_max_cm : nice_ceiling(r.unc_max_cm);
-    const auto colours = colour_map(cm, vmax);
-    MeshStyle unc;
-    unc.vertex_rgb = colours.data();
-    const auto views = front_and_side(r.vertices, faces, 384, unc);
-    io::save_png(img_dir + "/" + r.stem + "_uncertainty.png",
-                 with_colour_bar(hconcat({views[0], views[1]}), vmax, "cm"));
-    // Posed mesh files.
-    const io::MeshView mv{r.vertices.data(), nv, faces.data(), nf, nullptr};
-    const std::string comment = "mshape demo: mean posed mesh of " + r.path;
-    io::save_obj(mesh_dir + "/" + r.stem + "_posed.obj", mv, comment);
-    io::save_ply(mesh_dir + "/" + r.stem + "_posed.ply", mv, comment);
-
     io::Json j;
     j["path"] = r.path;
     j["stem"] = r.stem;
@@ -427,24 +568,22 @@ DemoResult run_demo(const std::vector<std::string>& inputs, const std::string& o
         json_array(std::vector<float>(r.proxy.confidence.begin(), r.proxy.confidence.end()));
     std::vector<float> vis(r.proxy.visible.begin(), r.proxy.visible.end());
     j["joint_visible"] = json_array(vis);
-    j["pose_mean"] = json_array(r.pose_mean);
-    j["pose_var"] = json_array(r.pose_var);
-    j["shape_mean"] = json_array(r.shape_mean);
-    j["shape_var"] = json_array(r.shape_var);
-    j["global_orient"] = json_array(r.orient);
-    j["global_rotmat"] = json_array(r.rotmat);
-    j["camera"] = json_array(r.cam);
-    j["uncertainty_mean_cm"] = r.unc_mean_cm;
-    j["uncertainty_max_cm"] = r.unc_max_cm;
+    write_estimate(r, r.net, "", pics, j);
     j["outlier"] = r.outlier;
     j["outlier_chi2"] = std::isfinite(r.chi2) ? io::Json(r.chi2) : io::Json(nullptr);
     j["fused"] = r.fused;
-    j["fit"] = fit_json(r.fit);
     j["files"]["proxy"] = "images/" + r.stem + "_proxy.png";
-    j["files"]["mesh"] = "images/" + r.stem + "_mesh.png";
-    j["files"]["uncertainty"] = "images/" + r.stem + "_uncertainty.png";
-    j["files"]["obj"] = "meshes/" + r.stem + "_posed.obj";
-    j["files"]["ply"] = "meshes/" + r.stem + "_posed.ply";
+    if (opt.refine) {
+      io::Json rj;
+      rj["status"] = refine::status_name(r.report.status);
+      rj["reason"] = r.report.reason;
+      rj["joints_used"] = r.report.joints_used;
+      rj["energy_before"] = finite_or_null(r.report.energy_before);
+      rj["energy_after"] = finite_or_null(r.report.energy_after);
+      write_estimate(r, r.ref, "_refined", pics, rj);
+      rj["fit_before"] = fit_json(r.net.fit);
+      j["refined"] = rj;
+    }
     images_json.push_back(j);
   }
   // Group shape: files and renders.
@@ -466,6 +605,15 @@ DemoResult run_demo(const std::vector<std::string>& inputs, const std::string& o
     const auto uviews = front_and_side(tpose_v, faces, opt.view_size, unc);
     io::save_png(out_dir + "/shape_uncertainty.png",
                  with_colour_bar(hconcat({uviews[0], uviews[1]}), vmax, "cm"));
+  }
+  if (opt.refine) {
+    const io::MeshView mv{ref_tpose_v.data(), nv, faces.data(), nf, nullptr};
+    const std::string comment = "mshape demo: refined fused shape in the T-pose";
+    io::save_obj(out_dir + "/shape_tpose_refined.obj", mv, comment);
+    io::save_ply(out_dir + "/shape_tpose_refined.ply", mv, comment);
+    const auto views = front_and_side(ref_tpose_v, faces, opt.view_size, skin);
+    io::save_png(out_dir + "/shape_refined_front.png", views[0]);
+    io::save_png(out_dir + "/shape_refined_side.png", views[1]);
   }
   io::Json root;
   root["images"] = io::Json(std::move(images_json));
@@ -504,11 +652,51 @@ DemoResult run_demo(const std::vector<std::string>& inputs, const std::string& o
   root["timings_s"]["front_end"] = res.times.front_end;
   root["timings_s"]["network"] = res.times.network;
   root["timings_s"]["uncertainty"] = res.times.uncertainty;
+  if (opt.refine) {
+    root["timings_s"]["refine"] = res.times.refine;
+    io::Json rj;
+    rj["fit"] = fit_json(res.refined_fit_mean);
+    rj["fit_before"] = fit_json(res.fit_mean);
+    rj["steps"] = res.refine_steps;
+    rj["shape"]["mean"] = json_array(res.refined_shape_mean);
+    rj["shape"]["var"] = json_array(res.refined_shape_var);
+    rj["shape"]["files"]["obj"] = "shape_tpose_refined.obj";
+    rj["shape"]["files"]["ply"] = "shape_tpose_refined.ply";
+    std::map<std::string, int> counts;
+    for (const auto& rep : res.refine_reports) ++counts[refine::status_name(rep.status)];
+    for (const auto& [k, n] : counts) rj["status_counts"][k] = n;
+    rj["posterior"] = "diagonal Laplace (Gauss-Newton curvature of the 2D joint term + prior)";
+    root["refined"] = rj;
+  }
   root["timings_s"]["outputs"] = res.times.outputs + since(t0);  // up to here (JSON, HTML excluded)
   root["timings_s"]["wall"] = since(wall0);
   root["header"] = header;
   root["uncertainty_samples"] = S;
   io::save_json(out_dir + "/results.json", root);
+
+  // The 3D viewer's files (demo/viewer.h): the fused shape and every posed
+  // mesh, network and refined, coloured by their uncertainty.
+  std::string viewer_block;
+  {
+    std::vector<ViewerMesh> meshes;
+    meshes.push_back({"fused shape (T-pose)", "network", tpose_v, tpose_unc});
+    for (const auto& r : recs)
+      meshes.push_back({r.stem + " posed", "network", r.net.vertices, r.net.uncertainty});
+    if (opt.refine) {
+      meshes.push_back({"fused shape (T-pose)", "refined", ref_tpose_v, ref_tpose_unc});
+      for (const auto& r : recs)
+        meshes.push_back({r.stem + " posed", "refined", r.ref.vertices, r.ref.uncertainty});
+    }
+    std::string why;
+    bool ok = false;
+    try {
+      ok = write_viewer(out_dir, meshes, faces, opt.viewer, &why);
+    } catch (const std::exception& e) {
+      why = e.what();
+      spdlog::warn("3D viewer not written: {}", why);
+    }
+    viewer_block = ok ? viewer_html_block() : viewer_missing_html(why);
+  }
   res.times.outputs += since(t0);
   res.wall_seconds = since(wall0);
 
@@ -529,8 +717,17 @@ DemoResult run_demo(const std::vector<std::string>& inputs, const std::string& o
       "<img src=\"shape_uncertainty.png\"></div>\n<p>Meshes: <a href=\"shape_tpose.obj\">OBJ</a>, "
       "<a href=\"shape_tpose.ply\">PLY</a>; all parameters: <a "
       "href=\"results.json\">results.json</a>"
-      "</p>\n<h2>Fit to the detections</h2>\n<p>Mean over the images: " +
-      fit_text(res.fit_mean) +
+      "</p>\n" +
+      (opt.refine ? std::string("<h2>Refined fused shape</h2>\n<div class=\"row\"><img "
+                                "src=\"shape_refined_front.png\"><img "
+                                "src=\"shape_refined_side.png\"></div>\n<p>Meshes: <a "
+                                "href=\"shape_tpose_refined.obj\">OBJ</a>, <a "
+                                "href=\"shape_tpose_refined.ply\">PLY</a></p>\n")
+                  : std::string()) +
+      "<h2>3D view</h2>\n" + viewer_block +
+      "<h2>Fit to the detections</h2>\n<p>Mean over the images: " + fit_text(res.fit_mean) +
+      (opt.refine ? ".</p>\n<p>After refinement: " + fit_text(res.refined_fit_mean)
+                  : std::string()) +
       ".</p>\n<p>Distance of the mesh's joints from the detected ones (fraction of the crop "
       "side, good: below about 0.02&ndash;0.04) and overlap of the mesh's silhouette with the "
       "detected one (IoU, good: above about 0.75); worse values mean the mesh does not sit on "
@@ -548,8 +745,17 @@ DemoResult run_demo(const std::vector<std::string>& inputs, const std::string& o
          "_proxy.png\"><img src=\"images/" + r.stem + "_mesh.png\"><img src=\"images/" + r.stem +
          "_uncertainty.png\"></div>\n<p>Posed mesh: <a href=\"meshes/" + r.stem +
          "_posed.obj\">OBJ</a>, <a href=\"meshes/" + r.stem + "_posed.ply\">PLY</a>; mean vertex " +
-         fmt::format("uncertainty {:.2f} cm (max {:.2f} cm)", r.unc_mean_cm, r.unc_max_cm) +
-         "</p>\n<p>Fit: " + fit_text(r.fit) + "</p>\n";
+         fmt::format("uncertainty {:.2f} cm (max {:.2f} cm)", r.net.unc_mean_cm,
+                     r.net.unc_max_cm) +
+         "</p>\n<p>Fit: " + fit_text(r.net.fit) + "</p>\n";
+    if (opt.refine)
+      h += "<p><b>Refined</b> (" + std::string(refine::status_name(r.report.status)) +
+           (r.report.reason.empty() ? std::string() : ": " + html_escape(r.report.reason)) +
+           ")</p>\n<div class=\"row\"><img src=\"images/" + r.stem +
+           "_refined_mesh.png\"><img src=\"images/" + r.stem +
+           "_refined_uncertainty.png\"></div>\n<p>Refined mesh: <a href=\"meshes/" + r.stem +
+           "_refined.obj\">OBJ</a>, <a href=\"meshes/" + r.stem + "_refined.ply\">PLY</a>; fit: " +
+           fit_text(r.ref.fit) + "</p>\n";
     if (std::isfinite(r.chi2))
       h += fmt::format(
           "<p>Shape consistency with the other images: &chi;&sup2; = {:.1f} "

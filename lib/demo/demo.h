@@ -7,7 +7,8 @@
 //   run_demo(inputs, out_dir, options, body, front_end, predict)
 //
 // Stages (each timed): decode -> front end (photo -> proxy) -> network (batched)
-// -> uncertainty (samples through the body model) -> outputs.
+// -> refinement (options.refine) -> uncertainty (samples through the body
+// model) -> outputs.
 // Bad input never stops the group: an image that cannot be decoded, is too
 // small, or in which the front end finds no person is skipped with a one-line
 // warning naming it; the result says how many were usable.
@@ -27,7 +28,15 @@
 //   results.json                   every parameter, variance, camera, crop,
 //                                  fit to the proxy (demo/fit.h), fused shape,
 //                                  measurements, skipped images, timings
-//   index.html                     all of it on one page
+//   index.html                     all of it on one page, with the 3D viewer
+//   viewer/                        the viewer's scripts and meshes (demo/viewer.h)
+// With refinement on, also (the same pictures and files of the refined answer):
+//   images/<stem>_refined_mesh.png, images/<stem>_refined_uncertainty.png
+//   meshes/<stem>_refined.obj|.ply, shape_tpose_refined.obj|.ply,
+//   shape_refined_front.png
+//   results.json: images[i].refined {status, reason, pose_mean, pose_var,
+//                 shape_mean, shape_var, global_orient, global_rotmat, camera,
+//                 fit, fit_before, ...} and a top-level "refined" block
 
 #include <functional>
 #include <string>
@@ -42,7 +51,9 @@
 #include "data/proxy.h"
 #include "demo/fit.h"
 #include "demo/inputs.h"
+#include "demo/viewer.h"
 #include "model/head.h"
+#include "refine/refine.h"
 
 namespace mshape::demo {
 
@@ -65,6 +76,14 @@ struct DemoOptions {
   // 12 (docs/demo.md, "Outlier views").
   double outlier_threshold = 29.59;
   bool keep_outliers = false;
+  // Test-time refinement (refine/refine.h): every image's θ, γ and camera and
+  // the group's β fitted to the front end's joints and silhouette under the
+  // network's distributions as prior. The fused images share one β; an
+  // outlier image is refined on its own. Off: the network's answer only
+  // (the outputs are then exactly those of the demo without refinement).
+  bool refine = true;
+  refine::RefineOptions refinement;
+  ViewerOptions viewer;  // the 3D viewer in index.html (demo/viewer.h)
   void visit(OptionsVisitor& v) {
     v.field("images", images);
     v.field("uncertainty_samples", uncertainty_samples);
@@ -78,6 +97,9 @@ struct DemoOptions {
     v.field("combine", combine);
     v.field("outlier_threshold", outlier_threshold);
     v.field("keep_outliers", keep_outliers);
+    v.field("refine", refine);
+    v.field("refinement", refinement);
+    v.field("viewer", viewer);
   }
   void check() const;
 };
@@ -92,8 +114,8 @@ using ProxyFn = std::function<bool(const cv::Mat& rgb, const std::string& path, 
 using PredictFn = std::function<model::Prediction(const at::Tensor& proxies)>;
 
 struct StageTimes {
-  double decode = 0, front_end = 0, network = 0, uncertainty = 0, outputs = 0;  // seconds
-  double total() const { return decode + front_end + network + uncertainty + outputs; }
+  double decode = 0, front_end = 0, network = 0, refine = 0, uncertainty = 0, outputs = 0;  // s
+  double total() const { return decode + front_end + network + refine + uncertainty + outputs; }
 };
 
 struct DemoResult {
@@ -112,6 +134,15 @@ struct DemoResult {
   // usable order, and the group's means.
   std::vector<FitMeasure> fit;
   FitMeasure fit_mean;
+  // After refinement (options.refine): the fit of each refined mesh (the
+  // network's where an image kept it), their means, each image's status and
+  // the refined fused shape (the fused images' shared β and its posterior
+  // variance). Empty when refinement is off.
+  std::vector<FitMeasure> refined_fit;
+  FitMeasure refined_fit_mean;
+  std::vector<refine::ImageReport> refine_reports;
+  std::vector<float> refined_shape_mean, refined_shape_var;  // [10]
+  int refine_steps = 0;
   std::string out_dir;
   // One-line per-stage summary, e.g. "4 images in 2.1 s (1.9 images/s): decode 0.05 s, ...".
   std::string timing_summary() const;

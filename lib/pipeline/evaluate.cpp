@@ -338,17 +338,43 @@ EvalResult evaluate_synthetic(Context& c) {
     }
   }
 
+  io::Json refine_json;
   for (int variant = 0; variant < 2; ++variant) {
     Distributions d;
     {
       std::vector<Distributions> parts;
-      ProgressBar bar(N, std::string("predict ") + variant_key[variant]);
+      ProgressBar bar(N, std::string(o.refine ? "predict + refine " : "predict ") +
+                             variant_key[variant]);
       const int64_t pc = proxy_chunk(po.resolution);
+      std::map<std::string, int64_t> status_counts;
+      double refine_seconds = 0;
       for (int64_t i = 0; i < N; i += pc) {
         const int64_t n = std::min(pc, N - i);
-        parts.push_back(
-            c.predictor->predict_distributions(make_synthetic_proxies(set, variant, i, n, po)));
+        const auto proxies = make_synthetic_proxies(set, variant, i, n, po);
+        auto dist = c.predictor->predict_distributions(proxies);
+        if (o.refine) {
+          // Each image its own group; the proxy's heatmap maxima and
+          // silhouette are the evidence (what the front end would give).
+          std::vector<refine::Target> targets;
+          std::vector<int64_t> group_of;
+          for (int64_t k = 0; k < n; ++k) {
+            targets.push_back(refine::target_from_tensor(proxies[k].contiguous()));
+            group_of.push_back(k);
+          }
+          auto rr = refine::refine_group(*body, dist, targets, group_of, o.refinement);
+          for (const auto& rep : rr.images) ++status_counts[refine::status_name(rep.status)];
+          refine_seconds += rr.seconds;
+          dist = std::move(rr.refined);
+        }
+        parts.push_back(std::move(dist));
         bar.tick(n);
+      }
+      if (o.refine) {
+        io::Json rj;
+        for (const auto& [k, v] : status_counts) rj["status_counts"][k] = v;
+        rj["seconds"] = refine_seconds;
+        rj["seconds_per_image"] = refine_seconds / double(N);
+        refine_json[variant_key[variant]] = rj;
       }
       bar.finish();
       auto cat = [&](at::Tensor Distributions::*f) {
@@ -549,6 +575,9 @@ EvalResult evaluate_synthetic(Context& c) {
       "Set: `{}`, {} bodies x 4 views (front, back, left, right), {}² stored, "
       "proxies rebuilt at {}².\n\n",
       root, M, set.resolution, po.resolution);
+  if (o.refine)
+    md += "Every prediction **refined** at test time (`refine=true`, refine/refine.h) against "
+          "its proxy's heatmap maxima and silhouette before scoring.\n\n";
   md += "PVE-T-SC (mm), lower is better; paper figures beside ours.\n\n";
   md +=
       "| Input groups | Method | Clean (ours) | Clean (paper) | Corrupted (ours) | Corrupted "
@@ -651,6 +680,7 @@ EvalResult evaluate_synthetic(Context& c) {
   res.results["calibration"] = coverage_rows;
   res.results["shape_components"] = component_rows;
   res.results["pose_single"] = pose_rows;
+  if (o.refine) res.results["refinement"] = refine_json;
   res.markdown = md;
   return res;
 }
@@ -1112,6 +1142,10 @@ void EvalOptions::check() const {
   MSHAPE_CHECK(detector_context >= 1.0 && detector_context <= 10.0,
                "detector_context must be in [1,10], got ", detector_context);
   MSHAPE_CHECK(max_samples >= 0, "max_samples must be >= 0, got ", max_samples);
+  MSHAPE_CHECK(!refine || dataset == "synthetic",
+               "refine: test-time refinement is implemented for dataset=synthetic only (the ",
+               dataset, " path does not refine yet)");
+  refinement.check();
   for (double l : calibration_levels)
     MSHAPE_CHECK(l > 0 && l < 1, "calibration_levels: each level must be in (0,1), got ", l);
 }

@@ -63,6 +63,7 @@
 
 #include "core/options.h"
 #include "core/runtime.h"
+#include "refine/refine.h"
 #include "io/json.h"
 #include "pipeline/predictor.h"
 #include "pipeline/synthetic_set.h"
@@ -129,6 +130,12 @@ struct EvalOptions {
   // supersampling always come from the model file (ModelInfo::proxy_encoding).
   proxy::FrontEndOptions front_end;
   bool allow_body_model_mismatch = false;  // score SMPL labels with a non-SMPL network anyway
+  // Test-time refinement of every prediction (refine/refine.h) before it is
+  // scored, each image on its own (its own β; groups are then combined from
+  // the refined Gaussians as usual). Synthetic set only: the proxies' own
+  // heatmap maxima and silhouettes are the 2D evidence.
+  bool refine = false;
+  refine::RefineOptions refinement;
   void visit(OptionsVisitor& v) {
     v.field("runtime", runtime);
     v.field("dataset", dataset);
@@ -148,6 +155,8 @@ struct EvalOptions {
     v.field("detector_context", detector_context);
     v.field("front_end", front_end);
     v.field("allow_body_model_mismatch", allow_body_model_mismatch);
+    v.field("refine", refine);
+    v.field("refinement", refinement);
   }
   void check() const;
 };

@@ -7,6 +7,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <limits>
 #include <map>
 
 #include <opencv2/imgproc.hpp>
@@ -22,11 +23,15 @@ void RefineOptions::check() const {
   MSHAPE_CHECK(tolerance >= 0, "tolerance must be >= 0");
   MSHAPE_CHECK(joint_std > 0, "joint_std must be > 0 (a fraction of the crop side)");
   MSHAPE_CHECK(robust_scale > 0, "robust_scale must be > 0");
+  MSHAPE_CHECK(robust_start >= 0, "robust_start must be >= 0 (<= robust_scale: no annealing)");
+  MSHAPE_CHECK(anneal_fraction > 0 && anneal_fraction <= 1, "anneal_fraction must be in (0, 1]");
   MSHAPE_CHECK(silhouette_weight >= 0, "silhouette_weight must be >= 0 (0: no silhouette term)");
   MSHAPE_CHECK(silhouette_std > 0, "silhouette_std must be > 0");
   MSHAPE_CHECK(silhouette_points >= 1, "silhouette_points must be >= 1");
   MSHAPE_CHECK(silhouette_vertices >= 1, "silhouette_vertices must be >= 1");
   MSHAPE_CHECK(orient_std > 0 && camera_std > 0, "orient_std and camera_std must be > 0");
+  MSHAPE_CHECK(shape_prior_weight > 0 && std::isfinite(shape_prior_weight),
+               "shape_prior_weight must be > 0, got ", shape_prior_weight);
   MSHAPE_CHECK(prior_max_pose_std > 0 && prior_max_shape_std > 0,
                "prior_max_pose_std and prior_max_shape_std must be > 0");
   MSHAPE_CHECK(min_joints >= 1 && min_joints <= 17, "min_joints must be in [1, 17], got ",
@@ -150,6 +155,8 @@ RefineResult refine_group(body::BodyModelImpl& body, const model::Distributions&
                           const std::vector<Target>& targets, const std::vector<int64_t>& group_of,
                           const RefineOptions& opt) {
   opt.check();
+  // The fit needs autograd even where the caller runs under a NoGradGuard.
+  torch::AutoGradMode grad_mode(true);
   const auto t0 = Clock::now();
   const int64_t N = prior.size();
   const int64_t NB = body.num_betas();
@@ -241,7 +248,8 @@ RefineResult refine_group(body::BodyModelImpl& body, const model::Distributions&
   const auto mu_g =
       torch::zeros({G, NB}, fo).index_add_(0, gidx, prec_img * take(res.refined.shape_mean)) /
       prec_g;
-  const auto sd_g = prec_g.rsqrt().clamp_max(opt.prior_max_shape_std);
+  const auto sd_g =
+      (prec_g.rsqrt() / std::sqrt(opt.shape_prior_weight)).clamp_max(opt.prior_max_shape_std);
   const auto group_size = torch::zeros({G}, fo).index_add_(0, gidx, torch::ones({A}, fo));
 
   // Targets: joints [A,17,2] as crop-side fractions, weights [A,17].
@@ -299,7 +307,11 @@ RefineResult refine_group(body::BodyModelImpl& body, const model::Distributions&
   auto z_orient = torch::zeros({A, 3}, fo).requires_grad_(true);
   auto z_scale = torch::zeros({A, 1}, fo).requires_grad_(true);
   auto z_trans = torch::zeros({A, 2}, fo).requires_grad_(true);
-  const double tau = opt.robust_scale;
+  // Graduated non-convexity: τ starts at robust_start (a nearly quadratic
+  // kernel, so far-off joints pull the body towards them instead of being
+  // written off as outliers at the network's answer) and shrinks
+  // geometrically to robust_scale over the first anneal_fraction of the steps.
+  double tau = opt.robust_scale;  // the final kernel: the start is judged under it
   const double inv_j2 = 1.0 / (opt.joint_std * opt.joint_std);
   const double inv_s2 = 1.0 / (opt.silhouette_std * opt.silhouette_std);
 
@@ -309,6 +321,9 @@ RefineResult refine_group(body::BodyModelImpl& body, const model::Distributions&
     torch::Tensor proj;         // [A,17,2] projected joints (fractions)
     torch::Tensor beta_img;     // [A,NB]
   };
+  torch::Tensor nearest;  // [A,P] the boundary points' nearest subsampled vertices
+  constexpr int kSearchEvery = 4;
+  int search_step = 0;
   // z_beta_img: [A,NB] per-image copy of the group offsets (or undefined: use z_beta).
   auto evaluate = [&](const torch::Tensor& zb_img) {
     Eval e;
@@ -341,9 +356,22 @@ RefineResult refine_group(body::BodyModelImpl& body, const model::Distributions&
                              .align_corners(false))
                          .view({A, V});
       const auto to_mask = robust(d.pow(2) * inv_s2, tau).mean(1);
-      // Mask boundary -> nearest (subsampled) vertex.
+      // Mask boundary -> nearest (subsampled) vertex. The nearest vertex is
+      // found without autograd (the [A,P,K] search would otherwise dominate
+      // the step's backward); the distance to it is then differentiable, the
+      // same gradient as through a min.
       const auto pk = pv.index_select(1, sub_v);                          // [A,K,2]
-      const auto d2 = (bpts.unsqueeze(2) - pk.unsqueeze(1)).pow(2).sum(-1).amin(2);  // [A,P]
+      // It moves little between steps: searched again every kSearchEvery steps.
+      if (!nearest.defined() || search_step++ % kSearchEvery == 0) {
+        torch::NoGradGuard ng;
+        const auto pkd = pk.detach();
+        // ‖b − p‖² = ‖b‖² + ‖p‖² − 2 b·p: one batched product, no [A,P,K,2] temporary.
+        const auto d2all = bpts.pow(2).sum(-1, true) + pkd.pow(2).sum(-1).unsqueeze(1) -
+                           2 * torch::bmm(bpts, pkd.transpose(1, 2));
+        nearest = d2all.argmin(2);                                        // [A,P]
+      }
+      const auto pn = pk.gather(1, nearest.unsqueeze(-1).expand({A, P, 2}));  // [A,P,2]
+      const auto d2 = (bpts - pn).pow(2).sum(-1);                         // [A,P]
       const auto to_mesh = (robust(d2 * inv_s2, tau) * bmask).sum(1) / bmask.sum(1).clamp_min(1);
       energy = energy + opt.silhouette_weight * 0.5 * has_sil * (to_mask + to_mesh);
     }
@@ -371,6 +399,8 @@ RefineResult refine_group(body::BodyModelImpl& body, const model::Distributions&
   }
   const double e0 = e0_img.sum().item<double>();
   double best = e0;
+  tau = std::max(opt.robust_start, opt.robust_scale);
+  if (tau != opt.robust_scale) best = std::numeric_limits<double>::infinity();
   std::vector<torch::Tensor> best_params;
   for (const auto& p : params) best_params.push_back(p.detach().clone());
   std::vector<double> history;
@@ -378,6 +408,20 @@ RefineResult refine_group(body::BodyModelImpl& body, const model::Distributions&
   bool nonfinite = false;
   for (int k = 0; k < opt.steps; ++k) {
     const double lr = opt.lr * std::pow(opt.final_lr_factor, double(k) / std::max(1, opt.steps));
+    const double anneal_steps = std::max(1.0, opt.anneal_fraction * opt.steps);
+    const double tau_k =
+        opt.robust_start > opt.robust_scale
+            ? opt.robust_start * std::pow(opt.robust_scale / opt.robust_start,
+                                          std::min(1.0, double(k) / anneal_steps))
+            : opt.robust_scale;
+    if (tau_k != tau) {
+      // The objective changes with τ: the best iterate is judged anew under
+      // the kernel from here on; at the end each group's answer is compared
+      // with its start under the final τ (step 5).
+      tau = tau_k;
+      best = std::numeric_limits<double>::infinity();
+      history.clear();
+    }
     static_cast<torch::optim::AdamOptions&>(adam.param_groups()[0].options()).lr(lr);
     adam.zero_grad();
     const auto e = evaluate({});

@@ -14,7 +14,8 @@
 // group. All in whitened coordinates around the network's answer, so that
 // one Adam step size fits every parameter and the prior is ½‖z‖²:
 //   θ_i = μθ_i + σθ_i ⊙ zθ_i              (σθ clamped to prior_max_pose_std)
-//   β   = μ_PC + σ_PC ⊙ zβ                (the group's product of Gaussians, Eqn. 4)
+//   β   = μ_PC + σ_PC ⊙ zβ / √w_β         (the group's product of Gaussians, Eqn. 4;
+//                                          w_β = shape_prior_weight; σ clamped)
 //   γ_i = γ̂_i + orient_std · zγ_i         (axis-angle offset)
 //   s_i = ŝ_i · exp(camera_std · zs_i),  t_i = t̂_i + camera_std · zt_i
 //
@@ -32,7 +33,11 @@
 //
 // Loop: Adam at lr·(final_lr_factor)^(step/steps), at most `steps` steps,
 // early stop when the objective improved by less than `tolerance` (relative)
-// over the last 10 steps. The iterate with the lowest objective is returned.
+// over the last 10 steps. Graduated non-convexity: τ starts at robust_start
+// (nearly quadratic, so joints far from the network's answer pull instead of
+// being written off as outliers) and shrinks geometrically to robust_scale
+// over the first anneal_fraction of the steps. The iterate with the lowest
+// objective under the final τ is returned.
 // Deterministic: no random draw anywhere (the silhouette's boundary points
 // are a fixed stride subsample).
 //
@@ -67,18 +72,24 @@
 namespace mshape::refine {
 
 struct RefineOptions {
-  int steps = 80;                  // Adam steps at most
-  double lr = 0.08;                // in whitened units (σ of the prior) per step
+  int steps = 100;                 // Adam steps at most
+  double lr = 0.15;                // in whitened units (σ of the prior) per step
   double final_lr_factor = 0.1;    // lr decays geometrically to lr·factor at `steps`
   double tolerance = 1e-4;         // relative improvement over 10 steps below which it stops
   double joint_std = 0.01;         // 2D joint noise, fraction of the crop side
   double robust_scale = 4.0;       // τ: residuals beyond ~τ σ count as outliers
+  double robust_start = 100.0;     // τ at the first step (graduated non-convexity, below)
+  double anneal_fraction = 0.5;    // τ reaches robust_scale after this fraction of the steps
   double silhouette_weight = 10;   // 0: no silhouette term
   double silhouette_std = 0.01;    // silhouette distance scale, fraction of the crop side
   int silhouette_points = 256;     // boundary points of the target mask per image
   int silhouette_vertices = 800;   // vertices (fixed stride) for the mask-to-mesh distance
   double orient_std = 0.3;         // prior σ of the γ offset, radians
   double camera_std = 0.2;         // prior σ of log s and of t
+  // The β prior's spread is σ_PC/√shape_prior_weight: β is weakly identified
+  // by 2D joints (bone lengths in a weak-perspective view), and noisy joints
+  // would otherwise drag it (docs/refinement.md, the corrupted set).
+  double shape_prior_weight = 1.0;
   double prior_max_pose_std = 0.6;   // σθ used for whitening is clamped to this, radians
   double prior_max_shape_std = 2.5;  // σβ likewise
   int min_joints = 4;              // fewer usable target joints: the network's answer is kept
@@ -90,12 +101,15 @@ struct RefineOptions {
     v.field("tolerance", tolerance);
     v.field("joint_std", joint_std);
     v.field("robust_scale", robust_scale);
+    v.field("robust_start", robust_start);
+    v.field("anneal_fraction", anneal_fraction);
     v.field("silhouette_weight", silhouette_weight);
     v.field("silhouette_std", silhouette_std);
     v.field("silhouette_points", silhouette_points);
     v.field("silhouette_vertices", silhouette_vertices);
     v.field("orient_std", orient_std);
     v.field("camera_std", camera_std);
+    v.field("shape_prior_weight", shape_prior_weight);
     v.field("prior_max_pose_std", prior_max_pose_std);
     v.field("prior_max_shape_std", prior_max_shape_std);
     v.field("min_joints", min_joints);
@@ -154,6 +168,8 @@ struct RefineResult {
 // prior's order); group_of [N]: the group index of each image (images of one
 // person share β). Groups are refined independently (batched together).
 // Throws (TORCH_CHECK) on shapes that do not match; never on bad data.
+// Runs with autograd on even under the caller's NoGradGuard; the body
+// module's own parameters and buffers get no gradient.
 RefineResult refine_group(body::BodyModelImpl& body, const model::Distributions& prior,
                           const std::vector<Target>& targets, const std::vector<int64_t>& group_of,
                           const RefineOptions& options);

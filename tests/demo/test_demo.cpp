@@ -239,6 +239,81 @@ TEST_CASE("demo end to end on the sample group writes every output", "[demo]") {
   CHECK(res.times.network > 0);
 }
 
+TEST_CASE("demo refinement: refined outputs beside the network's, which stay unchanged",
+          "[demo][refine]") {
+  const auto dir = temp_dir("refine");
+  const auto in = dir / "photos";
+  mshape::demo::write_sample_group(in.string(), samples());
+  mshape::demo::DemoOptions opt;
+  opt.uncertainty_samples = 20;
+  opt.view_size = 128;
+  opt.refinement.steps = 30;
+  const auto on = dir / "on", off = dir / "off";
+  const auto front = mask_front_end(stems_of(samples()));
+  const auto r_on =
+      mshape::demo::run_demo({in.string()}, on.string(), opt, *body_model(), front, predictor());
+  opt.refine = false;
+  const auto r_off =
+      mshape::demo::run_demo({in.string()}, off.string(), opt, *body_model(), front, predictor());
+  REQUIRE(r_on.usable == 4);
+  REQUIRE(r_off.usable == 4);
+  // Off: no refined key, file or figure.
+  const auto j_off = mshape::io::load_json((off / "results.json").string());
+  CHECK(!j_off.contains("refined"));
+  CHECK(!j_off.at("images").at(0).contains("refined"));
+  CHECK(!fs::exists(off / "images" / "sample_1_front_refined_mesh.png"));
+  CHECK(r_off.refined_fit.empty());
+  // On: the network's pictures, meshes and numbers are those of the run
+  // without refinement, byte for byte (its samples use their own generator).
+  for (const auto& r : samples())
+    for (const std::string f : {"images/" + r.name + "_mesh.png",
+                                "images/" + r.name + "_uncertainty.png",
+                                "meshes/" + r.name + "_posed.obj", "meshes/" + r.name + "_posed.ply"}) {
+      INFO(f);
+      CHECK(mshape::read_text_file((on / f).string()) == mshape::read_text_file((off / f).string()));
+    }
+  for (const char* f : {"shape_tpose.obj", "shape_front.png", "shape_uncertainty.png"})
+    CHECK(mshape::read_text_file((on / f).string()) == mshape::read_text_file((off / f).string()));
+  const auto j_on = mshape::io::load_json((on / "results.json").string());
+  for (size_t i = 0; i < 4; ++i) {
+    const auto& a = j_on.at("images").at(i);
+    const auto& b = j_off.at("images").at(i);
+    for (const char* k : {"pose_mean", "pose_var", "shape_mean", "shape_var", "global_orient",
+                          "camera", "fit", "uncertainty_mean_cm"})
+      CHECK(mshape::io::to_json(a.at(k)) == mshape::io::to_json(b.at(k)));
+    // The refined block has the network's keys and shapes.
+    const auto& rj = a.at("refined");
+    CHECK(rj.at("pose_mean").size() == 69);
+    CHECK(rj.at("pose_var").size() == 69);
+    CHECK(rj.at("shape_mean").size() == 10);
+    CHECK(rj.at("shape_var").size() == 10);
+    CHECK(rj.at("global_orient").size() == 3);
+    CHECK(rj.at("global_rotmat").size() == 9);
+    CHECK(rj.at("camera").size() == 3);
+    CHECK(mshape::io::to_json(rj.at("fit_before")) == mshape::io::to_json(a.at("fit")));
+    CHECK(rj.at("status").as_string() == "refined");
+    CHECK(fs::exists(on / rj.at("files").at("mesh").as_string()));
+    CHECK(fs::exists(on / rj.at("files").at("obj").as_string()));
+  }
+  // The fused images share one refined β.
+  CHECK(mshape::io::to_json(j_on.at("images").at(0).at("refined").at("shape_mean")) ==
+        mshape::io::to_json(j_on.at("images").at(3).at("refined").at("shape_mean")));
+  CHECK(j_on.at("refined").at("shape").at("mean").size() == 10);
+  for (const char* f : {"shape_tpose_refined.obj", "shape_tpose_refined.ply",
+                        "shape_refined_front.png", "shape_refined_side.png"})
+    CHECK(fs::exists(on / f));
+  // Refinement fits the exact masks and keypoints of the test front end better.
+  REQUIRE(r_on.refined_fit.size() == 4);
+  CHECK(r_on.refined_fit_mean.joint_distance < r_on.fit_mean.joint_distance);
+  CHECK(r_on.refined_fit_mean.silhouette_iou > r_on.fit_mean.silhouette_iou);
+  CHECK(r_on.times.refine > 0);
+  CHECK(r_on.timing_summary().find("refinement") != std::string::npos);
+  const auto html = mshape::read_text_file((on / "index.html").string());
+  CHECK(html.find("images/sample_2_walk_refined_mesh.png") != std::string::npos);
+  CHECK(html.find("After refinement") != std::string::npos);
+  CHECK(count_temp_files(on) == 0);
+}
+
 TEST_CASE("bad inputs are skipped one line each and the rest is processed", "[demo]") {
   const auto dir = temp_dir("bad");
   const auto in = dir / "photos";
