@@ -339,12 +339,13 @@ struct BlendFunction : public torch::autograd::Function<BlendFunction> {
                             const at::Tensor& template_flat, const at::Tensor& dirs,
                             const at::Tensor& packed) {
     ctx->saved_data["dirs"] = dirs;
+    ctx->saved_data["packed"] = packed;
     const auto a = coeffs.contiguous();
     const int64_t b = a.size(0), k = a.size(1), n = dirs.size(0);
     auto out = torch::empty({b, n}, a.options());
 #if MSHAPE_HAVE_AVX512_KERNEL
     const auto t = template_flat.contiguous();
-    if (packed.size(2) == kPanel)
+    if (packed.dim() == 3)
       blend_forward_avx512(t.data_ptr<float>(), a.data_ptr<float>(), b, k,
                            packed.data_ptr<float>(), n, out.data_ptr<float>());
     else
@@ -359,10 +360,23 @@ struct BlendFunction : public torch::autograd::Function<BlendFunction> {
   static torch::autograd::variable_list backward(torch::autograd::AutogradContext* ctx,
                                                  torch::autograd::variable_list grads) {
     const auto dirs = ctx->saved_data["dirs"].toTensor();
+    const auto packed = ctx->saved_data["packed"].toTensor();
 #if MSHAPE_HAVE_AVX512_KERNEL
     // OpenBLAS 0.3.21's sgemm for [B,N]·[N,K] with N = 20670, K = 217 spends
     // much of its time packing (sgemm_incopy/itcopy); this kernel reads
     // the directions in place (docs/performance.md).
+    if (cpu_has_avx2_fma() && grads[0].size(0) > 0 && packed.dim() == 1) {
+      // The padded row-major copy after the panels (pack_blend_dirs): rows
+      // of kp = K rounded up to 8 floats start 32-byte aligned, so no row
+      // load is split across cache lines (K = 217 rows were ~25 % slower).
+      const auto g = grads[0].contiguous();
+      const int64_t b = g.size(0), n = dirs.size(0), k = dirs.size(1), kp = (k + 7) / 8 * 8;
+      const int64_t panels = (n + kPanel8 - 1) / kPanel8;
+      auto gc = torch::empty({b, kp}, g.options());
+      blend_backward_avx2(g.data_ptr<float>(), b, n, packed.data_ptr<float>() + panels * k * kPanel8,
+                          kp, gc.data_ptr<float>());
+      return {gc.narrow(1, 0, k).contiguous(), at::Tensor(), at::Tensor(), at::Tensor()};
+    }
     if (cpu_has_avx2_fma() && dirs.is_contiguous() && grads[0].size(0) > 0) {
       const auto g = grads[0].contiguous();
       const int64_t b = g.size(0), n = dirs.size(0), k = dirs.size(1);
@@ -390,7 +404,14 @@ at::Tensor pack_blend_dirs(const at::Tensor& dirs) {
   // [N,K] -> zero-padded [panels·width, K] -> [panels, K, width].
   auto padded = torch::zeros({panels * width, k}, dirs.options());
   padded.narrow(0, 0, n).copy_(dirs);
-  return padded.view({panels, width, k}).transpose(1, 2).contiguous();
+  auto panel_copy = padded.view({panels, width, k}).transpose(1, 2).contiguous();
+  if (width == kPanel) return panel_copy;
+  // AVX2: one flat buffer, the panels for the forward and then, 32-byte
+  // aligned, dirs zero-padded to [N, K rounded up to 8] for the backward.
+  const int64_t kp = (k + 7) / 8 * 8;
+  auto rows = torch::zeros({n, kp}, dirs.options());
+  rows.narrow(1, 0, k).copy_(dirs);
+  return torch::cat({panel_copy.view({-1}), rows.view({-1})});
 #else
   (void)dirs;
   return {};

@@ -17,10 +17,12 @@
 
 namespace mshape::body {
 
-// Panels for blend_shapes() from dirs [N, K] (row-major, float32, CPU):
-// [panels, K, 48] on AVX-512F CPUs, [panels, K, 16] on AVX2+FMA ones, or an
-// undefined tensor when no kernel can run here (other CPU, dtype or device) so
-// that callers need no checks of their own.
+// Packed copies of dirs [N, K] (row-major, float32, CPU) for blend_shapes(),
+// an opaque tensor: [panels, K, 48] on AVX-512F CPUs; on AVX2+FMA ones a flat
+// buffer with 16-column panels and a copy padded to [N, K rounded up to 8]
+// for the backward (twice dirs' size); or an undefined tensor when no kernel
+// can run here (other CPU, dtype or device) so that callers need no checks of
+// their own.
 at::Tensor pack_blend_dirs(const at::Tensor& dirs);
 
 // template_flat [N], coeffs [B, K], dirs [N, K] (same dtype and device),

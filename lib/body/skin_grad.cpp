@@ -134,10 +134,12 @@ struct PackedWeights {
   int64_t blocks = 0;
   std::vector<float> wt;
   std::vector<int> active, count;
+  std::vector<uint64_t> mask;  // the active joints as bits (nj <= 64 only)
   PackedWeights(const float* w, int64_t nv, int64_t nj) : blocks(nv / 8) {
     wt.resize(blocks * nj * 8);
     active.resize(blocks * nj);
     count.resize(blocks);
+    mask.assign(nj <= 64 ? blocks : 0, 0);
     at::parallel_for(0, blocks, 64, [&](int64_t k0, int64_t k1) {
       for (int64_t k = k0; k < k1; ++k) {
         int n = 0;
@@ -149,6 +151,7 @@ struct PackedWeights {
             any |= x != 0.0f;  // NaN counts as non-zero, so it propagates
           }
           if (any) active[k * nj + n++] = static_cast<int>(j);
+          if (any && !mask.empty()) mask[k] |= uint64_t(1) << j;
         }
         count[k] = n;
       }
@@ -197,7 +200,58 @@ __attribute__((target("avx2,fma"))) void backward_blocks(const PackedWeights& pw
                                                           const float* vpb, const float* gb,
                                                           float* lanes, float* gvpb) {
   static const Perms s;
-  for (int64_t k = k0; k < k1; ++k) {
+  int64_t k = k0;
+  // Two blocks per pass over the accumulators: the pass is bound by their
+  // loads and stores (one of each per joint and component), so sharing them
+  // between two blocks' contributions halves that traffic. The components go
+  // in two halves of 6 so that both blocks' outer products fit in registers.
+  if (!pw.mask.empty()) {
+    for (; k + 1 < k1; k += 2) {
+      alignas(32) float outer[2][12][8];
+      for (int h = 0; h < 2; ++h) {
+        __m256 x, y, z, gx, gy, gz;
+        load_xyz(vpb + (k + h) * 24, s, x, y, z);
+        load_xyz(gb + (k + h) * 24, s, gx, gy, gz);
+        if (gvpb) {
+          __m256 t[12];
+          block_transform(pw, k + h, nj, ab, t);
+          __m256 o[3];
+          for (int c = 0; c < 3; ++c)
+            o[c] = _mm256_fmadd_ps(t[c], gx,
+                                   _mm256_fmadd_ps(t[4 + c], gy, _mm256_mul_ps(t[8 + c], gz)));
+          store_xyz(gvpb + (k + h) * 24, s, o[0], o[1], o[2]);
+        }
+        const __m256 g[3] = {gx, gy, gz};
+        for (int r = 0; r < 3; ++r) {
+          _mm256_store_ps(outer[h][4 * r], _mm256_mul_ps(g[r], x));
+          _mm256_store_ps(outer[h][4 * r + 1], _mm256_mul_ps(g[r], y));
+          _mm256_store_ps(outer[h][4 * r + 2], _mm256_mul_ps(g[r], z));
+          _mm256_store_ps(outer[h][4 * r + 3], g[r]);
+        }
+      }
+      const uint64_t both = pw.mask[k] | pw.mask[k + 1];
+      const float* wb0 = pw.wt.data() + k * nj * 8;
+      const float* wb1 = wb0 + nj * 8;
+      for (int half = 0; half < 2; ++half) {
+        __m256 p0[6], p1[6];
+        for (int c = 0; c < 6; ++c) {
+          p0[c] = _mm256_load_ps(outer[0][half * 6 + c]);
+          p1[c] = _mm256_load_ps(outer[1][half * 6 + c]);
+        }
+        for (uint64_t m = both; m; m &= m - 1) {
+          const int j = __builtin_ctzll(m);
+          const __m256 w0 = _mm256_loadu_ps(wb0 + j * 8), w1 = _mm256_loadu_ps(wb1 + j * 8);
+          float* l = lanes + j * 96 + half * 48;
+#pragma GCC unroll 6
+          for (int c = 0; c < 6; ++c)
+            _mm256_storeu_ps(l + c * 8,
+                             _mm256_fmadd_ps(w1, p1[c],
+                                             _mm256_fmadd_ps(w0, p0[c], _mm256_loadu_ps(l + c * 8))));
+        }
+      }
+    }
+  }
+  for (; k < k1; ++k) {
     __m256 x, y, z, gx, gy, gz;
     load_xyz(vpb + k * 24, s, x, y, z);
     load_xyz(gb + k * 24, s, gx, gy, gz);
