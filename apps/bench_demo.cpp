@@ -1,4 +1,4 @@
-// `bench demo`: the demo end to end (decode, front end, network, uncertainty,
+// `bench demo`: the demo end to end (decode, front end, network, refinement, uncertainty,
 // outputs) in images/s with the per-stage split, on a fixed thread count, and
 // the fit measure (demo/fit.h: joint distance, silhouette IoU; image means).
 // The session (model, body model, detectors) is loaded once; one warm-up run,
@@ -59,10 +59,13 @@ int bench_demo_main(const std::vector<std::string>& args) {
   mshape::demo::StageTimes sum;
   double wall = 0;
   int n = 0;
-  mshape::demo::FitMeasure fit;  // the same in every run (deterministic): the last one
+  mshape::demo::FitMeasure fit, refined_fit;  // the same in every run (deterministic): the last
+  bool refined = false;
   for (int i = 0; i < repeat; ++i) {
     const auto res = session.run({images}, out);
     fit = res.fit_mean;
+    refined_fit = res.refined_fit_mean;
+    refined = !res.refined_fit.empty();
     if (res.usable == 0) {
       std::fprintf(stderr, "bench demo: no usable image in %s\n", images.c_str());
       return 1;
@@ -72,6 +75,7 @@ int bench_demo_main(const std::vector<std::string>& args) {
     sum.decode += res.times.decode;
     sum.front_end += res.times.front_end;
     sum.network += res.times.network;
+    sum.refine += res.times.refine;
     sum.uncertainty += res.times.uncertainty;
     sum.outputs += res.times.outputs;
   }
@@ -80,14 +84,19 @@ int bench_demo_main(const std::vector<std::string>& args) {
               session.describe().c_str(), threads, n / repeat, repeat,
               cfg.demo.uncertainty_samples);
   std::printf(
-      "| images/s | decode | front end | network | uncertainty | outputs | total (ms/image) |\n"
-      "|---|---|---|---|---|---|---|\n");
-  std::printf("| %.2f | %.1f | %.1f | %.1f | %.1f | %.1f | %.1f |\n", n / wall, ms(sum.decode),
-              ms(sum.front_end), ms(sum.network), ms(sum.uncertainty), ms(sum.outputs), ms(wall));
+      "| images/s | decode | front end | network | refinement | uncertainty | outputs | total "
+      "(ms/image) |\n"
+      "|---|---|---|---|---|---|---|---|\n");
+  std::printf("| %.2f | %.1f | %.1f | %.1f | %.1f | %.1f | %.1f | %.1f |\n", n / wall,
+              ms(sum.decode), ms(sum.front_end), ms(sum.network), ms(sum.refine),
+              ms(sum.uncertainty), ms(sum.outputs), ms(wall));
   // The fit to the detections (demo/fit.h), means over the images.
   std::printf(
       "\n| fit: joint distance (crop side) | detected joints | silhouette IoU |\n"
       "|---|---|---|\n| %.4f | %d | %.3f |\n",
       fit.joint_distance, fit.joint_count, fit.silhouette_iou);
+  if (refined)
+    std::printf("| refined: %.4f | %d | %.3f |\n", refined_fit.joint_distance,
+                refined_fit.joint_count, refined_fit.silhouette_iou);
   return 0;
 }

@@ -478,8 +478,12 @@ RefineResult refine_group(body::BodyModelImpl& body, const model::Distributions&
       if (g[1].defined()) h_beta += g[1].pow(2);
     }
     post_pose_var = sd_pose.pow(2) / (1 + h_pose);
-    const auto h_g = torch::ones({G, NB}, fo).index_add_(0, gidx, h_beta);
-    post_beta_var = sd_g.pow(2) / h_g;
+    // β's curvature summed over the group's images. The reported spread uses
+    // the network's own prior (σ_PC), not the w_β-narrowed one: w_β only
+    // regularises the point estimate (refine.h), it is no extra evidence.
+    const auto h_g = torch::zeros({G, NB}, fo).index_add_(0, gidx, h_beta);
+    const auto sd_net = prec_g.rsqrt().clamp_max(opt.prior_max_shape_std);
+    post_beta_var = 1.0 / (sd_net.pow(-2) + h_g / sd_g.pow(2));
   }
   const auto e0_g = torch::zeros({G}, fo).index_add_(0, gidx, e0_img);
   const auto e1_g = torch::zeros({G}, fo).index_add_(0, gidx, e1_img);

@@ -52,7 +52,9 @@
 // Uncertainty after refinement (pose_var, shape_var of `refined`): a diagonal
 // Laplace approximation at the optimum, in the whitened coordinates:
 // precision = 1 (prior) + the Gauss–Newton curvature of the 2D joint term
-// (robust weights at the optimum); σ²_post = σ²_prior / precision. The
+// (robust weights at the optimum); σ²_post = σ²_prior / precision; for β
+// with the network's σ_PC as the prior (w_β narrows the fit, not the
+// reported spread): σ²_post = 1 / (σ_PC⁻² + curvature). The
 // silhouette term is left out of the curvature: its chamfer over subsampled
 // points is piecewise and its curvature would overstate the certainty
 // (docs/refinement.md).
@@ -84,12 +86,12 @@ struct RefineOptions {
   double silhouette_std = 0.01;    // silhouette distance scale, fraction of the crop side
   int silhouette_points = 256;     // boundary points of the target mask per image
   int silhouette_vertices = 800;   // vertices (fixed stride) for the mask-to-mesh distance
-  double orient_std = 0.3;         // prior σ of the γ offset, radians
+  double orient_std = 1.0;         // prior σ of the γ offset, radians (docs/refinement.md)
   double camera_std = 0.2;         // prior σ of log s and of t
   // The β prior's spread is σ_PC/√shape_prior_weight: β is weakly identified
   // by 2D joints (bone lengths in a weak-perspective view), and noisy joints
   // would otherwise drag it (docs/refinement.md, the corrupted set).
-  double shape_prior_weight = 1.0;
+  double shape_prior_weight = 10.0;  // measured: docs/refinement.md
   double prior_max_pose_std = 0.6;   // σθ used for whitening is clamped to this, radians
   double prior_max_shape_std = 2.5;  // σβ likewise
   int min_joints = 4;              // fewer usable target joints: the network's answer is kept
