@@ -679,13 +679,13 @@ DemoResult run_demo(const std::vector<std::string>& inputs, const std::string& o
   std::string viewer_block;
   {
     std::vector<ViewerMesh> meshes;
-    meshes.push_back({"fused shape (T-pose)", "network", tpose_v, tpose_unc});
+    meshes.push_back({"fused shape (T-pose)", MeshVariant::kNetwork, tpose_v, tpose_unc});
     for (const auto& r : recs)
-      meshes.push_back({r.stem + " posed", "network", r.net.vertices, r.net.uncertainty});
+      meshes.push_back({r.stem + " posed", MeshVariant::kNetwork, r.net.vertices, r.net.uncertainty});
     if (opt.refine) {
-      meshes.push_back({"fused shape (T-pose)", "refined", ref_tpose_v, ref_tpose_unc});
+      meshes.push_back({"fused shape (T-pose)", MeshVariant::kRefined, ref_tpose_v, ref_tpose_unc});
       for (const auto& r : recs)
-        meshes.push_back({r.stem + " posed", "refined", r.ref.vertices, r.ref.uncertainty});
+        meshes.push_back({r.stem + " posed", MeshVariant::kRefined, r.ref.vertices, r.ref.uncertainty});
     }
     std::string why;
     bool ok = false;

@@ -317,6 +317,10 @@ std::string find_three_dir(const std::string& dir) {
   return "";
 }
 
+const char* variant_name(MeshVariant v) {
+  return v == MeshVariant::kRefined ? "refined" : "network";
+}
+
 bool write_viewer(const std::string& out_dir, const std::vector<ViewerMesh>& meshes,
                   const std::vector<int32_t>& faces, const ViewerOptions& options,
                   std::string* why) {
@@ -336,17 +340,16 @@ bool write_viewer(const std::string& out_dir, const std::vector<ViewerMesh>& mes
   std::map<std::string, double> max_unc_cm;  // per name, over its variants
   for (const auto& m : meshes) {
     MSHAPE_CHECK(!m.name.empty(), "write_viewer: a mesh has an empty name");
-    MSHAPE_CHECK(m.variant == "network" || m.variant == "refined", "write_viewer: mesh '", m.name,
-                 "': variant '", m.variant, "', expected network or refined");
-    MSHAPE_CHECK(seen.insert({m.variant, m.name}).second, "write_viewer: mesh '", m.name,
-                 "' given twice in variant ", m.variant);
-    MSHAPE_CHECK(m.vertices.size() == n3, "write_viewer: mesh '", m.name, "' (", m.variant,
+    const std::string variant = variant_name(m.variant);
+    MSHAPE_CHECK(seen.insert({variant, m.name}).second, "write_viewer: mesh '", m.name,
+                 "' given twice in variant ", variant);
+    MSHAPE_CHECK(m.vertices.size() == n3, "write_viewer: mesh '", m.name, "' (", variant,
                  "): ", m.vertices.size() / 3.0, " vertices, expected ", nv, " as the first mesh");
     for (size_t i = 0; i < n3; ++i)
-      MSHAPE_CHECK(std::isfinite(m.vertices[i]), "write_viewer: mesh '", m.name, "' (", m.variant,
+      MSHAPE_CHECK(std::isfinite(m.vertices[i]), "write_viewer: mesh '", m.name, "' (", variant,
                    "): vertex ", i / 3, " is not finite");
     MSHAPE_CHECK(m.uncertainty.empty() || int64_t(m.uncertainty.size()) == nv,
-                 "write_viewer: mesh '", m.name, "' (", m.variant, "): ", m.uncertainty.size(),
+                 "write_viewer: mesh '", m.name, "' (", variant, "): ", m.uncertainty.size(),
                  " uncertainty values, expected ", nv, " or none");
     for (float u : m.uncertainty)
       if (std::isfinite(u)) max_unc_cm[m.name] = std::max(max_unc_cm[m.name], 100.0 * u);
@@ -388,7 +391,7 @@ bool write_viewer(const std::string& out_dir, const std::vector<ViewerMesh>& mes
   for (const auto& m : meshes) {
     io::Json j;
     j["name"] = m.name;
-    j["variant"] = m.variant;
+    j["variant"] = variant_name(m.variant);
     j["vmax_cm"] = options.uncertainty_max_cm > 0 ? options.uncertainty_max_cm
                                                   : nice_ceiling(max_unc_cm[m.name]);
     j["vertices"] = base64_le32(m.vertices);

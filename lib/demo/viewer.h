@@ -46,9 +46,13 @@
 
 namespace mshape::demo {
 
+// Which answer a mesh shows; meshes of one name in both variants swap.
+enum class MeshVariant { kNetwork, kRefined };
+const char* variant_name(MeshVariant v);  // "network" / "refined" (the page's names)
+
 struct ViewerMesh {
   std::string name;             // shown in the mesh list, e.g. "fused shape (T-pose)", "img1 posed"
-  std::string variant;          // "network" or "refined"; meshes of one name in both variants swap
+  MeshVariant variant = MeshVariant::kNetwork;
   std::vector<float> vertices;  // [V,3] float32, metres, body frame (y up), all finite
   std::vector<float> uncertainty;  // [V] metres per vertex; empty = plain colour
 };
@@ -86,8 +90,7 @@ std::string find_three_dir(const std::string& dir);
 // mshape::Error (one line naming the mesh) for inconsistent input: no mesh,
 // vertex counts that differ or are not a multiple of 3, an uncertainty of
 // the wrong length, a non-finite vertex, a face index out of range, an empty
-// name, a variant other than network / refined, or a name repeated within a
-// variant; and for an unwritable out_dir.
+// name, or a name repeated within a variant; and for an unwritable out_dir.
 bool write_viewer(const std::string& out_dir, const std::vector<ViewerMesh>& meshes,
                   const std::vector<int32_t>& faces, const ViewerOptions& options,
                   std::string* why = nullptr);

@@ -77,10 +77,11 @@ const TestBody& test_body() {
 
 std::vector<ViewerMesh> test_meshes() {
   const auto& b = test_body();
-  return {{"fused shape (T-pose)", "network", b.mean, b.unc},
-          {"img1 posed", "network", b.turned, b.unc},
-          {"fused shape (T-pose)", "refined", b.heavy, {}},
-          {"img1 posed", "refined", b.turned, b.unc}};
+  using V = mshape::demo::MeshVariant;
+  return {{"fused shape (T-pose)", V::kNetwork, b.mean, b.unc},
+          {"img1 posed", V::kNetwork, b.turned, b.unc},
+          {"fused shape (T-pose)", V::kRefined, b.heavy, {}},
+          {"img1 posed", V::kRefined, b.turned, b.unc}};
 }
 
 // third_party/three (or $MSHAPE_THREE_DIR) if fetched; "" after a WARN, or a
@@ -221,7 +222,7 @@ TEST_CASE(
   for (size_t i = 0; i < meshes.size(); ++i) {
     const auto& m = d.at("meshes").at(i);
     CHECK(m.at("name").as_string() == meshes[i].name);
-    CHECK(m.at("variant").as_string() == meshes[i].variant);
+    CHECK(m.at("variant").as_string() == mshape::demo::variant_name(meshes[i].variant));
     CHECK(decode<float>(m.at("vertices").as_string()) == meshes[i].vertices);  // bit-exact
     if (meshes[i].uncertainty.empty())
       CHECK(m.at("uncertainty").is_null());
@@ -311,9 +312,6 @@ TEST_CASE("viewer: bad input is one error naming the mesh", "[viewer]") {
   m = test_meshes();
   m[0].uncertainty.resize(3);
   CHECK(err(m, body.faces).find("3 uncertainty values") != std::string::npos);
-  m = test_meshes();
-  m[3].variant = "best";
-  CHECK(err(m, body.faces).find("variant 'best'") != std::string::npos);
   m = test_meshes();
   m[1].name = m[0].name;
   CHECK(err(m, body.faces).find("given twice") != std::string::npos);
