@@ -59,7 +59,7 @@ class OnePose : public s::PoseSource {
 
 // Float sums of a batch, compared with a relative tolerance: the exact bits
 // depend on the BLAS / intra-op thread count and on the CPU's kernels (the
-// body layer's AVX-512 path), so a hash of the bytes would pin one machine and
+// body layer's AVX-512 and AVX2 paths), so a hash of the bytes would pin one machine and
 // one OMP_NUM_THREADS; the sums still catch any change of behaviour (a
 // different crop, camera, visibility or heatmap moves them by far more).
 struct BatchSums {
@@ -89,7 +89,10 @@ void check_sums(const BatchSums& got, const BatchSums& want) {
   CHECK(got.proxy_sq == Approx(want.proxy_sq).epsilon(1e-5));
   CHECK(got.silhouette == Approx(want.silhouette).epsilon(1e-5));
   CHECK(got.joints2d == Approx(want.joints2d).epsilon(1e-6).margin(1e-4));
-  CHECK(got.camera == Approx(want.camera).epsilon(1e-9));
+  // The camera is placed from the posed body's extent (float32 skinning):
+  // the body layer's AVX2 and AVX-512 kernels round differently (2.6e-9
+  // relative measured between them); a different placement moves it by far more.
+  CHECK(got.camera == Approx(want.camera).epsilon(1e-6));
   CHECK(got.cam_t == Approx(want.cam_t).epsilon(1e-6));
   CHECK(got.visible == want.visible);
 }
