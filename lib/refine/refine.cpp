@@ -34,6 +34,9 @@ void RefineOptions::check() const {
                "shape_prior_weight must be > 0, got ", shape_prior_weight);
   MSHAPE_CHECK(prior_max_pose_std > 0 && prior_max_shape_std > 0,
                "prior_max_pose_std and prior_max_shape_std must be > 0");
+  MSHAPE_CHECK(laplace_temperature >= 1 && std::isfinite(laplace_temperature),
+               "laplace_temperature must be >= 1 (1: the plain curvature), got ",
+               laplace_temperature);
   MSHAPE_CHECK(min_joints >= 1 && min_joints <= 17, "min_joints must be in [1, 17], got ",
                min_joints);
   MSHAPE_CHECK(min_joint_weight >= 0, "min_joint_weight must be >= 0");
@@ -477,13 +480,14 @@ RefineResult refine_group(body::BodyModelImpl& body, const model::Distributions&
       if (g[0].defined()) h_pose += g[0].pow(2);
       if (g[1].defined()) h_beta += g[1].pow(2);
     }
-    post_pose_var = sd_pose.pow(2) / (1 + h_pose);
+    const double inv_t = 1.0 / opt.laplace_temperature;
+    post_pose_var = sd_pose.pow(2) / (1 + inv_t * h_pose);
     // β's curvature summed over the group's images. The reported spread uses
     // the network's own prior (σ_PC), not the w_β-narrowed one: w_β only
     // regularises the point estimate (refine.h), it is no extra evidence.
     const auto h_g = torch::zeros({G, NB}, fo).index_add_(0, gidx, h_beta);
     const auto sd_net = prec_g.rsqrt().clamp_max(opt.prior_max_shape_std);
-    post_beta_var = 1.0 / (sd_net.pow(-2) + h_g / sd_g.pow(2));
+    post_beta_var = 1.0 / (sd_net.pow(-2) + inv_t * h_g / sd_g.pow(2));
   }
   const auto e0_g = torch::zeros({G}, fo).index_add_(0, gidx, e0_img);
   const auto e1_g = torch::zeros({G}, fo).index_add_(0, gidx, e1_img);

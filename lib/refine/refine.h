@@ -52,9 +52,13 @@
 // Uncertainty after refinement (pose_var, shape_var of `refined`): a diagonal
 // Laplace approximation at the optimum, in the whitened coordinates:
 // precision = 1 (prior) + the Gauss–Newton curvature of the 2D joint term
-// (robust weights at the optimum); σ²_post = σ²_prior / precision; for β
+// (robust weights at the optimum) / laplace_temperature; σ²_post =
+// σ²_prior / precision; for β
 // with the network's σ_PC as the prior (w_β narrows the fit, not the
-// reported spread): σ²_post = 1 / (σ_PC⁻² + curvature). The
+// reported spread): σ²_post = 1 / (σ_PC⁻² + curvature / temperature). The
+// temperature (16) was chosen on the synthetic set's 1σ coverage: the plain
+// curvature treats the 17 joints as independent exact measurements and is
+// overconfident (coverage 0.53–0.59 instead of 0.683). The
 // silhouette term is left out of the curvature: its chamfer over subsampled
 // points is piecewise and its curvature would overstate the certainty
 // (docs/refinement.md).
@@ -94,6 +98,9 @@ struct RefineOptions {
   double shape_prior_weight = 10.0;  // measured: docs/refinement.md
   double prior_max_pose_std = 0.6;   // σθ used for whitening is clamped to this, radians
   double prior_max_shape_std = 2.5;  // σβ likewise
+  // The Laplace posterior's data curvature is divided by this (> 1 widens the
+  // refined spreads; 1 = the plain Gauss–Newton curvature).
+  double laplace_temperature = 16.0;  // measured: docs/refinement.md
   int min_joints = 4;              // fewer usable target joints: the network's answer is kept
   double min_joint_weight = 1e-3;  // target joints with a weight below this are not used
   void visit(OptionsVisitor& v) {
@@ -114,6 +121,7 @@ struct RefineOptions {
     v.field("shape_prior_weight", shape_prior_weight);
     v.field("prior_max_pose_std", prior_max_pose_std);
     v.field("prior_max_shape_std", prior_max_shape_std);
+    v.field("laplace_temperature", laplace_temperature);
     v.field("min_joints", min_joints);
     v.field("min_joint_weight", min_joint_weight);
   }

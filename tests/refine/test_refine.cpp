@@ -164,13 +164,25 @@ TEST_CASE("refinement fits a perturbed prior to exact evidence", "[refine]") {
   // Laplace: the posterior is never wider than the (clamped) prior, and the
   // joint evidence narrows what it sees (the shoulder's swing).
   CHECK((r.refined.pose_var <= prior.pose_var * (1 + 1e-5)).all().item<bool>());
-  CHECK(r.refined.pose_var[0][47].item<double>() < 0.5 * prior.pose_var[0][47].item<double>());
+  CHECK(r.refined.pose_var[0][47].item<double>() < 0.8 * prior.pose_var[0][47].item<double>());
   CHECK((r.refined.shape_var <= prior.shape_var * (1 + 1e-5)).all().item<bool>());
   CHECK(torch::isfinite(r.refined.pose_mean).all().item<bool>());
 
   // Deterministic: the same inputs give the same answer to the bit.
   const auto r2 = rf::refine_group(*body_model(), prior, {rf::target_from_proxy(proxy)}, {0}, opt);
   CHECK(equal(r.refined, r2.refined));
+
+  // A Laplace temperature widens the spreads and leaves the answer alone.
+  auto warm = opt;
+  warm.laplace_temperature = 4 * opt.laplace_temperature;
+  const auto r3 = rf::refine_group(*body_model(), prior, {rf::target_from_proxy(proxy)}, {0}, warm);
+  CHECK(r3.refined.pose_mean.equal(r.refined.pose_mean));
+  CHECK(r3.refined.shape_mean.equal(r.refined.shape_mean));
+  CHECK((r3.refined.pose_var >= r.refined.pose_var).all().item<bool>());
+  CHECK(r3.refined.pose_var[0][47].item<double>() > 1.5 * r.refined.pose_var[0][47].item<double>());
+  CHECK((r3.refined.shape_var >= r.refined.shape_var).all().item<bool>());
+  warm.laplace_temperature = 0.5;
+  CHECK_THROWS_WITH(warm.check(), Catch::Contains("laplace_temperature must be >= 1"));
 }
 
 TEST_CASE("refinement of a group shares one shape", "[refine]") {
