@@ -200,6 +200,21 @@ std::vector<cv::Mat> front_and_side(const std::vector<float>& vb, const std::vec
           render_mesh(rescale(sv), side.data(), nv, faces.data(), nf, style)};
 }
 
+// A T-pose shape's files: out_dir/<mesh_stem>.obj|.ply and the front and side
+// renders out_dir/<png_stem>_front.png, _side.png.
+void write_shape(const std::string& out_dir, const std::string& mesh_stem,
+                 const std::string& png_stem, const std::vector<float>& vertices,
+                 const std::vector<int32_t>& faces, int view_size, const MeshStyle& skin,
+                 const std::string& comment) {
+  const io::MeshView mv{vertices.data(), int64_t(vertices.size() / 3), faces.data(),
+                        int64_t(faces.size() / 3), nullptr};
+  io::save_obj(out_dir + "/" + mesh_stem + ".obj", mv, comment);
+  io::save_ply(out_dir + "/" + mesh_stem + ".ply", mv, comment);
+  const auto views = front_and_side(vertices, faces, view_size, skin);
+  io::save_png(out_dir + "/" + png_stem + "_front.png", views[0]);
+  io::save_png(out_dir + "/" + png_stem + "_side.png", views[1]);
+}
+
 // What the per-image pictures and files need besides the estimate.
 struct Pictures {
   std::string out_dir;
@@ -588,13 +603,8 @@ DemoResult run_demo(const std::vector<std::string>& inputs, const std::string& o
   }
   // Group shape: files and renders.
   {
-    const io::MeshView mv{tpose_v.data(), nv, faces.data(), nf, nullptr};
-    const std::string comment = "mshape demo: fused shape (" + opt.combine + ") in the T-pose";
-    io::save_obj(out_dir + "/shape_tpose.obj", mv, comment);
-    io::save_ply(out_dir + "/shape_tpose.ply", mv, comment);
-    const auto views = front_and_side(tpose_v, faces, opt.view_size, skin);
-    io::save_png(out_dir + "/shape_front.png", views[0]);
-    io::save_png(out_dir + "/shape_side.png", views[1]);
+    write_shape(out_dir, "shape_tpose", "shape", tpose_v, faces, opt.view_size, skin,
+                "mshape demo: fused shape (" + opt.combine + ") in the T-pose");
     std::vector<float> cm(tpose_unc.size());
     double mx = 0;
     for (size_t v = 0; v < cm.size(); ++v) mx = std::max(mx, double(cm[v] = 100 * tpose_unc[v]));
@@ -606,15 +616,9 @@ DemoResult run_demo(const std::vector<std::string>& inputs, const std::string& o
     io::save_png(out_dir + "/shape_uncertainty.png",
                  with_colour_bar(hconcat({uviews[0], uviews[1]}), vmax, "cm"));
   }
-  if (opt.refine) {
-    const io::MeshView mv{ref_tpose_v.data(), nv, faces.data(), nf, nullptr};
-    const std::string comment = "mshape demo: refined fused shape in the T-pose";
-    io::save_obj(out_dir + "/shape_tpose_refined.obj", mv, comment);
-    io::save_ply(out_dir + "/shape_tpose_refined.ply", mv, comment);
-    const auto views = front_and_side(ref_tpose_v, faces, opt.view_size, skin);
-    io::save_png(out_dir + "/shape_refined_front.png", views[0]);
-    io::save_png(out_dir + "/shape_refined_side.png", views[1]);
-  }
+  if (opt.refine)
+    write_shape(out_dir, "shape_tpose_refined", "shape_refined", ref_tpose_v, faces,
+                opt.view_size, skin, "mshape demo: refined fused shape in the T-pose");
   io::Json root;
   root["images"] = io::Json(std::move(images_json));
   io::Json::Array sk;

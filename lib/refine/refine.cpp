@@ -322,13 +322,15 @@ RefineResult refine_group(body::BodyModelImpl& body, const model::Distributions&
     torch::Tensor energy;       // [A] per image, data + prior
     torch::Tensor joint_sq;     // [A,17] squared joint distances (fractions²)
     torch::Tensor proj;         // [A,17,2] projected joints (fractions)
-    torch::Tensor beta_img;     // [A,NB]
   };
   torch::Tensor nearest;  // [A,P] the boundary points' nearest subsampled vertices
   constexpr int kSearchEvery = 4;
   int search_step = 0;
   // z_beta_img: [A,NB] per-image copy of the group offsets (or undefined: use z_beta).
-  auto evaluate = [&](const torch::Tensor& zb_img) {
+  // joints_only: the 2D joint term and the prior through the body's joints-only
+  // path (no mesh, no silhouette), for the curvature of step 5.
+  auto evaluate = [&](const torch::Tensor& zb_img, bool joints_only = false) {
+    const bool sil = use_sil && !joints_only;
     Eval e;
     const auto zb = zb_img.defined() ? zb_img : z_beta.index_select(0, gidx);
     const auto beta = mu_g.index_select(0, gidx) + sd_g.index_select(0, gidx) * zb;
@@ -336,7 +338,7 @@ RefineResult refine_group(body::BodyModelImpl& body, const model::Distributions&
     const auto orient = orient0 + opt.orient_std * z_orient;
     const auto s = cam0.slice(1, 0, 1) * (opt.camera_std * z_scale).exp();  // [A,1]
     const auto t = cam0.slice(1, 1, 3) + opt.camera_std * z_trans;          // [A,2]
-    const auto out = use_sil ? body.forward(beta, pose, orient) : body.forward_joints(beta, pose, orient);
+    const auto out = sil ? body.forward(beta, pose, orient) : body.forward_joints(beta, pose, orient);
     TORCH_CHECK(out.coco_joints.defined(), "refine_group: the body model has no COCO joints");
     // Crop-side fractions: (n + 1)/2 with n = s·(flip·xy + t) (demo/fit.h).
     auto project = [&](const torch::Tensor& p) {  // [A,M,3] -> [A,M,2]
@@ -346,7 +348,7 @@ RefineResult refine_group(body::BodyModelImpl& body, const model::Distributions&
     e.proj = project(out.coco_joints);
     e.joint_sq = (e.proj - joints_t).pow(2).sum(-1);                      // [A,17]
     auto energy = 0.5 * (joints_w * robust(e.joint_sq * inv_j2, tau)).sum(1);
-    if (use_sil) {
+    if (sil) {
       const auto pv = project(out.vertices);                              // [A,V,2]
       // Vertex -> mask: distance map at the projected vertex (grid_sample,
       // align_corners false = the pixel-centre convention of the crop).
@@ -383,7 +385,6 @@ RefineResult refine_group(body::BodyModelImpl& body, const model::Distributions&
     // The group's β prior, shared out over its images for the per-image report.
     const auto prior_beta = 0.5 * z_beta.pow(2).sum(1) / group_size;     // [G]
     e.energy = energy + prior_img + prior_beta.index_select(0, gidx);
-    e.beta_img = beta;
     return e;
   };
   auto joint_rmse = [&](const torch::Tensor& sq) {  // [A,17] -> [A]
@@ -463,12 +464,17 @@ RefineResult refine_group(body::BodyModelImpl& body, const model::Distributions&
   // 5. Per-group acceptance and the Laplace posterior at the optimum.
   torch::Tensor e1_img, rmse1, post_pose_var, post_beta_var;
   {
+    torch::NoGradGuard ng;
+    const auto e = evaluate({});
+    e1_img = e.energy.clone();
+    rmse1 = joint_rmse(e.joint_sq);
+  }
+  {
     // Per-image copies of the β offsets, so the curvature of each image's
-    // joints in β is its own.
+    // joints in β is its own; the joints-only path, so that the 34 backward
+    // passes below skin only the joints' vertices, not the whole mesh.
     const auto zb_img = z_beta.detach().index_select(0, gidx).clone().requires_grad_(true);
-    const auto e = evaluate(zb_img);
-    e1_img = e.energy.detach().clone();
-    rmse1 = joint_rmse(e.joint_sq.detach());
+    const auto e = evaluate(zb_img, /*joints_only=*/true);
     // Gauss–Newton residuals of the joint term: r = sqrt(c·ρ'(s))·(π(J) − j)/σ,
     // so that ½ Σ c ρ(s) ≈ ½ ‖r‖² to second order at the optimum.
     const auto gn_w = (joints_w * robust_weight(e.joint_sq.detach() * inv_j2, tau)).sqrt();

@@ -18,6 +18,7 @@
 #include "body/body_model.h"
 #include "body/model_data.h"
 #include "body/open_model.h"
+#include "common/open_body.h"
 #include "common/test_support.h"
 #include "core/fs.h"
 #include "data/proxy.h"
@@ -43,17 +44,7 @@ fs::path temp_dir(const std::string& name) {
   return d;
 }
 
-mshape::body::BodyModel& body_model() {
-  static mshape::body::BodyModel model = [] {
-    const auto dir = temp_dir("model");
-    const auto path = (dir / "open.npz").string();
-    mshape::body::save_open_body_model(path, mshape::body::build_open_body_model());
-    mshape::body::BodyModel m(mshape::body::load_body_model(path, 10),
-                              mshape::body::BodyModelOptions());
-    return m;
-  }();
-  return model;
-}
+mshape::body::BodyModel& body_model() { return mshape::test::open_body_model(); }
 
 const std::vector<mshape::demo::SampleRender>& samples() {
   static const auto s = mshape::demo::render_sample_group(*body_model());

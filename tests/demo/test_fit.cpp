@@ -16,6 +16,7 @@
 #include "body/body_model.h"
 #include "body/model_data.h"
 #include "body/open_model.h"
+#include "common/open_body.h"
 #include "data/proxy.h"
 #include "demo/figures.h"
 #include "demo/fit.h"
@@ -26,19 +27,7 @@ namespace fs = std::filesystem;
 
 namespace {
 
-mshape::body::BodyModel& body_model() {
-  static mshape::body::BodyModel model = [] {
-    const auto dir = fs::temp_directory_path() / ("mshape_test_fit_" + std::to_string(::getpid()));
-    fs::create_directories(dir);
-    const auto path = (dir / "open.npz").string();
-    mshape::body::save_open_body_model(path, mshape::body::build_open_body_model());
-    mshape::body::BodyModel m(mshape::body::load_body_model(path, 10),
-                              mshape::body::BodyModelOptions());
-    fs::remove_all(dir);
-    return m;
-  }();
-  return model;
-}
+mshape::body::BodyModel& body_model() { return mshape::test::open_body_model(); }
 
 // The samples' subject with the arms lowered by 1.2 rad (so limbs are not one
 // pixel thin at 96²). Body frame.
@@ -61,29 +50,8 @@ mshape::demo::OrthoView crop_view(const float cam[3], int R) {
   return mshape::demo::weak_perspective_view(cam, id, 1.0, R, R);
 }
 
-// A proxy whose silhouette is the mesh's coverage through cam and whose joints
-// are the COCO joints through the overlay's view (all kept).
 mshape::data::Proxy exact_proxy(const mshape::body::BodyOutput& b, const float cam[3], int R) {
-  const auto view = crop_view(cam, R);
-  const auto v = b.vertices[0].contiguous();
-  const auto vc = mshape::demo::camera_from_body(v.data_ptr<float>(), v.size(0));
-  const auto f = faces();
-  const cv::Mat cover =
-      mshape::demo::render_coverage(view, vc.data(), v.size(0), f.data_ptr<int32_t>(), f.size(0));
-  mshape::data::Proxy p;
-  p.resolution = R;
-  p.data.assign(size_t(18) * R * R, 0.f);
-  for (int i = 0; i < R * R; ++i) p.data[size_t(i)] = cover.data[i] ? 1.f : 0.f;
-  const auto j = b.coco_joints[0].contiguous();
-  const auto jc = mshape::demo::camera_from_body(j.data_ptr<float>(), 17);
-  for (int k = 0; k < 17; ++k) {
-    p.joints[size_t(2 * k)] = float(view.k * jc[size_t(3 * k)] + view.u0);
-    p.joints[size_t(2 * k + 1)] = float(view.k * jc[size_t(3 * k + 1)] + view.v0);
-    p.visible[size_t(k)] = 1;
-    p.confidence[size_t(k)] = 0.9f;
-  }
-  p.crop.resolution = R;
-  return p;
+  return mshape::test::exact_proxy(b, cam, R, faces());
 }
 
 }  // namespace

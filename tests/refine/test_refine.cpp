@@ -17,6 +17,7 @@
 #include "body/body_model.h"
 #include "body/model_data.h"
 #include "body/open_model.h"
+#include "common/open_body.h"
 #include "data/proxy.h"
 #include "demo/figures.h"
 #include "demo/fit.h"
@@ -27,19 +28,7 @@ namespace rf = mshape::refine;
 
 namespace {
 
-mshape::body::BodyModel& body_model() {
-  static mshape::body::BodyModel model = [] {
-    const auto dir = fs::temp_directory_path() / ("mshape_test_refine_" + std::to_string(::getpid()));
-    fs::create_directories(dir);
-    const auto path = (dir / "open.npz").string();
-    mshape::body::save_open_body_model(path, mshape::body::build_open_body_model());
-    mshape::body::BodyModel m(mshape::body::load_body_model(path, 10),
-                              mshape::body::BodyModelOptions());
-    fs::remove_all(dir);
-    return m;
-  }();
-  return model;
-}
+mshape::body::BodyModel& body_model() { return mshape::test::open_body_model(); }
 
 at::Tensor faces() { return body_model()->faces().to(torch::kInt32).contiguous(); }
 
@@ -67,29 +56,9 @@ Truth truth() {
 mshape::data::Proxy exact_proxy(const Truth& t, int R) {
   torch::NoGradGuard ng;
   const auto b = body_model()->forward(t.betas, t.pose, t.orient);
-  float cam[3] = {t.cam[0][0].item<float>(), t.cam[0][1].item<float>(), t.cam[0][2].item<float>()};
-  mshape::data::CropTransform id;
-  id.resolution = R;
-  const auto view = mshape::demo::weak_perspective_view(cam, id, 1.0, R, R);
-  const auto v = b.vertices[0].contiguous();
-  const auto vc = mshape::demo::camera_from_body(v.data_ptr<float>(), v.size(0));
-  const auto f = faces();
-  const cv::Mat cover =
-      mshape::demo::render_coverage(view, vc.data(), v.size(0), f.data_ptr<int32_t>(), f.size(0));
-  mshape::data::Proxy p;
-  p.resolution = R;
-  p.data.assign(size_t(18) * R * R, 0.f);
-  for (int i = 0; i < R * R; ++i) p.data[size_t(i)] = cover.data[i] ? 1.f : 0.f;
-  const auto j = b.coco_joints[0].contiguous();
-  const auto jc = mshape::demo::camera_from_body(j.data_ptr<float>(), 17);
-  for (int k = 0; k < 17; ++k) {
-    p.joints[size_t(2 * k)] = float(view.k * jc[size_t(3 * k)] + view.u0);
-    p.joints[size_t(2 * k + 1)] = float(view.k * jc[size_t(3 * k + 1)] + view.v0);
-    p.visible[size_t(k)] = 1;
-    p.confidence[size_t(k)] = 0.9f;
-  }
-  p.crop.resolution = R;
-  return p;
+  const float cam[3] = {t.cam[0][0].item<float>(), t.cam[0][1].item<float>(),
+                        t.cam[0][2].item<float>()};
+  return mshape::test::exact_proxy(b, cam, R, faces());
 }
 
 // A prior centred away from the truth: the network got the arms, the
@@ -108,23 +77,20 @@ mshape::model::Distributions perturbed_prior(const Truth& t) {
   return d;
 }
 
+mshape::demo::FitMeasure fit_of(const mshape::model::Distributions& d, int64_t i,
+                                const mshape::data::Proxy& p) {
+  torch::NoGradGuard ng;
+  const auto b = body_model()->forward(d.shape_mean.slice(0, i, i + 1),
+                                       d.pose_mean.slice(0, i, i + 1),
+                                       d.global_orient.slice(0, i, i + 1));
+  return mshape::demo::fit_measure(b.coco_joints[0], b.vertices[0], faces(), d.cam[i], p);
+}
 double fit_distance(const mshape::model::Distributions& d, int64_t i,
                     const mshape::data::Proxy& p) {
-  torch::NoGradGuard ng;
-  const auto b = body_model()->forward(d.shape_mean.slice(0, i, i + 1),
-                                       d.pose_mean.slice(0, i, i + 1),
-                                       d.global_orient.slice(0, i, i + 1));
-  return mshape::demo::fit_measure(b.coco_joints[0], b.vertices[0], faces(), d.cam[i], p)
-      .joint_distance;
+  return fit_of(d, i, p).joint_distance;
 }
-
 double fit_iou(const mshape::model::Distributions& d, int64_t i, const mshape::data::Proxy& p) {
-  torch::NoGradGuard ng;
-  const auto b = body_model()->forward(d.shape_mean.slice(0, i, i + 1),
-                                       d.pose_mean.slice(0, i, i + 1),
-                                       d.global_orient.slice(0, i, i + 1));
-  return mshape::demo::fit_measure(b.coco_joints[0], b.vertices[0], faces(), d.cam[i], p)
-      .silhouette_iou;
+  return fit_of(d, i, p).silhouette_iou;
 }
 
 bool equal(const mshape::model::Distributions& a, const mshape::model::Distributions& b) {
