@@ -1,3 +1,3 @@
 mshape_library(geometry TORCH
-  SOURCES rotation.cpp projection.cpp
+  SOURCES rotation.cpp projection.cpp fit_translation.cpp
   DEPS mshape::core)
