@@ -51,29 +51,30 @@ std::string load_average() {
 }  // namespace
 
 int bench_body_main(const std::vector<std::string>& args) {
-  mshape::ArgParser cli("bench body", "Body layer throughput (bodies/s).");
+  mshape::Cli cli("bench body", "Body layer throughput (bodies/s).");
   mshape::body::BodyBenchOptions o;
   int threads = 0;
   std::string batches = "1,32,256", only;
   bool no_backward = false, glibc_heap = false;
-  cli.option("threads", &threads, "measure only this thread count (default: 1 and all cores)");
-  cli.option("model", &o.model_path, "SMPL-format npz (default: random SMPL-size model)", "PATH");
-  cli.option("batches", &batches, "comma-separated batch sizes", "LIST");
-  cli.option("dtype", &o.dtype, "float32 or float64", "DTYPE");
-  cli.option("device", &o.device, "cpu, cuda, cuda:N or auto", "DEVICE");
-  cli.option("min-time", &o.min_time_s, "timed seconds per configuration", "S");
-  cli.option("repeats", &o.repeats, "samples per configuration (median reported)");
-  cli.option("only", &only, "measure only 'full' or 'joints'", "MODE");
-  cli.flag("no-backward", &no_backward, "skip forward+backward");
-  cli.flag("glibc-heap", &glibc_heap,
-           "keep glibc's default heap policy instead of the apps' (core/memory.h)");
+  cli.add_option("--threads", threads, "measure only this thread count (default: 1 and all cores)");
+  cli.add_option("--model", o.model_path, "SMPL-format npz (default: random SMPL-size model)")
+      ->type_name("PATH");
+  cli.add_option("--batches", batches, "comma-separated batch sizes")->type_name("LIST");
+  cli.add_option("--dtype", o.dtype, "float32 or float64")->type_name("DTYPE");
+  cli.add_option("--device", o.device, "cpu, cuda, cuda:N or auto")->type_name("DEVICE");
+  cli.add_option("--min-time", o.min_time_s, "timed seconds per configuration")->type_name("S");
+  cli.add_option("--repeats", o.repeats, "samples per configuration (median reported)");
+  cli.add_option("--only", only, "measure only 'full' or 'joints'")->type_name("MODE");
+  cli.add_flag("--no-backward", no_backward, "skip forward+backward");
+  cli.add_flag("--glibc-heap", glibc_heap,
+               "keep glibc's default heap policy instead of the apps' (core/memory.h)");
   std::string err;
   const auto r = cli.try_parse(args, &err);
-  if (r == mshape::ArgParser::Result::kHelp) {
+  if (r == mshape::Cli::Result::kHelp) {
     std::printf("%s", cli.help().c_str());
     return 0;
   }
-  if (r == mshape::ArgParser::Result::kError) {
+  if (r == mshape::Cli::Result::kError) {
     std::fprintf(stderr, "bench body: %s\n%s", err.c_str(), cli.usage().c_str());
     return 2;
   }

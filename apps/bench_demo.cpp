@@ -19,29 +19,30 @@
 #include "io/config.h"
 
 int bench_demo_main(const std::vector<std::string>& args) {
-  mshape::ArgParser cli("bench demo", "Demo throughput (images/s) with a per-stage split.");
+  mshape::Cli cli("bench demo", "Demo throughput (images/s) with a per-stage split.");
   std::string images = "data/samples", checkpoint, front_end, keypoints, masks;
   std::string out = (std::filesystem::temp_directory_path() / "mshape_bench_demo").string();
   std::vector<std::string> sets;
   int threads = 2, repeat = 3;
-  cli.option("images", &images, "folder of photos", "DIR");
-  cli.option("threads", &threads, "torch threads (the target is 2)");
-  cli.option("repeat", &repeat, "timed runs over the group");
-  cli.option("checkpoint", &checkpoint, "model file (default data/checkpoints/default.pt)", "FILE");
-  cli.option("front-end", &front_end, "embedded or files", "TYPE");
-  cli.option("keypoints", &keypoints, "files front end: keypoint JSON", "PATH");
-  cli.option("masks", &masks, "files front end: mask folder", "DIR");
-  cli.option("out", &out, "scratch output folder", "DIR");
-  cli.repeated("set", &sets, "override a demo config key", "KEY=VALUE");
+  cli.add_option("--images", images, "folder of photos")->type_name("DIR");
+  cli.add_option("--threads", threads, "torch threads (the target is 2)");
+  cli.add_option("--repeat", repeat, "timed runs over the group");
+  cli.add_option("--checkpoint", checkpoint, "model file (default data/checkpoints/default.pt)")
+      ->type_name("FILE");
+  cli.add_option("--front-end", front_end, "embedded or files")->type_name("TYPE");
+  cli.add_option("--keypoints", keypoints, "files front end: keypoint JSON")->type_name("PATH");
+  cli.add_option("--masks", masks, "files front end: mask folder")->type_name("DIR");
+  cli.add_option("--out", out, "scratch output folder")->type_name("DIR");
+  mshape::add_repeated(cli, "--set", &sets, "override a demo config key", "KEY=VALUE");
   std::string err;
   const auto r = cli.try_parse(args, &err);
-  if (r == mshape::ArgParser::Result::kHelp) {
+  if (r == mshape::Cli::Result::kHelp) {
     std::printf("%s", cli.help().c_str());
     return 0;
   }
-  if (r == mshape::ArgParser::Result::kError || repeat < 1) {
+  if (r == mshape::Cli::Result::kError || repeat < 1) {
     std::fprintf(stderr, "bench demo: %s\n%s",
-                 r == mshape::ArgParser::Result::kError ? err.c_str() : "--repeat must be >= 1",
+                 r == mshape::Cli::Result::kError ? err.c_str() : "--repeat must be >= 1",
                  cli.usage().c_str());
     return 2;
   }

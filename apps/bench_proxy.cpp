@@ -27,21 +27,22 @@ std::string load_average() {
 }  // namespace
 
 int bench_proxy_main(const std::vector<std::string>& args) {
-  mshape::ArgParser cli("bench proxy", "Embedded detector front end: ms per image.");
+  mshape::Cli cli("bench proxy", "Embedded detector front end: ms per image.");
   mshape::proxy::DetectorBenchOptions o;
   int threads = 2;
-  cli.option("threads", &threads, "torch threads (default 2)");
-  cli.option("models", &o.models_dir, "detector model folder", "DIR");
-  cli.option("image", &o.image, "photo for the front-end rows ('' = graphs only)", "PATH");
-  cli.option("repeats", &o.repeats, "timed runs per row (median reported)");
-  cli.option("warmup", &o.warmup, "untimed runs first");
+  cli.add_option("--threads", threads, "torch threads (default 2)");
+  cli.add_option("--models", o.models_dir, "detector model folder")->type_name("DIR");
+  cli.add_option("--image", o.image, "photo for the front-end rows ('' = graphs only)")
+      ->type_name("PATH");
+  cli.add_option("--repeats", o.repeats, "timed runs per row (median reported)");
+  cli.add_option("--warmup", o.warmup, "untimed runs first");
   std::string err;
   const auto r = cli.try_parse(args, &err);
-  if (r == mshape::ArgParser::Result::kHelp) {
+  if (r == mshape::Cli::Result::kHelp) {
     std::printf("%s", cli.help().c_str());
     return 0;
   }
-  if (r == mshape::ArgParser::Result::kError) {
+  if (r == mshape::Cli::Result::kError) {
     std::fprintf(stderr, "bench proxy: %s\n%s", err.c_str(), cli.usage().c_str());
     return 2;
   }

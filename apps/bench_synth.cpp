@@ -79,22 +79,23 @@ double producer_rate(std::shared_ptr<const mshape::synth::SynthGenerator> gen, i
 }  // namespace
 
 int bench_synth_main(const std::vector<std::string>& args) {
-  mshape::ArgParser cli("bench synth", "Synthetic training-data throughput (samples/s).");
+  mshape::Cli cli("bench synth", "Synthetic training-data throughput (samples/s).");
   double seconds = 3.0;
   std::string res_list = "256,128", models = "figure,open";
   int batch = 32, threads = 0;
-  cli.option("seconds", &seconds, "measuring time per configuration");
-  cli.option("res", &res_list, "comma-separated resolutions", "LIST");
-  cli.option("batch", &batch, "samples per generate() call / producer batch");
-  cli.option("models", &models, "comma-separated: figure (SMPL-size), open, or npz paths", "LIST");
-  cli.option("threads", &threads, "workers for the all-threads run (0 = all cores)");
+  cli.add_option("--seconds", seconds, "measuring time per configuration");
+  cli.add_option("--res", res_list, "comma-separated resolutions")->type_name("LIST");
+  cli.add_option("--batch", batch, "samples per generate() call / producer batch");
+  cli.add_option("--models", models, "comma-separated: figure (SMPL-size), open, or npz paths")
+      ->type_name("LIST");
+  cli.add_option("--threads", threads, "workers for the all-threads run (0 = all cores)");
   std::string err;
   auto r = cli.try_parse(args, &err);
-  if (r == mshape::ArgParser::Result::kHelp) {
+  if (r == mshape::Cli::Result::kHelp) {
     std::printf("%s", cli.help().c_str());
     return 0;
   }
-  if (r == mshape::ArgParser::Result::kError) {
+  if (r == mshape::Cli::Result::kError) {
     std::fprintf(stderr, "bench synth: %s\n%s", err.c_str(), cli.usage().c_str());
     return 2;
   }

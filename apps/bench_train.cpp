@@ -112,28 +112,28 @@ int bench_train_main(const std::vector<std::string>& args) {
   bool glibc_heap = false;
   int data_workers = 0;
   std::string device_spec = "cpu";
-  mshape::ArgParser p("bench train",
-                      "Training-step throughput (samples/s) with a per-stage breakdown, on random "
-                      "proxies and an SMPL-size random body model.");
-  p.option("resolutions", &resolutions, "comma-separated proxy sizes", "LIST");
-  p.option("threads", &thread_list, "comma-separated thread counts", "LIST");
-  p.option("batch", &batch, "batch size");
-  p.option("samples", &samples, "B, reparameterised samples for the 2D loss");
-  p.option("steps", &steps, "timed steps per configuration");
-  p.option("warmup", &warmup, "untimed warm-up steps");
-  p.option("device", &device_spec, "cpu, cuda, cuda:N or auto", "DEVICE");
-  p.option("data-workers", &data_workers,
-           "0: random proxies; N: batches from the synthetic generator on N threads");
-  p.flag("glibc-heap", &glibc_heap,
-         "keep glibc's default heap policy (what train does with runtime.keep_freed_memory: "
-         "false; core/memory.h)");
+  mshape::Cli p("bench train",
+                "Training-step throughput (samples/s) with a per-stage breakdown, on random "
+                "proxies and an SMPL-size random body model.");
+  p.add_option("--resolutions", resolutions, "comma-separated proxy sizes")->type_name("LIST");
+  p.add_option("--threads", thread_list, "comma-separated thread counts")->type_name("LIST");
+  p.add_option("--batch", batch, "batch size");
+  p.add_option("--samples", samples, "B, reparameterised samples for the 2D loss");
+  p.add_option("--steps", steps, "timed steps per configuration");
+  p.add_option("--warmup", warmup, "untimed warm-up steps");
+  p.add_option("--device", device_spec, "cpu, cuda, cuda:N or auto")->type_name("DEVICE");
+  p.add_option("--data-workers", data_workers,
+               "0: random proxies; N: batches from the synthetic generator on N threads");
+  p.add_flag("--glibc-heap", glibc_heap,
+             "keep glibc's default heap policy (what train does with runtime.keep_freed_memory: "
+             "false; core/memory.h)");
   std::string error;
   auto r = p.try_parse(args, &error);
-  if (r == mshape::ArgParser::Result::kHelp) {
+  if (r == mshape::Cli::Result::kHelp) {
     std::puts(p.help().c_str());
     return 0;
   }
-  if (r == mshape::ArgParser::Result::kError) {
+  if (r == mshape::Cli::Result::kError) {
     std::fprintf(stderr, "bench train: %s\n%s\n", error.c_str(), p.usage().c_str());
     return 2;
   }

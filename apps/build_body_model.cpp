@@ -15,16 +15,16 @@
 #include "core/log.h"
 
 int main(int argc, char** argv) {
-  mshape::ArgParser cli("build_body_model",
-                        "Builds the open human body model (SMPL npz layout) deterministically.");
+  mshape::Cli cli("build_body_model",
+                  "Builds the open human body model (SMPL npz layout) deterministically.");
   std::string out = mshape::body::kDefaultBodyModelPath;
   std::string level = "info";
   mshape::body::OpenBodyOptions opt;
-  cli.option("out", &out, "output .npz", "PATH");
-  cli.option("seed", &opt.seed, "population sampling seed");
-  cli.option("population", &opt.population, "bodies sampled for the shape PCA");
-  cli.option("log-level", &level, "trace, debug, info, warn, error", "LEVEL");
-  cli.parse(argc, argv);
+  cli.add_option("--out", out, "output .npz")->type_name("PATH");
+  cli.add_option("--seed", opt.seed, "population sampling seed");
+  cli.add_option("--population", opt.population, "bodies sampled for the shape PCA");
+  cli.add_option("--log-level", level, "trace, debug, info, warn, error")->type_name("LEVEL");
+  cli.parse_or_exit(argc, argv);
   try {
     mshape::LogOptions log;
     log.level = level;

@@ -24,29 +24,32 @@ int main(int argc, char** argv) {
   std::vector<std::string> images, more, overrides;
   std::string checkpoint, out_dir = "demo_out", config_path, front_end, keypoints, masks;
   double height_cm = -1;
-  mshape::ArgParser args("demo",
-                         "3D body shape and pose with uncertainty from a group of photos of one "
-                         "person: per-image pictures, the fused shape as OBJ/PLY, measurements, "
-                         "results.json and index.html in --out.");
-  args.repeated("images", &images, "a folder of photos or photo files (repeatable)", "DIR|FILE");
-  args.option("checkpoint", &checkpoint,
-              std::string("trained model file (default ") + mshape::demo::kDefaultCheckpoint + ")",
-              "FILE");
-  args.option("out", &out_dir, "output folder", "DIR");
-  args.option("height-cm", &height_cm, "the person's height: tape measurements scaled to it", "H");
-  args.option("front-end", &front_end, "embedded (detectors, default) or files", "TYPE");
-  args.option("keypoints", &keypoints, "files front end: COCO keypoint JSON or OpenPose folder",
-              "PATH");
-  args.option("masks", &masks, "files front end: folder of <stem>.png masks", "DIR");
-  args.option("config", &config_path, "YAML config (see lib/demo/session.h)", "FILE");
-  args.repeated("set", &overrides, "override a config key, e.g. --set demo.uncertainty_samples=50",
-                "KEY=VALUE");
-  args.positional_list("more", &more, "more photos or folders (after --images)");
-  args.parse(argc, argv);
+  mshape::Cli args("demo",
+                   "3D body shape and pose with uncertainty from a group of photos of one "
+                   "person: per-image pictures, the fused shape as OBJ/PLY, measurements, "
+                   "results.json and index.html in --out.");
+  mshape::add_repeated(args, "--images", &images, "a folder of photos or photo files", "DIR|FILE");
+  args.add_option(
+          "--checkpoint", checkpoint,
+          std::string("trained model file (default ") + mshape::demo::kDefaultCheckpoint + ")")
+      ->type_name("FILE");
+  args.add_option("--out", out_dir, "output folder")->type_name("DIR");
+  args.add_option("--height-cm", height_cm, "the person's height: tape measurements scaled to it")
+      ->type_name("H");
+  args.add_option("--front-end", front_end, "embedded (detectors, default) or files")
+      ->type_name("TYPE");
+  args.add_option("--keypoints", keypoints,
+                  "files front end: COCO keypoint JSON or OpenPose folder")
+      ->type_name("PATH");
+  args.add_option("--masks", masks, "files front end: folder of <stem>.png masks")
+      ->type_name("DIR");
+  mshape::add_config_options(args, &config_path, &overrides, "YAML config (see lib/demo/session.h)",
+                             "--set demo.uncertainty_samples=50");
+  args.add_option("more", more, "more photos or folders (after --images)")->default_str("");
+  args.parse_or_exit(argc, argv);
   images.insert(images.end(), more.begin(), more.end());
   if (images.empty()) {
-    std::fprintf(stderr, "demo: no images given (--images DIR|FILES...)\n%s\n",
-                 args.usage().c_str());
+    std::fprintf(stderr, "demo: no images given (--images DIR|FILES...) (run 'demo --help')\n");
     return 2;
   }
   return mshape::run_guarded([&] {

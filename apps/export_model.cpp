@@ -17,12 +17,14 @@
 int main(int argc, char** argv) {
   std::string checkpoint, out;
   bool fp16 = false;
-  mshape::ArgParser args("export_model",
-                         "Write a trained-model file from a training checkpoint or run folder.");
-  args.option("checkpoint", &checkpoint, "RUN folder or RUN/checkpoints/step_XXXXXXXX.pt", "F");
-  args.option("out", &out, "model file to write, e.g. data/checkpoints/default.pt", "F");
-  args.flag("fp16", &fp16, "store weights as float16 (half the size; float32 again at load)");
-  args.parse(argc, argv);
+  mshape::Cli args("export_model",
+                   "Write a trained-model file from a training checkpoint or run folder.");
+  args.add_option("--checkpoint", checkpoint, "RUN folder or RUN/checkpoints/step_XXXXXXXX.pt")
+      ->type_name("F");
+  args.add_option("--out", out, "model file to write, e.g. data/checkpoints/default.pt")
+      ->type_name("F");
+  args.add_flag("--fp16", fp16, "store weights as float16 (half the size; float32 again at load)");
+  args.parse_or_exit(argc, argv);
   return mshape::run_guarded([&] {
     mshape::init_logging({});
     if (checkpoint.empty() || out.empty()) {

@@ -31,19 +31,19 @@ int main(int argc, char** argv) {
   std::string ssp3d_dir, pw3d_dir;
   int64_t seed = 0;
   bool pw3d_joints = false;
-  mshape::ArgParser args("make_samples",
-                         "Renders the embedded sample group (data/samples/), or SSP-3D / 3DPW "
-                         "fixtures in the real layouts.");
-  args.option("model", &model_path, "SMPL-format npz (built if missing)", "PATH");
-  args.option("out", &out_dir, "output folder", "DIR");
-  args.option("ssp3d-fixture", &ssp3d_dir, "write an SSP-3D fixture (4 subjects x 4 images)",
-              "DIR");
-  args.option("pw3d-fixture", &pw3d_dir, "write a 3DPW fixture in SPIN's layout (12 samples)",
-              "DIR");
-  args.option("fixture-seed", &seed, "seed of the fixtures' bodies and poses");
-  args.flag("pw3d-joints", &pw3d_joints,
-            "also write SPIN's `part` 2D joints into the 3DPW npz (for proxies=dataset)");
-  args.parse(argc, argv);
+  mshape::Cli args("make_samples",
+                   "Renders the embedded sample group (data/samples/), or SSP-3D / 3DPW "
+                   "fixtures in the real layouts.");
+  args.add_option("--model", model_path, "SMPL-format npz (built if missing)")->type_name("PATH");
+  args.add_option("--out", out_dir, "output folder")->type_name("DIR");
+  args.add_option("--ssp3d-fixture", ssp3d_dir, "write an SSP-3D fixture (4 subjects x 4 images)")
+      ->type_name("DIR");
+  args.add_option("--pw3d-fixture", pw3d_dir, "write a 3DPW fixture in SPIN's layout (12 samples)")
+      ->type_name("DIR");
+  args.add_option("--fixture-seed", seed, "seed of the fixtures' bodies and poses");
+  args.add_flag("--pw3d-joints", pw3d_joints,
+                "also write SPIN's `part` 2D joints into the 3DPW npz (for proxies=dataset)");
+  args.parse_or_exit(argc, argv);
   try {
     mshape::init_logging({});
     if (!std::filesystem::exists(model_path)) {

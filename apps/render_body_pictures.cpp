@@ -91,18 +91,18 @@ at::Tensor pose_from(std::initializer_list<std::pair<int, std::array<double, 3>>
 }  // namespace
 
 int main(int argc, char** argv) {
-  mshape::ArgParser cli("render_body_pictures",
-                        "Draws the body model pictures of docs/ (mean, shape directions, "
-                        "skinning weights, poses).");
+  mshape::Cli cli("render_body_pictures",
+                  "Draws the body model pictures of docs/ (mean, shape directions, "
+                  "skinning weights, poses).");
   std::string model_path = mshape::body::kDefaultBodyModelPath;
   std::string out_dir = "docs/images";
   std::string prefix = "open_body";
   int size = 384;
-  cli.option("model", &model_path, "SMPL-format npz (built if missing)", "PATH");
-  cli.option("out-dir", &out_dir, "folder for the PNG files", "DIR");
-  cli.option("prefix", &prefix, "file name prefix", "NAME");
-  cli.option("size", &size, "tile size in pixels");
-  cli.parse(argc, argv);
+  cli.add_option("--model", model_path, "SMPL-format npz (built if missing)")->type_name("PATH");
+  cli.add_option("--out-dir", out_dir, "folder for the PNG files")->type_name("DIR");
+  cli.add_option("--prefix", prefix, "file name prefix")->type_name("NAME");
+  cli.add_option("--size", size, "tile size in pixels");
+  cli.parse_or_exit(argc, argv);
   try {
     mshape::init_logging(mshape::LogOptions());
     if (!std::filesystem::exists(model_path)) {

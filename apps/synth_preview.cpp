@@ -131,23 +131,23 @@ void write_pose_std(const s::PoseSamplerOptions& opt, int n, const std::string& 
 }  // namespace
 
 int main(int argc, char** argv) {
-  mshape::ArgParser cli("synth_preview", "Writes a PNG grid of synthetic training samples.");
+  mshape::Cli cli("synth_preview", "Writes a PNG grid of synthetic training samples.");
   std::string out = "synth_preview", config, body_model, level = "info";
   std::vector<std::string> sets;
   int n = 16, cols = 4, poses = 0, pose_std = 0, tile = 96;
   int64_t first = 0;
-  cli.option("out", &out, "output folder (writes synth_grid.png)", "DIR");
-  cli.option("n", &n, "number of samples");
-  cli.option("first", &first, "index of the first sample");
-  cli.option("cols", &cols, "tiles per row");
-  cli.option("poses", &poses, "write pose_grid.png of this many sampler poses instead");
-  cli.option("tile", &tile, "pose grid tile size in pixels");
-  cli.option("pose-std", &pose_std, "write pose_std.csv over this many sampler poses instead");
-  cli.option("config", &config, "YAML config with keys body_model and synth", "FILE");
-  cli.repeated("set", &sets, "override a config key, e.g. synth.resolution=128", "KEY=VALUE");
-  cli.option("body-model", &body_model, "SMPL-format npz, or 'figure'", "PATH");
-  cli.option("log-level", &level, "trace, debug, info, warn, error", "LEVEL");
-  cli.parse(argc, argv);
+  cli.add_option("--out", out, "output folder (writes synth_grid.png)")->type_name("DIR");
+  cli.add_option("--n", n, "number of samples");
+  cli.add_option("--first", first, "index of the first sample");
+  cli.add_option("--cols", cols, "tiles per row");
+  cli.add_option("--poses", poses, "write pose_grid.png of this many sampler poses instead");
+  cli.add_option("--tile", tile, "pose grid tile size in pixels");
+  cli.add_option("--pose-std", pose_std, "write pose_std.csv over this many sampler poses instead");
+  mshape::add_config_options(cli, &config, &sets, "YAML config with keys body_model and synth",
+                             "--set synth.resolution=128");
+  cli.add_option("--body-model", body_model, "SMPL-format npz, or 'figure'")->type_name("PATH");
+  cli.add_option("--log-level", level, "trace, debug, info, warn, error")->type_name("LEVEL");
+  cli.parse_or_exit(argc, argv);
   try {
     mshape::init_logging({level, ""});
     PreviewConfig cfg;

@@ -25,20 +25,22 @@ int main(int argc, char** argv) {
   std::string config_path, out_dir = "runs/train";
   std::vector<std::string> overrides;
   bool resume = false;
-  mshape::ArgParser args("train",
-                         "Train the probabilistic shape and pose network on synthetic proxies.");
-  args.option("config", &config_path, "YAML config (configs/smoke.yaml, cpu.yaml, paper.yaml)",
-              "FILE");
-  args.repeated("set", &overrides, "override a config key, e.g. --set optim.lr=3e-4", "KEY=VALUE");
-  args.flag("resume", &resume,
-            "continue from OUT/checkpoints/latest (without --config: with OUT/config.yaml)");
-  args.option("out", &out_dir, "output folder", "DIR");
+  mshape::Cli args("train", "Train the probabilistic shape and pose network on synthetic proxies.");
+  mshape::add_config_options(args, &config_path, &overrides,
+                             "YAML config (configs/smoke.yaml, cpu.yaml, paper.yaml)",
+                             "--set optim.lr=3e-4");
+  args.add_flag("--resume", resume,
+                "continue from OUT/checkpoints/latest (without --config: with OUT/config.yaml)");
+  args.add_option("--out", out_dir, "output folder")->type_name("DIR");
   mshape::pipeline::DistributedOptions dist;
-  args.option("world-size", &dist.world_size, "number of training processes (data parallel)", "N");
-  args.option("rank", &dist.rank, "this process's rank, 0..N-1 (rank 0 writes the outputs)", "R");
-  args.option("master", &dist.master, "rank 0's rendezvous address", "HOST:PORT");
-  args.option("dist-timeout", &dist.timeout_s, "seconds a silent rank is waited for", "S");
-  args.parse(argc, argv);
+  args.add_option("--world-size", dist.world_size, "number of training processes (data parallel)")
+      ->type_name("N");
+  args.add_option("--rank", dist.rank, "this process's rank, 0..N-1 (rank 0 writes the outputs)")
+      ->type_name("R");
+  args.add_option("--master", dist.master, "rank 0's rendezvous address")->type_name("HOST:PORT");
+  args.add_option("--dist-timeout", dist.timeout_s, "seconds a silent rank is waited for")
+      ->type_name("S");
+  args.parse_or_exit(argc, argv);
   return mshape::run_guarded([&] {
     mshape::init_logging({});
     mshape::pipeline::TrainOptions options;

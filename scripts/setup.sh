@@ -21,6 +21,9 @@ PACKAGES=(
   libeigen3-dev libyaml-cpp-dev libspdlog-dev catch2 zlib1g-dev
   libopencv-dev           # images: core, imgproc, imgcodecs
   libjpeg-dev libpng-dev  # integrity checks of JPEG/PNG input (io/image.cpp)
+  libcli11-dev            # command-line parsing (core/cli.h)
+  nlohmann-json3-dev      # JSON files (io/json.h)
+  libzip-dev              # npz (zip) archives (io/npy_format.cpp)
   python3-numpy python3-scipy   # only for scripts/convert_smpl_pkl.py (never at run time)
   chromium                # headless browser for the demo's 3D viewer test (tests/demo/test_viewer.cpp)
 )
