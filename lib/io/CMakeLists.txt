@@ -10,4 +10,4 @@ mshape_library(io TORCH
     config.cpp
     plot.cpp
     mesh.cpp
-  DEPS mshape::core ZLIB::ZLIB JPEG::JPEG yaml-cpp ${OpenCV_LIBS})
+  DEPS mshape::core libzip::zip ZLIB::ZLIB JPEG::JPEG yaml-cpp ${OpenCV_LIBS})

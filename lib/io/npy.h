@@ -62,12 +62,14 @@ std::vector<uint8_t> serialize_npy(const NpyArray& a);
 NpyArray load_npy(const std::string& path);
 void save_npy(const std::string& path, const NpyArray& a);
 
-// Keys are member names without the ".npy" suffix. Reads the zip central
-// directory (zip64 records and data descriptors handled), members stored or
-// deflated; each member's CRC-32 is verified.
+// Keys are member names without the ".npy" suffix. The zip layer is libzip's
+// (zip64, data descriptors, stored or deflated members, CRC-32 verified);
+// a corrupt or truncated archive, a duplicate key or a bad member is one
+// mshape::Error naming `name` (and the key).
 Npz load_npz(const std::string& path);
 Npz parse_npz(const uint8_t* data, size_t size, const std::string& name);
-// Zip archive of "<key>.npy" members; compress=true deflates them (method 8).
+// Zip archive of "<key>.npy" members (libzip; zip64 when sizes need it);
+// compress=true deflates them. Same arrays, same bytes (fixed time stamps).
 std::vector<uint8_t> serialize_npz(const Npz& arrays, bool compress = false);
 // Written atomically (temporary file + rename). compress=true deflates members.
 void save_npz(const std::string& path, const Npz& arrays, bool compress = false);
@@ -79,14 +81,5 @@ at::Tensor npz_tensor(const Npz& npz, const std::string& key, const std::string&
 std::string dtype_name(DType d);  // "float32", ..., "unicode", "bytes"
 // "[6890,3,10]"
 std::string shape_str(const std::vector<int64_t>& shape);
-
-namespace detail {
-// For tests and the fuzzer only.
-// check_crc=false lets the fuzzer reach the member parser with mutated bytes.
-Npz parse_npz(const uint8_t* data, size_t size, const std::string& name, bool check_crc);
-// force_zip64=true writes zip64 extra fields and end records even for small
-// archives, so the zip64 reading path is testable without 4 GiB files.
-std::vector<uint8_t> serialize_npz(const Npz& arrays, bool compress, bool force_zip64);
-}  // namespace detail
 
 }  // namespace mshape::io

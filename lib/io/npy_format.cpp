@@ -1,16 +1,19 @@
 // NumPy .npy / .npz parsing and serialisation on raw bytes.
 //
 // Torch-free and filesystem-free on purpose: the libFuzzer target
-// (tests/fuzz/fuzz_npy.cpp) compiles this file alone with zlib. Every read is
+// (tests/fuzz/fuzz_npy.cpp) compiles this file alone with libzip. The zip
+// container is libzip's; the npy header parser is ours (no library parses
+// numpy's header, a Python dict literal). Every read is
 // bounds-checked against the input; sizes taken from headers are validated
 // against the bytes actually present before anything is allocated.
 
-#include <zlib.h>
+#include <zip.h>
 
 #include <algorithm>
 #include <cassert>
 #include <cstring>
 #include <limits>
+#include <memory>
 #include <set>
 
 #include "core/error.h"
@@ -22,9 +25,6 @@ namespace {
 
 constexpr int kMaxDims = 64;  // numpy 2 allows 64 dims; anything above is malformed
 constexpr int64_t kMaxDim = int64_t{1} << 62;
-constexpr uint64_t kU32Max = 0xFFFFFFFFull;
-// zlib chunks: avail_in / avail_out are 32-bit.
-constexpr size_t kZChunk = size_t{1} << 30;
 
 // ---------------------------------------------------------------- little-endian reads/writes
 
@@ -32,7 +32,6 @@ uint16_t rd16(const uint8_t* p) { return uint16_t(p[0] | (p[1] << 8)); }
 uint32_t rd32(const uint8_t* p) {
   return uint32_t(p[0]) | (uint32_t(p[1]) << 8) | (uint32_t(p[2]) << 16) | (uint32_t(p[3]) << 24);
 }
-uint64_t rd64(const uint8_t* p) { return uint64_t(rd32(p)) | (uint64_t(rd32(p + 4)) << 32); }
 
 void put16(std::vector<uint8_t>& o, uint32_t v) {
   o.push_back(uint8_t(v));
@@ -41,10 +40,6 @@ void put16(std::vector<uint8_t>& o, uint32_t v) {
 void put32(std::vector<uint8_t>& o, uint32_t v) {
   put16(o, v & 0xFFFF);
   put16(o, v >> 16);
-}
-void put64(std::vector<uint8_t>& o, uint64_t v) {
-  put32(o, uint32_t(v));
-  put32(o, uint32_t(v >> 32));
 }
 
 // ---------------------------------------------------------------- dtype helpers
@@ -387,176 +382,53 @@ std::vector<uint32_t> decode_utf8(const std::string& s, size_t i) {
   return out;
 }
 
-// ---------------------------------------------------------------- zlib wrappers
+// ---------------------------------------------------------------- zip (libzip)
+// The zip container is libzip's (zip64, data descriptors, deflate, CRC-32);
+// what stays ours is the npz convention on top: "<key>.npy" members, one npy
+// each, keys unique, every error one line naming the file and the key.
 
-uint32_t crc32_of(const uint8_t* p, size_t n) {
-  uLong crc = crc32(0L, Z_NULL, 0);
-  while (n > 0) {
-    size_t chunk = std::min(n, kZChunk);
-    crc = crc32(crc, p, uInt(chunk));
-    p += chunk;
-    n -= chunk;
-  }
-  return uint32_t(crc);
+std::string zip_error_text(zip_error_t* e) {
+  const char* s = zip_error_strerror(e);
+  return s != nullptr ? s : "unknown zip error";
 }
 
-// Raw inflate of exactly `out_size` bytes; anything else is an error.
-std::vector<uint8_t> inflate_raw(const uint8_t* in, size_t in_size, uint64_t out_size,
-                                 const std::string& name) {
-  // Deflate cannot expand data by more than ~1032x; a larger claim is corrupt
-  // and must not drive a huge allocation.
-  MSHAPE_CHECK(out_size <= uint64_t(in_size) * 1032 + 1024, name,
-               ": corrupt zip member: uncompressed size ", out_size, " impossible for ", in_size,
-               " compressed bytes");
-  std::vector<uint8_t> out(size_t(out_size) + 1);  // +1: detect data beyond the declared size
-  z_stream zs;
-  std::memset(&zs, 0, sizeof zs);
-  MSHAPE_CHECK(inflateInit2(&zs, -15) == Z_OK, name, ": inflateInit2 failed");
-  size_t in_pos = 0, out_pos = 0;
-  int rc = Z_OK;
-  while (rc == Z_OK) {
-    if (zs.avail_in == 0 && in_pos < in_size) {
-      size_t c = std::min(in_size - in_pos, kZChunk);
-      zs.next_in = const_cast<Bytef*>(in + in_pos);
-      zs.avail_in = uInt(c);
-      in_pos += c;
-    }
-    if (zs.avail_out == 0) {
-      size_t c = std::min(out.size() - out_pos, kZChunk);
-      if (c == 0) break;
-      zs.next_out = out.data() + out_pos;
-      zs.avail_out = uInt(c);
-      out_pos += c;
-    }
-    rc = inflate(&zs, Z_NO_FLUSH);
-    if (rc == Z_BUF_ERROR && zs.avail_in == 0 && in_pos >= in_size) break;  // input exhausted
-    if (rc == Z_BUF_ERROR && zs.avail_out == 0) rc = Z_OK;                  // need more output room
-  }
-  uint64_t produced = zs.total_out;
-  inflateEnd(&zs);
-  MSHAPE_CHECK(rc == Z_STREAM_END, name, ": corrupt deflate data (",
-               rc == Z_DATA_ERROR    ? "invalid stream"
-               : produced > out_size ? "more data than the declared size"
-                                     : "truncated stream",
-               ")");
-  MSHAPE_CHECK(produced == out_size, name, ": deflate data is ", produced,
-               " bytes, zip directory says ", out_size);
-  out.resize(size_t(out_size));
-  return out;
-}
-
-std::vector<uint8_t> deflate_raw(const std::vector<uint8_t>& in) {
-  z_stream zs;
-  std::memset(&zs, 0, sizeof zs);
-  MSHAPE_CHECK(deflateInit2(&zs, 6, Z_DEFLATED, -15, 8, Z_DEFAULT_STRATEGY) == Z_OK,
-               "deflateInit2 failed");
-  std::vector<uint8_t> out;
-  std::vector<uint8_t> buf(1 << 16);
-  size_t in_pos = 0;
-  int rc = Z_OK;
-  while (rc != Z_STREAM_END) {
-    if (zs.avail_in == 0 && in_pos < in.size()) {
-      size_t c = std::min(in.size() - in_pos, kZChunk);
-      zs.next_in = const_cast<Bytef*>(in.data() + in_pos);
-      zs.avail_in = uInt(c);
-      in_pos += c;
-    }
-    zs.next_out = buf.data();
-    zs.avail_out = uInt(buf.size());
-    rc = deflate(&zs, in_pos >= in.size() ? Z_FINISH : Z_NO_FLUSH);
-    if (rc != Z_OK && rc != Z_STREAM_END && rc != Z_BUF_ERROR) {
-      deflateEnd(&zs);
-      fail("deflate failed (", rc, ")");
-    }
-    out.insert(out.end(), buf.data(), buf.data() + (buf.size() - zs.avail_out));
-  }
-  deflateEnd(&zs);
-  return out;
-}
-
-// ---------------------------------------------------------------- zip reading
-
-constexpr uint32_t kSigLocal = 0x04034b50;
-constexpr uint32_t kSigCentral = 0x02014b50;
-constexpr uint32_t kSigEnd = 0x06054b50;
-constexpr uint32_t kSigEnd64 = 0x06064b50;
-constexpr uint32_t kSigLoc64 = 0x07064b50;
-
-struct ZipEnd {
-  uint64_t entries = 0;
-  uint64_t cd_size = 0;
-  uint64_t cd_offset = 0;
+struct ZipDiscard {
+  void operator()(zip_t* z) const { zip_discard(z); }
+};
+struct ZipFileClose {
+  void operator()(zip_file_t* f) const { zip_fclose(f); }
 };
 
-ZipEnd find_end(const uint8_t* d, size_t n, const std::string& name) {
-  MSHAPE_CHECK(n >= 22, name, ": not a zip/npz file (", n, " bytes, too short)");
-  // The end record is 22 bytes plus a comment of up to 65535 bytes; take the
-  // last signature whose comment length reaches exactly the end of the file.
-  size_t lo = n > 22 + 65535 ? n - 22 - 65535 : 0;
-  size_t eocd = SIZE_MAX;
-  for (size_t p = n - 22 + 1; p-- > lo;) {
-    if (rd32(d + p) == kSigEnd && p + 22 + rd16(d + p + 20) == n) {
-      eocd = p;
-      break;
-    }
-  }
-  MSHAPE_CHECK(eocd != SIZE_MAX, name,
-               ": not a zip/npz file (no end-of-central-directory record; truncated?)");
-  const uint8_t* e = d + eocd;
-  MSHAPE_CHECK(rd16(e + 4) == 0 && rd16(e + 6) == 0, name,
-               ": multi-disk zip archives are not supported");
-  ZipEnd z{rd16(e + 10), rd32(e + 12), rd32(e + 16)};
-  bool want64 = rd16(e + 10) == 0xFFFF || rd32(e + 12) == kU32Max || rd32(e + 16) == kU32Max;
-  if (eocd >= 20 && rd32(d + eocd - 20) == kSigLoc64) {
-    const uint8_t* l = d + eocd - 20;
-    uint64_t off = rd64(l + 8);
-    MSHAPE_CHECK(off <= eocd - 20 && eocd - 20 - off >= 56, name,
-                 ": corrupt zip64 end record locator (offset ", off, ")");
-    const uint8_t* r = d + off;
-    MSHAPE_CHECK(rd32(r) == kSigEnd64, name, ": corrupt zip64 end record (bad signature)");
-    z.entries = rd64(r + 32);
-    z.cd_size = rd64(r + 40);
-    z.cd_offset = rd64(r + 48);
-    eocd = size_t(off);  // the central directory ends before the zip64 record
-  } else {
-    MSHAPE_CHECK(!want64, name, ": zip64 archive without a zip64 end record locator");
-  }
-  MSHAPE_CHECK(z.cd_offset <= eocd && z.cd_size <= eocd - z.cd_offset, name,
-               ": corrupt zip central directory (offset ", z.cd_offset, ", size ", z.cd_size,
-               ", archive ", n, " bytes; truncated?)");
-  MSHAPE_CHECK(z.entries <= z.cd_size / 46, name, ": corrupt zip central directory (", z.entries,
-               " entries in ", z.cd_size, " bytes)");
-  return z;
-}
+// Deflate cannot expand data by more than ~1032:1; a directory claiming more
+// is corrupt, and is rejected before anything that size is allocated.
+constexpr uint64_t kMaxDeflateRatio = 1032;
 
-struct Member {
-  std::string fname;
-  uint16_t flags = 0, method = 0;
-  uint32_t crc = 0;
-  uint64_t csize = 0, usize = 0, offset = 0;
-};
-
-// Reads the zip64 extended-information extra field: the 64-bit values follow in
-// the fixed order usize, csize, offset — each present only if its 32-bit field
-// is 0xFFFFFFFF.
-void apply_zip64_extra(const uint8_t* x, size_t len, Member* m, const std::string& what) {
-  size_t p = 0;
-  while (p + 4 <= len) {
-    uint16_t id = rd16(x + p), sz = rd16(x + p + 2);
-    MSHAPE_CHECK(p + 4 + sz <= len, what, ": corrupt zip extra field (length ", sz, ")");
-    if (id == 0x0001) {
-      const uint8_t* f = x + p + 4;
-      size_t q = 0;
-      for (uint64_t* v : {&m->usize, &m->csize, &m->offset}) {
-        if (*v != kU32Max) continue;
-        MSHAPE_CHECK(q + 8 <= sz, what, ": corrupt zip64 extra field (too short)");
-        *v = rd64(f + q);
-        q += 8;
-      }
-      return;
-    }
-    p += 4 + size_t(sz);
+std::vector<uint8_t> read_member(zip_t* za, zip_uint64_t index, const zip_stat_t& st,
+                                 size_t archive_size, const std::string& what) {
+  const bool have = (st.valid & ZIP_STAT_SIZE) && (st.valid & ZIP_STAT_COMP_SIZE);
+  MSHAPE_CHECK(have, what, ": corrupt zip directory entry (no sizes)");
+  MSHAPE_CHECK(st.comp_size <= archive_size, what, ": truncated zip member: directory says ",
+               st.comp_size, " bytes, archive has ", archive_size);
+  MSHAPE_CHECK(st.size <= st.comp_size * kMaxDeflateRatio + 1024, what,
+               ": corrupt zip member: ", st.size, " bytes claimed from ", st.comp_size);
+  std::unique_ptr<zip_file_t, ZipFileClose> f(zip_fopen_index(za, index, 0));
+  if (!f) fail(what, ": cannot open zip member: ", zip_error_text(zip_get_error(za)));
+  std::vector<uint8_t> out(size_t(st.size));
+  size_t got = 0;
+  while (got < out.size()) {
+    zip_int64_t r = zip_fread(f.get(), out.data() + got, out.size() - got);
+    if (r < 0) fail(what, ": corrupt zip member: ", zip_error_text(zip_file_get_error(f.get())));
+    if (r == 0) break;
+    got += size_t(r);
   }
+  MSHAPE_CHECK(got == out.size(), what, ": truncated zip member: ", got, " of ", out.size(),
+               " bytes");
+  // One more read reaches the end, where libzip checks the CRC-32.
+  uint8_t extra = 0;
+  zip_int64_t r = zip_fread(f.get(), &extra, 1);
+  if (r < 0) fail(what, ": corrupt zip member: ", zip_error_text(zip_file_get_error(f.get())));
+  MSHAPE_CHECK(r == 0, what, ": zip member longer than its directory entry");
+  return out;
 }
 
 std::string key_of(const std::string& fname) {
@@ -571,76 +443,6 @@ std::string printable(const std::string& s) {
   std::string out;
   for (char c : s.substr(0, 200)) out += (c >= 0x20 && c < 0x7F) ? c : '?';
   return out;
-}
-
-// ---------------------------------------------------------------- zip writing
-
-void write_npz_member(std::vector<uint8_t>& zip, std::vector<uint8_t>& cd, const std::string& fname,
-                      const std::vector<uint8_t>& raw, bool compress, bool force64) {
-  MSHAPE_CHECK(!fname.empty() && fname.size() <= 0xFFFF - 4, "save_npz: invalid key '",
-               printable(fname), "'");
-  std::vector<uint8_t> packed;
-  if (compress) packed = deflate_raw(raw);
-  const std::vector<uint8_t>& body = compress ? packed : raw;
-  const uint32_t crc = crc32_of(raw.data(), raw.size());
-  const uint64_t usize = raw.size(), csize = body.size(), offset = zip.size();
-  const bool sizes64 = force64 || usize >= kU32Max || csize >= kU32Max;
-  const bool off64 = force64 || offset >= kU32Max;
-  const uint16_t method = compress ? 8 : 0;
-  const uint16_t version = (sizes64 || off64) ? 45 : 20;
-  bool utf8 = std::any_of(fname.begin(), fname.end(), [](char c) { return uint8_t(c) >= 0x80; });
-  const uint16_t flags = utf8 ? 0x0800 : 0;
-
-  // Local header: zip64 extra must hold both sizes when either is present.
-  put32(zip, kSigLocal);
-  put16(zip, version);
-  put16(zip, flags);
-  put16(zip, method);
-  put16(zip, 0);       // time 00:00
-  put16(zip, 0x0021);  // date 1980-01-01
-  put32(zip, crc);
-  put32(zip, sizes64 ? uint32_t(kU32Max) : uint32_t(csize));
-  put32(zip, sizes64 ? uint32_t(kU32Max) : uint32_t(usize));
-  put16(zip, uint32_t(fname.size()));
-  put16(zip, sizes64 ? 20 : 0);
-  zip.insert(zip.end(), fname.begin(), fname.end());
-  if (sizes64) {
-    put16(zip, 0x0001);
-    put16(zip, 16);
-    put64(zip, usize);
-    put64(zip, csize);
-  }
-  zip.insert(zip.end(), body.begin(), body.end());
-
-  std::vector<uint8_t> extra;
-  if (sizes64 || off64) {
-    put16(extra, 0x0001);
-    put16(extra, uint32_t((sizes64 ? 16 : 0) + (off64 ? 8 : 0)));
-    if (sizes64) {
-      put64(extra, usize);
-      put64(extra, csize);
-    }
-    if (off64) put64(extra, offset);
-  }
-  put32(cd, kSigCentral);
-  put16(cd, 0x0300 | version);  // made by: Unix
-  put16(cd, version);
-  put16(cd, flags);
-  put16(cd, method);
-  put16(cd, 0);
-  put16(cd, 0x0021);
-  put32(cd, crc);
-  put32(cd, sizes64 ? uint32_t(kU32Max) : uint32_t(csize));
-  put32(cd, sizes64 ? uint32_t(kU32Max) : uint32_t(usize));
-  put16(cd, uint32_t(fname.size()));
-  put16(cd, uint32_t(extra.size()));
-  put16(cd, 0);            // comment
-  put16(cd, 0);            // disk
-  put16(cd, 0);            // internal attributes
-  put32(cd, 0644u << 16);  // external attributes: -rw-r--r--
-  put32(cd, off64 ? uint32_t(kU32Max) : uint32_t(offset));
-  cd.insert(cd.end(), fname.begin(), fname.end());
-  cd.insert(cd.end(), extra.begin(), extra.end());
 }
 
 }  // namespace
@@ -806,113 +608,111 @@ std::vector<uint8_t> serialize_npy(const NpyArray& a) {
   return out;
 }
 
-Npz detail::parse_npz(const uint8_t* d, size_t n, const std::string& name, bool check_crc) {
-  ZipEnd end = find_end(d, n, name);
+Npz parse_npz(const uint8_t* d, size_t n, const std::string& name) {
+  // libzip opens an empty buffer as an empty archive; a file is never that.
+  MSHAPE_CHECK(n > 0, name, ": empty file, not a zip archive");
+  zip_error_t err;
+  zip_error_init(&err);
+  zip_source_t* src = zip_source_buffer_create(d, n, 0, &err);
+  if (src == nullptr) {
+    std::string msg = zip_error_text(&err);
+    zip_error_fini(&err);
+    fail(name, ": ", msg);
+  }
+  std::unique_ptr<zip_t, ZipDiscard> za(zip_open_from_source(src, ZIP_RDONLY | ZIP_CHECKCONS, &err));
+  if (!za) {
+    zip_source_free(src);
+    const bool nozip = zip_error_code_zip(&err) == ZIP_ER_NOZIP;
+    std::string msg = zip_error_text(&err);
+    zip_error_fini(&err);
+    fail(name, nozip ? ": not a zip archive (" : ": corrupt zip archive (", msg, ")");
+  }
+  zip_error_fini(&err);
   Npz out;
-  size_t p = size_t(end.cd_offset);
-  const size_t cd_end = size_t(end.cd_offset + end.cd_size);
-  for (uint64_t i = 0; i < end.entries; ++i) {
-    MSHAPE_CHECK(p + 46 <= cd_end && rd32(d + p) == kSigCentral, name,
-                 ": corrupt zip central directory (entry ", i, ")");
-    const uint8_t* c = d + p;
-    Member m;
-    m.flags = rd16(c + 8);
-    m.method = rd16(c + 10);
-    m.crc = rd32(c + 16);
-    m.csize = rd32(c + 20);
-    m.usize = rd32(c + 24);
-    const size_t name_len = rd16(c + 28), extra_len = rd16(c + 30), comment_len = rd16(c + 32);
-    m.offset = rd32(c + 42);
-    MSHAPE_CHECK(p + 46 + name_len + extra_len + comment_len <= cd_end, name,
-                 ": corrupt zip central directory (entry ", i, " overruns it)");
-    m.fname.assign(reinterpret_cast<const char*>(c + 46), name_len);
-    const std::string key = key_of(m.fname);
+  const zip_int64_t entries = zip_get_num_entries(za.get(), 0);
+  for (zip_int64_t i = 0; i < entries; ++i) {
+    zip_stat_t st;
+    zip_stat_init(&st);
+    if (zip_stat_index(za.get(), zip_uint64_t(i), 0, &st) != 0 || !(st.valid & ZIP_STAT_NAME))
+      fail(name, ": corrupt zip central directory (entry ", i, ")");
+    const std::string fname = st.name;
+    if (!fname.empty() && fname.back() == '/') continue;  // directory entry
+    const std::string key = key_of(fname);
     const std::string what = str_cat(name, ": key '", printable(key), "'");
-    apply_zip64_extra(c + 46 + name_len, extra_len, &m, what);
-    p += 46 + name_len + extra_len + comment_len;
-
-    if (!m.fname.empty() && m.fname.back() == '/') continue;  // directory entry
-    MSHAPE_CHECK(!(m.flags & 0x0001), what, ": encrypted zip members are not supported");
-    MSHAPE_CHECK(m.method == 0 || m.method == 8, what, ": unsupported zip compression method ",
-                 m.method, " (only stored and deflated)");
+    MSHAPE_CHECK(!(st.valid & ZIP_STAT_ENCRYPTION_METHOD) || st.encryption_method == ZIP_EM_NONE,
+                 what, ": encrypted zip members are not supported");
     MSHAPE_CHECK(!out.count(key), what, ": duplicate key");
-
-    // Local header: its sizes may be zero (data descriptor, flag bit 3); the
-    // central directory is authoritative, the local header only locates the data.
-    MSHAPE_CHECK(m.offset <= n && n - m.offset >= 30 && rd32(d + m.offset) == kSigLocal, what,
-                 ": corrupt zip local header at offset ", m.offset);
-    const uint8_t* l = d + m.offset;
-    const uint64_t data_off = m.offset + 30 + rd16(l + 26) + rd16(l + 28);
-    MSHAPE_CHECK(data_off <= n && m.csize <= n - data_off, what,
-                 ": truncated zip member: directory says ", m.csize, " bytes at offset ", data_off,
-                 ", archive has ", n);
-    const uint8_t* body = d + data_off;
-    std::vector<uint8_t> inflated;
-    const uint8_t* raw = body;
-    if (m.method == 8) {
-      inflated = inflate_raw(body, size_t(m.csize), m.usize, what);
-      raw = inflated.data();
-    } else {
-      MSHAPE_CHECK(m.csize == m.usize, what, ": stored zip member with compressed size ", m.csize,
-                   " != uncompressed size ", m.usize);
-    }
-    if (check_crc) {
-      const uint32_t crc = crc32_of(raw, size_t(m.usize));
-      MSHAPE_CHECK(crc == m.crc, what, ": CRC-32 mismatch (corrupt member)");
-    }
-    out.emplace(key, parse_npy(raw, size_t(m.usize), what));
+    const std::vector<uint8_t> raw = read_member(za.get(), zip_uint64_t(i), st, n, what);
+    out.emplace(key, parse_npy(raw.data(), raw.size(), what));
   }
   return out;
 }
 
-Npz parse_npz(const uint8_t* data, size_t size, const std::string& name) {
-  return detail::parse_npz(data, size, name, true);
-}
-
-std::vector<uint8_t> detail::serialize_npz(const Npz& arrays, bool compress, bool force64) {
-  std::vector<uint8_t> zip, cd;
+std::vector<uint8_t> serialize_npz(const Npz& arrays, bool compress) {
+  // libzip writes nothing at all for an archive without members; numpy's
+  // np.savez() writes the 22-byte end record alone.
+  if (arrays.empty()) return {0x50, 0x4b, 0x05, 0x06, 0, 0, 0, 0, 0, 0, 0,
+                              0,    0,    0,    0,    0, 0, 0, 0, 0, 0, 0};
+  // Members are added by reference: their bytes must live until zip_close().
+  std::vector<std::vector<uint8_t>> raws;
+  raws.reserve(arrays.size());
   for (const auto& [key, arr] : arrays) {
-    std::vector<uint8_t> raw;
+    MSHAPE_CHECK(!key.empty() && key.size() <= 0xFFFF - 4, "save_npz: invalid key '",
+                 printable(key), "'");
     try {
-      raw = serialize_npy(arr);
+      raws.push_back(serialize_npy(arr));
     } catch (const Error& e) {
       fail("save_npz: key '", printable(key), "': ", e.what());
     }
-    write_npz_member(zip, cd, key + ".npy", raw, compress, force64);
   }
-  const uint64_t cd_offset = zip.size(), cd_size = cd.size(), entries = arrays.size();
-  zip.insert(zip.end(), cd.begin(), cd.end());
-  const bool end64 = force64 || entries >= 0xFFFF || cd_offset >= kU32Max || cd_size >= kU32Max;
-  if (end64) {
-    const uint64_t rec = zip.size();
-    put32(zip, kSigEnd64);
-    put64(zip, 44);  // size of the remaining record
-    put16(zip, 0x032D);
-    put16(zip, 45);
-    put32(zip, 0);
-    put32(zip, 0);
-    put64(zip, entries);
-    put64(zip, entries);
-    put64(zip, cd_size);
-    put64(zip, cd_offset);
-    put32(zip, kSigLoc64);
-    put32(zip, 0);
-    put64(zip, rec);
-    put32(zip, 1);
+  zip_error_t err;
+  zip_error_init(&err);
+  zip_source_t* buf = zip_source_buffer_create(nullptr, 0, 0, &err);
+  MSHAPE_CHECK(buf != nullptr, "save_npz: ", zip_error_text(&err));
+  zip_source_keep(buf);  // ours after zip_close(), to read the archive back
+  zip_t* za = zip_open_from_source(buf, ZIP_TRUNCATE, &err);
+  if (za == nullptr) {
+    zip_source_free(buf);
+    fail("save_npz: ", zip_error_text(&err));
   }
-  put32(zip, kSigEnd);
-  put16(zip, 0);
-  put16(zip, 0);
-  put16(zip, end64 ? 0xFFFF : uint32_t(entries));
-  put16(zip, end64 ? 0xFFFF : uint32_t(entries));
-  put32(zip, end64 ? uint32_t(kU32Max) : uint32_t(cd_size));
-  put32(zip, end64 ? uint32_t(kU32Max) : uint32_t(cd_offset));
-  put16(zip, 0);
-  return zip;
-}
-
-std::vector<uint8_t> serialize_npz(const Npz& arrays, bool compress) {
-  return detail::serialize_npz(arrays, compress, false);
+  auto give_up = [&](const std::string& what) {
+    std::string msg = zip_error_text(zip_get_error(za));
+    zip_discard(za);
+    zip_source_free(buf);
+    fail("save_npz: ", what, ": ", msg);
+  };
+  size_t k = 0;
+  for (const auto& kv : arrays) {
+    const std::vector<uint8_t>& raw = raws[k++];
+    const std::string fname = kv.first + ".npy";
+    zip_source_t* s = zip_source_buffer(za, raw.data(), raw.size(), 0);
+    if (s == nullptr) give_up("key '" + printable(kv.first) + "'");
+    const zip_int64_t idx = zip_file_add(za, fname.c_str(), s, ZIP_FL_ENC_UTF_8);
+    if (idx < 0) {
+      zip_source_free(s);
+      give_up("key '" + printable(kv.first) + "'");
+    }
+    // A fixed time stamp: the same arrays give the same bytes.
+    if (zip_set_file_compression(za, zip_uint64_t(idx), compress ? ZIP_CM_DEFLATE : ZIP_CM_STORE,
+                                 0) != 0 ||
+        zip_file_set_mtime(za, zip_uint64_t(idx), 946728000 /* 2000-01-01 12:00 UTC */, 0) != 0)
+      give_up("key '" + printable(kv.first) + "'");
+  }
+  if (zip_close(za) != 0) give_up("writing the archive");
+  std::vector<uint8_t> out;
+  zip_stat_t st;
+  zip_stat_init(&st);
+  bool ok = zip_source_open(buf) == 0;
+  if (ok && zip_source_stat(buf, &st) == 0 && (st.valid & ZIP_STAT_SIZE)) {
+    out.resize(size_t(st.size));
+    ok = zip_source_read(buf, out.data(), out.size()) == zip_int64_t(out.size());
+  } else {
+    ok = false;
+  }
+  zip_source_close(buf);
+  zip_source_free(buf);
+  MSHAPE_CHECK(ok, "save_npz: cannot read the written archive back");
+  return out;
 }
 
 const NpyArray& npz_get(const Npz& npz, const std::string& key, const std::string& file) {

@@ -1,8 +1,9 @@
-// libFuzzer target for the npy/npz parser (lib/io/npy_format.cpp).
+// libFuzzer target for what is ours in lib/io/npy_format.cpp: the npy header
+// parser and the npz layer on top of libzip.
 //
-// Inputs starting with the npy magic go to parse_npy, everything else to
-// parse_npz, both with and without the CRC check (without it, mutated member
-// bytes reach the npy parser through the zip layer). Any mshape::Error is an
+// Inputs starting with the npy magic go to parse_npy (the header parser, the
+// main target), everything else to parse_npz (libzip reads the container; our
+// key, size and member checks run on what it returns). Any mshape::Error is an
 // accepted outcome; crashes, sanitizer reports, other exceptions, and a parsed
 // result that does not survive a serialise/parse round trip are findings.
 
@@ -76,11 +77,6 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   }
   try {
     io::Npz z = io::parse_npz(p, size, "fuzz.npz");
-    for (const auto& kv : z) touch(kv.second);
-  } catch (const mshape::Error&) {
-  }
-  try {
-    io::Npz z = io::detail::parse_npz(p, size, "fuzz.npz", /*check_crc=*/false);
     for (const auto& kv : z) touch(kv.second);
     round_trip(z);
   } catch (const mshape::Error&) {

@@ -1,5 +1,5 @@
 // npy/npz reader and writer: round trips per dtype, Fortran order, byte order,
-// format versions, stored/deflated/zip64/data-descriptor zips, strings, the
+// format versions, our npz layer on libzip (stored/deflated/data-descriptor zips), strings, the
 // shared reference file, and malformed input (every truncation point).
 
 #include <torch/torch.h>
@@ -299,12 +299,13 @@ TEST_CASE("strings: unicode and bytes round trip", "[io][npy][strings]") {
   CHECK_THROWS_AS(NpyArray::from_tensor(torch::zeros({2}, torch::kFloat16)), mshape::Error);
 }
 
-TEST_CASE("npz stored, deflated and zip64 round trips", "[io][npz]") {
+TEST_CASE("npz stored and deflated round trips", "[io][npz]") {
   Npz z = sample_npz();
   for (bool compress : {false, true})
-    for (bool zip64 : {false, true}) {
-      CAPTURE(compress, zip64);
-      std::vector<uint8_t> bytes = io::detail::serialize_npz(z, compress, zip64);
+    for (bool again : {false, true}) {
+      CAPTURE(compress, again);
+      std::vector<uint8_t> bytes = io::serialize_npz(z, compress);
+      CHECK(bytes == io::serialize_npz(z, compress));  // deterministic
       Npz r = parse_z(bytes);
       REQUIRE(r.size() == z.size());
       for (const auto& [k, a] : z) {
@@ -376,7 +377,7 @@ TEST_CASE("npz errors name the file and the key", "[io][npz][errors]") {
   auto bad = good;
   bad[good.size() - 22 - (46 + 5) - 1] ^= 0x40;  // last data byte of the only member
   msg = error_of([&] { parse_z(bad, "m.npz"); });
-  CHECK(msg == "m.npz: key 'k': CRC-32 mismatch (corrupt member)");
+  CHECK(msg == "m.npz: key 'k': corrupt zip member: CRC error");  // libzip's check
 }
 
 TEST_CASE("malformed npy headers throw mshape::Error", "[io][npy][errors]") {
@@ -426,9 +427,9 @@ TEST_CASE("every truncation of a valid npy/npz throws mshape::Error", "[io][erro
   std::vector<uint8_t> npy = io::serialize_npy(z.at("t1"));
   for (size_t n = 0; n < npy.size(); ++n)
     CHECK_THROWS_AS(io::parse_npy(npy.data(), n, "t.npy"), mshape::Error);
-  for (bool compress : {false, true})
-    for (bool zip64 : {false, true}) {
-      std::vector<uint8_t> zip = io::detail::serialize_npz(z, compress, zip64);
+  for (bool compress : {false, true}) {
+    {
+      std::vector<uint8_t> zip = io::serialize_npz(z, compress);
       size_t failures = 0;
       for (size_t n = 0; n < zip.size(); ++n) {
         // Copy so ASan would see any read past the prefix.
@@ -439,9 +440,10 @@ TEST_CASE("every truncation of a valid npy/npz throws mshape::Error", "[io][erro
           ++failures;
         }
       }
-      CAPTURE(compress, zip64);
+      CAPTURE(compress);
       CHECK(failures == zip.size());
     }
+  }
 }
 
 TEST_CASE("single-byte corruption never crashes", "[io][errors]") {
@@ -466,13 +468,14 @@ TEST_CASE("single-byte corruption never crashes", "[io][errors]") {
         }
       }
   }
-  // Also without the CRC check, so corrupt member contents reach parse_npy.
-  std::vector<uint8_t> zip = io::serialize_npz(z, false);
-  for (size_t i = 0; i < zip.size(); ++i) {
-    std::vector<uint8_t> c = zip;
+  // Corrupt member contents straight into parse_npy (the zip layer's CRC
+  // check would stop them first).
+  std::vector<uint8_t> npy = io::serialize_npy(z.at("s"));
+  for (size_t i = 0; i < npy.size(); ++i) {
+    std::vector<uint8_t> c = npy;
     c[i] ^= 0xFF;
     try {
-      io::detail::parse_npz(c.data(), c.size(), "c.npz", false);
+      io::parse_npy(c.data(), c.size(), "c.npy").strings();
     } catch (const mshape::Error&) {
     }
   }
