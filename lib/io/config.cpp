@@ -61,6 +61,14 @@ std::string join(const std::string& path, const std::string& key) {
   return path.empty() ? key : path + "." + key;
 }
 
+// Where a value came from, as messages start: "configs/x.yaml: a.b" for a
+// file, "--set a.b" for an override (what the user typed), the origin alone
+// for the root.
+std::string at(const std::string& origin, const std::string& path) {
+  if (path.empty()) return origin;
+  return origin == "--set" ? "--set " + path : origin + ": " + path;
+}
+
 Value from_yaml(const YAML::Node& n, const std::string& origin, const std::string& path) {
   Value v;
   v.origin = origin;
@@ -157,15 +165,15 @@ Value load_tree(Value doc, const std::string& name, const fs::path& base_dir, Lo
       files.push_back(base->scalar);
     } else if (base->kind == Value::Kind::kList) {
       for (const Value& b : base->list) {
-        MSHAPE_CHECK(b.kind == Value::Kind::kScalar, name,
-                     ": key 'base': expected a file name or a list of file names");
+        MSHAPE_CHECK(b.kind == Value::Kind::kScalar, at(name, "base"),
+                     ": expected a file name or a list of file names");
         files.push_back(b.scalar);
       }
     } else {
-      fail(name, ": key 'base': expected a file name or a list of file names");
+      fail(at(name, "base"), ": expected a file name or a list of file names");
     }
     for (const std::string& f : files) {
-      MSHAPE_CHECK(!f.empty(), name, ": key 'base': empty file name");
+      MSHAPE_CHECK(!f.empty(), at(name, "base"), ": empty file name");
       fs::path p = fs::path(f).is_absolute() ? fs::path(f) : base_dir / f;
       try {
         merge_into(result, load_file(p, stack));
@@ -325,13 +333,27 @@ class Reader final : public OptionsVisitor {
   std::map<std::string, std::vector<std::string>> known;
 
  protected:
+  void choice(const char* key, int64_t& value, const std::vector<EnumChoice>& choices) override {
+    std::string path;
+    const Value* v = lookup(key, &path);
+    if (v == nullptr) return;
+    if (v->kind == Value::Kind::kScalar)
+      for (const EnumChoice& c : choices)
+        if (v->scalar == c.name) {
+          value = c.value;
+          return;
+        }
+    std::string names;
+    for (const EnumChoice& c : choices) names += (names.empty() ? "" : ", ") + std::string(c.name);
+    fail(at(v->origin, path), ": expected one of ", names, "; got ", describe(*v));
+  }
+
   bool enter(const char* key) override {
     std::string path;
     const Value* v = lookup(key, &path);
     static const Value kEmpty;
     if (v != nullptr && v->kind != Value::Kind::kMap && v->kind != Value::Kind::kNull)
-      fail(v->origin, ": key '", path, "': expected a group of options (a map), got ",
-           describe(*v));
+      fail(at(v->origin, path), ": expected a group of options (a map), got ", describe(*v));
     known[path];  // an entered group is known even if it declares no fields
     frames_.push_back({v != nullptr ? v : &kEmpty, path});
     return true;
@@ -359,7 +381,7 @@ class Reader final : public OptionsVisitor {
     if (v == nullptr) return;
     T parsed{};
     if (!parse(*v, &parsed))
-      fail(v->origin, ": key '", path, "': expected ", what, ", got ", describe(*v));
+      fail(at(v->origin, path), ": expected ", what, ", got ", describe(*v));
     value = parsed;
   }
 
@@ -370,10 +392,10 @@ class Reader final : public OptionsVisitor {
     if (v == nullptr) return;
     int64_t x = 0;
     if (!parse_int(*v, &x))
-      fail(v->origin, ": key '", path, "': expected an integer, got ", describe(*v));
+      fail(at(v->origin, path), ": expected an integer, got ", describe(*v));
     if (x < std::numeric_limits<T>::min() || x > std::numeric_limits<T>::max())
-      fail(v->origin, ": key '", path, "': expected an integer in [", std::numeric_limits<T>::min(),
-           ", ", std::numeric_limits<T>::max(), "], got ", describe(*v));
+      fail(at(v->origin, path), ": expected an integer in [", std::numeric_limits<T>::min(), ", ",
+           std::numeric_limits<T>::max(), "], got ", describe(*v));
     value = static_cast<T>(x);
   }
 
@@ -383,11 +405,11 @@ class Reader final : public OptionsVisitor {
     const Value* v = lookup(key, &path);
     if (v == nullptr) return;
     if (v->kind != Value::Kind::kList)
-      fail(v->origin, ": key '", path, "': expected a list, got ", describe(*v));
+      fail(at(v->origin, path), ": expected a list, got ", describe(*v));
     std::vector<T> out(v->list.size());
     for (size_t i = 0; i < v->list.size(); ++i)
       if (!parse(v->list[i], &out[i]))
-        fail(v->origin, ": key '", path, "[", i, "]': expected ", what, ", got ",
+        fail(at(v->origin, str_cat(path, "[", i, "]")), ": expected ", what, ", got ",
              describe(v->list[i]));
     value = std::move(out);
   }
@@ -396,41 +418,94 @@ class Reader final : public OptionsVisitor {
   std::vector<Frame> frames_;
 };
 
-// Second pass: runs every nested check() with its key path in the message.
+// Second pass: runs every nested check() (and the root's) and puts the key
+// path and the value's source in front of its message. A message that starts
+// with one of the struct's field names (core/options.h: "lr must be > 0",
+// "proxy.sigma: ...") is about that field: the path is joined onto it and the
+// source is where that field's value came from ("--set train.optim.lr must
+// be > 0"); any other message gets the struct's path.
 class Checker final : public OptionsVisitor {
  public:
-  explicit Checker(std::string name) : name_(std::move(name)) {}
-  void field(const char*, bool&) override {}
-  void field(const char*, int&) override {}
-  void field(const char*, int64_t&) override {}
-  void field(const char*, uint64_t&) override {}
-  void field(const char*, float&) override {}
-  void field(const char*, double&) override {}
-  void field(const char*, std::string&) override {}
-  void field(const char*, std::vector<int>&) override {}
-  void field(const char*, std::vector<double>&) override {}
-  void field(const char*, std::vector<std::string>&) override {}
+  Checker(const Value& root, std::string name) : root_(root), name_(std::move(name)) {
+    frames_.push_back({});
+  }
+  void field(const char* key, bool&) override { note(key); }
+  void field(const char* key, int&) override { note(key); }
+  void field(const char* key, int64_t&) override { note(key); }
+  void field(const char* key, uint64_t&) override { note(key); }
+  void field(const char* key, float&) override { note(key); }
+  void field(const char* key, double&) override { note(key); }
+  void field(const char* key, std::string&) override { note(key); }
+  void field(const char* key, std::vector<int>&) override { note(key); }
+  void field(const char* key, std::vector<double>&) override { note(key); }
+  void field(const char* key, std::vector<std::string>&) override { note(key); }
+
+  // The root struct's check(), after a visit.
+  void check_root(const std::function<void()>& check) { run("", frames_.front().keys, check); }
 
  protected:
+  void choice(const char* key, int64_t&, const std::vector<EnumChoice>&) override { note(key); }
   bool enter(const char* key) override {
-    path_.push_back(key);
+    note(key);
+    frames_.push_back({join(frames_.back().path, key), {}});
     return true;
   }
-  void leave(const char*) override { path_.pop_back(); }
+  void leave(const char*) override {
+    left_ = std::move(frames_.back().keys);
+    frames_.pop_back();
+  }
   bool validates() const override { return true; }
   void validate(const char* key, const std::function<void()>& check) override {
-    try {
-      check();
-    } catch (const std::exception& e) {
-      std::string path;
-      for (const std::string& p : path_) path = join(path, p);
-      fail(name_, ": key '", join(path, key), "': ", e.what());
-    }
+    run(join(frames_.back().path, key), left_, check);
   }
 
  private:
+  struct Frame {
+    std::string path;
+    std::vector<std::string> keys;  // fields visited so far
+  };
+
+  void note(const char* key) { frames_.back().keys.push_back(key); }
+
+  void run(const std::string& path, const std::vector<std::string>& keys,
+           const std::function<void()>& check) const {
+    try {
+      check();
+    } catch (const std::exception& e) {
+      const std::string msg = e.what();
+      std::string token = msg.substr(
+          0, msg.find_first_not_of("abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789_."));
+      while (!token.empty() && token.back() == '.') token.pop_back();
+      const std::string first = token.substr(0, token.find('.'));
+      if (!first.empty() && std::find(keys.begin(), keys.end(), first) != keys.end()) {
+        const std::string full = join(path, token);
+        fail(at(origin_of(full), full), msg.substr(token.size()));
+      }
+      fail(at(origin_of(path), path), ": ", msg);
+    }
+  }
+
+  // The source of the value at `path`: the file (or --set) it came from, the
+  // config's name where it kept its default.
+  std::string origin_of(const std::string& path) const {
+    const Value* v = &root_;
+    for (size_t start = 0; !path.empty();) {
+      size_t dot = path.find('.', start);
+      v = v->kind == Value::Kind::kMap ? v->find(path.substr(start, dot == std::string::npos
+                                                                        ? std::string::npos
+                                                                        : dot - start))
+                                       : nullptr;
+      if (v == nullptr) return name_;
+      if (dot == std::string::npos) break;
+      start = dot + 1;
+    }
+    return path.empty() ? name_ : v->origin;
+  }
+
+  const Value& root_;
   std::string name_;
-  std::vector<std::string> path_;
+  std::vector<Frame> frames_;
+  std::vector<std::string> left_;  // fields of the struct just left
 };
 
 // Edit distance with adjacent transpositions (optimal string alignment), for
@@ -473,45 +548,16 @@ void reject_unknown(const Value& node, const std::string& path,
   for (const auto& kv : node.map) {
     std::string p = join(path, kv.first);
     if (std::find(names.begin(), names.end(), kv.first) == names.end())
-      fail(kv.second.origin, ": unknown key '", p, "'", suggestion(kv.first, names));
+      fail(at(kv.second.origin, p), ": unknown key", suggestion(kv.first, names));
     if (kv.second.kind == Value::Kind::kMap && known.count(p)) reject_unknown(kv.second, p, known);
   }
 }
 
 // ---------------------------------------------------------------------------
-// Writer: every field as YAML text, in a fixed format (the hash depends on it).
-
-std::string quote(const std::string& s) {
-  std::string out = "\"";
-  for (unsigned char c : s) {
-    switch (c) {
-      case '"':
-        out += "\\\"";
-        break;
-      case '\\':
-        out += "\\\\";
-        break;
-      case '\n':
-        out += "\\n";
-        break;
-      case '\t':
-        out += "\\t";
-        break;
-      case '\r':
-        out += "\\r";
-        break;
-      default:
-        if (c < 0x20 || c == 0x7f) {
-          char buf[8];
-          std::snprintf(buf, sizeof(buf), "\\x%02x", c);
-          out += buf;
-        } else {
-          out += static_cast<char>(c);
-        }
-    }
-  }
-  return out + "\"";
-}
+// Writer: every field through yaml-cpp's emitter, in a fixed format (the
+// hash is of this text): block maps indented by 2, "{}" for a group without
+// fields, lists in flow style, strings and enum names double-quoted, floats
+// in the shortest form that reads back to the same value.
 
 template <class F>
 std::string format_float(F x) {
@@ -524,89 +570,128 @@ std::string format_float(F x) {
   return s;
 }
 
+// A scalar as the emitter should write it: plain (numbers, booleans, enum
+// names are written quoted) or double-quoted.
+struct Scalar {
+  std::string text;
+  bool quoted;
+};
+YAML::Emitter& operator<<(YAML::Emitter& out, const Scalar& s) {
+  if (s.quoted) out << YAML::DoubleQuoted;
+  return out << s.text;
+}
+Scalar plain(std::string s) { return {std::move(s), false}; }
+Scalar quoted(std::string s) { return {std::move(s), true}; }
+
 class Writer final : public OptionsVisitor {
  public:
-  void field(const char* key, bool& v) override { line(key, v ? "true" : "false"); }
-  void field(const char* key, int& v) override { line(key, std::to_string(v)); }
-  void field(const char* key, int64_t& v) override { line(key, std::to_string(v)); }
-  void field(const char* key, uint64_t& v) override { line(key, std::to_string(v)); }
-  void field(const char* key, float& v) override { line(key, format_float(v)); }
-  void field(const char* key, double& v) override { line(key, format_float(v)); }
-  void field(const char* key, std::string& v) override { line(key, quote(v)); }
+  // annotate: comments for the reader of the file (an enum's allowed names).
+  explicit Writer(bool annotate) : annotate_(annotate) {
+    out_.SetIndent(2);
+    out_ << YAML::BeginMap;
+  }
+  void field(const char* key, bool& v) override { scalar(key, plain(v ? "true" : "false")); }
+  void field(const char* key, int& v) override { scalar(key, plain(std::to_string(v))); }
+  void field(const char* key, int64_t& v) override { scalar(key, plain(std::to_string(v))); }
+  void field(const char* key, uint64_t& v) override { scalar(key, plain(std::to_string(v))); }
+  void field(const char* key, float& v) override { scalar(key, plain(format_float(v))); }
+  void field(const char* key, double& v) override { scalar(key, plain(format_float(v))); }
+  void field(const char* key, std::string& v) override { scalar(key, quoted(v)); }
   void field(const char* key, std::vector<int>& v) override {
-    seq(key, v, [](int x) { return std::to_string(x); });
+    seq(key, v, [](int x) { return plain(std::to_string(x)); });
   }
   void field(const char* key, std::vector<double>& v) override {
-    seq(key, v, [](double x) { return format_float(x); });
+    seq(key, v, [](double x) { return plain(format_float(x)); });
   }
   void field(const char* key, std::vector<std::string>& v) override {
-    seq(key, v, [](const std::string& x) { return quote(x); });
+    seq(key, v, [](const std::string& x) { return quoted(x); });
   }
-  std::string text;
+
+  std::string text() {
+    if (empty_) return "";
+    out_ << YAML::EndMap;
+    MSHAPE_CHECK(out_.good(), "resolved config: YAML emitter: ", out_.GetLastError());
+    return std::string(out_.c_str()) + "\n";
+  }
 
  protected:
+  void choice(const char* key, int64_t& value, const std::vector<EnumChoice>& choices) override {
+    std::string name = "?", names;
+    for (const EnumChoice& c : choices) {
+      if (c.value == value) name = c.name;
+      names += (names.empty() ? "" : ", ") + std::string(c.name);
+    }
+    scalar(key, quoted(name));
+    if (annotate_) out_ << YAML::Comment("one of: " + names);
+  }
+  // A group is opened when its first field is written, so that one without
+  // fields can be written "key: {}".
   bool enter(const char* key) override {
-    text += indent() + key + ":\n";
-    starts_.push_back(text.size());
-    ++depth_;
+    pending_.push_back(key);
     return true;
   }
   void leave(const char*) override {
-    --depth_;
-    if (text.size() == starts_.back()) {  // group without fields
-      text.pop_back();
-      text += " {}\n";
+    if (pending_.empty()) {
+      out_ << YAML::EndMap;
+    } else {
+      open_pending(pending_.size() - 1);
+      out_ << YAML::Key << pending_.back() << YAML::Value << YAML::Flow << YAML::BeginMap
+           << YAML::EndMap;
+      pending_.pop_back();
     }
-    starts_.pop_back();
   }
 
  private:
-  std::string indent() const { return std::string(2 * static_cast<size_t>(depth_), ' '); }
-  void line(const char* key, const std::string& value) {
-    text += indent() + key + ": " + value + "\n";
+  void open_pending(size_t n) {
+    for (size_t i = 0; i < n; ++i) out_ << YAML::Key << pending_[i] << YAML::Value << YAML::BeginMap;
+    pending_.erase(pending_.begin(), pending_.begin() + static_cast<std::ptrdiff_t>(n));
+    empty_ = false;
+  }
+  void key(const char* k) {
+    open_pending(pending_.size());
+    out_ << YAML::Key << k << YAML::Value;
+  }
+  void scalar(const char* k, const Scalar& s) {
+    key(k);
+    out_ << s;
   }
   template <class T, class F>
-  void seq(const char* key, const std::vector<T>& v, F f) {
-    std::string s = "[";
-    for (size_t i = 0; i < v.size(); ++i) s += (i ? ", " : "") + f(v[i]);
-    line(key, s + "]");
+  void seq(const char* k, const std::vector<T>& v, F f) {
+    key(k);
+    out_ << YAML::Flow << YAML::BeginSeq;
+    for (const T& x : v) out_ << f(x);
+    out_ << YAML::EndSeq;
   }
-  int depth_ = 0;
-  std::vector<size_t> starts_;
+
+  bool annotate_;
+  bool empty_ = true;
+  std::vector<std::string> pending_;  // groups entered, not yet written
+  YAML::Emitter out_;
 };
 
-void dump(const Value& v, int depth, std::string& out);
-
-std::string dump_inline(const Value& v) {
+// The merged tree (Config::merged_yaml) in the same layout.
+void emit(YAML::Emitter& out, const Value& v) {
   switch (v.kind) {
     case Value::Kind::kNull:
-      return "null";
+      out << YAML::Null;
+      break;
     case Value::Kind::kScalar:
-      return v.quoted ? quote(v.scalar) : v.scalar;
-    case Value::Kind::kList: {
-      std::string s = "[";
-      for (size_t i = 0; i < v.list.size(); ++i) s += (i ? ", " : "") + dump_inline(v.list[i]);
-      return s + "]";
-    }
-    case Value::Kind::kMap: {
-      std::string s = "{";
-      for (size_t i = 0; i < v.map.size(); ++i)
-        s += (i ? ", " : "") + v.map[i].first + ": " + dump_inline(v.map[i].second);
-      return s + "}";
-    }
-  }
-  return "";
-}
-
-void dump(const Value& v, int depth, std::string& out) {
-  for (const auto& kv : v.map) {
-    out += std::string(2 * static_cast<size_t>(depth), ' ') + kv.first + ":";
-    if (kv.second.kind == Value::Kind::kMap && !kv.second.map.empty()) {
-      out += "\n";
-      dump(kv.second, depth + 1, out);
-    } else {
-      out += " " + dump_inline(kv.second) + "\n";
-    }
+      out << Scalar{v.scalar, v.quoted};
+      break;
+    case Value::Kind::kList:
+      out << YAML::Flow << YAML::BeginSeq;
+      for (const Value& x : v.list) emit(out, x);
+      out << YAML::EndSeq;
+      break;
+    case Value::Kind::kMap:
+      if (v.map.empty()) out << YAML::Flow;
+      out << YAML::BeginMap;
+      for (const auto& kv : v.map) {
+        out << YAML::Key << kv.first << YAML::Value;
+        emit(out, kv.second);
+      }
+      out << YAML::EndMap;
+      break;
   }
 }
 
@@ -699,9 +784,11 @@ void Config::set(const std::vector<std::string>& assignments) {
 const std::string& Config::name() const { return impl_->name; }
 
 std::string Config::merged_yaml() const {
-  std::string out;
-  dump(impl_->root, 0, out);
-  return out;
+  if (impl_->root.map.empty()) return "";
+  YAML::Emitter out;
+  out.SetIndent(2);
+  emit(out, impl_->root);
+  return std::string(out.c_str()) + "\n";
 }
 
 void Config::bind_erased(const std::function<void(OptionsVisitor&)>& visit,
@@ -712,19 +799,21 @@ void Config::bind_erased(const std::function<void(OptionsVisitor&)>& visit,
   Reader reader(impl_->root, impl_->name);
   visit(reader);
   reject_unknown(impl_->root, "", reader.known);
-  Checker checker(impl_->name);
+  Checker checker(impl_->root, impl_->name);
   visit(checker);
-  try {
-    check();
-  } catch (const std::exception& e) {
-    fail(impl_->name, ": ", e.what());
-  }
+  checker.check_root(check);
 }
 
-std::string resolved_yaml_erased(const std::function<void(OptionsVisitor&)>& visit) {
-  Writer w;
+namespace {
+std::string emit_resolved(const std::function<void(OptionsVisitor&)>& visit, bool annotate) {
+  Writer w(annotate);
   visit(w);
-  return w.text;
+  return w.text();
+}
+}  // namespace
+
+std::string resolved_yaml_erased(const std::function<void(OptionsVisitor&)>& visit) {
+  return emit_resolved(visit, false);
 }
 
 std::string config_hash_of_yaml(const std::string& resolved) {
@@ -741,11 +830,10 @@ std::string config_hash_of_yaml(const std::string& resolved) {
 std::string write_resolved_config_erased(const std::string& out_dir,
                                          const std::function<void(OptionsVisitor&)>& visit,
                                          const std::string& filename) {
-  std::string yaml = resolved_yaml_erased(visit);
-  std::string hash = config_hash_of_yaml(yaml);
+  std::string hash = config_hash_of_yaml(resolved_yaml_erased(visit));
   std::string path = (fs::path(out_dir) / filename).string();
   write_file_atomic(path, "# Resolved configuration: every field, defaults included.\n# hash: " +
-                              hash + "\n" + yaml);
+                              hash + "\n" + emit_resolved(visit, true));
   spdlog::info("config: wrote {} (hash {})", path, hash);
   return path;
 }

@@ -21,14 +21,19 @@
 //
 // Binding fills every field present and keeps in-class defaults for the rest.
 // Errors (mshape::Error, one line, naming the file or "--set" the value came
-// from and the full key path):
-//   configs/cpu.yaml: unknown key 'train.optim.lrr' (did you mean 'lr'?)
-//   configs/cpu.yaml: key 'train.batch_size': expected an integer, got 'abc'
-//   configs/cpu.yaml: key 'train.optim': lr must be > 0      (from check())
-// After binding, check() of every nested struct (then of the root) runs.
+// from and the full key path, once):
+//   configs/cpu.yaml: train.optim.lrr: unknown key (did you mean 'lr'?)
+//   configs/cpu.yaml: train.batch_size: expected an integer, got 'abc'
+//   --set model.head.rotation: expected one of axis_angle, 6d; got 'foo'
+//   configs/cpu.yaml: train.optim.lr must be > 0, got -1     (from check())
+// After binding, check() of every nested struct (then of the root) runs; a
+// check() message that starts with a field name (core/options.h) gets the
+// struct's key path in front of that name and names the source of that
+// field's value, the config's name where the field kept its default.
 // Scalar types: bool (true/false, yes/no, on/off), integers (range-checked),
-// float/double (also .inf, -.inf, .nan), strings (any scalar); lists of those
-// as YAML sequences. null is accepted only for a group (as an empty map).
+// float/double (also .inf, -.inf, .nan), strings (any scalar), enums (one of
+// their names, core/options.h); lists of those as YAML sequences. null is
+// accepted only for a group (as an empty map).
 
 #include <functional>
 #include <memory>
@@ -80,9 +85,10 @@ void load_config(S& root, const std::string& path, const std::vector<std::string
   c.bind(root);
 }
 
-// Every field of the struct (defaults included) as YAML, in visit order:
-// nested structs as maps, lists in flow style, strings double-quoted, floats
-// in shortest round-trip form. Reading it back reproduces the struct exactly.
+// Every field of the struct (defaults included) as YAML (yaml-cpp's emitter),
+// in visit order: nested structs as maps, lists in flow style, strings and
+// enum names double-quoted, floats in shortest round-trip form; no comments.
+// Reading it back reproduces the struct exactly.
 std::string resolved_yaml_erased(const std::function<void(OptionsVisitor&)>& visit);
 template <class S>
 std::string resolved_yaml(S& root) {
@@ -97,8 +103,9 @@ std::string config_hash(S& root) {
   return config_hash_of_yaml(resolved_yaml(root));
 }
 
-// Writes resolved_yaml(root) with a header comment holding its hash to
-// out_dir/filename atomically (folders created); returns the path written.
+// Writes resolved_yaml(root) with comments (a header holding its hash; each
+// enum field's allowed names, "# one of: axis_angle, 6d") to out_dir/filename
+// atomically (folders created); returns the path written.
 std::string write_resolved_config_erased(const std::string& out_dir,
                                          const std::function<void(OptionsVisitor&)>& visit,
                                          const std::string& filename);

@@ -65,6 +65,47 @@ struct Root {
   void check() const { MSHAPE_CHECK(top != 13, "top must not be 13"); }
 };
 
+// Enum options (core/options.h), in structs of their own so that Root's
+// pinned hash stays as it is.
+enum class Rot { kAxisAngle, k6d };
+MSHAPE_ENUM_NAMES(Rot, {Rot::kAxisAngle, "axis_angle"}, {Rot::k6d, "6d"})
+
+struct HeadOpts {
+  Rot rotation = Rot::kAxisAngle;
+  double scale = 1.0;
+  std::vector<double> weights;
+  void visit(mshape::OptionsVisitor& v) {
+    v.field("rotation", rotation);
+    v.field("scale", scale);
+    v.field("weights", weights);
+  }
+  void check() const {
+    MSHAPE_CHECK(scale > 0, "scale must be > 0, got ", scale);
+    MSHAPE_CHECK(rotation != Rot::k6d || weights.empty(), "6d takes no weights");
+  }
+};
+
+struct Empty {
+  void visit(mshape::OptionsVisitor&) {}
+  void check() const {}
+};
+
+struct ModelOpts {
+  HeadOpts head;
+  Empty extra;
+  void visit(mshape::OptionsVisitor& v) {
+    v.field("head", head);
+    v.field("extra", extra);
+  }
+  void check() const {}
+};
+
+struct EnumRoot {
+  ModelOpts model;
+  void visit(mshape::OptionsVisitor& v) { v.field("model", model); }
+  void check() const {}
+};
+
 struct TempDir : mshape::test::TempDir {
   // Writes `text` to `name` inside the folder (subfolders made); its path.
   std::string write(const std::string& name, const std::string& text) const {
@@ -172,7 +213,7 @@ TEST_CASE("config: base cycles and missing bases are reported") {
   CHECK_THROWS_WITH(
       load(m), Catch::StartsWith(m + ": base: ") && Catch::Contains("missing.yaml: cannot open"));
   std::string bad = d.write("bad.yaml", "base: {x: 1}\n");
-  CHECK_THROWS_WITH(load(bad), bad + ": key 'base': expected a file name or a list of file names");
+  CHECK_THROWS_WITH(load(bad), bad + ": base: expected a file name or a list of file names");
   // Diamond (two bases sharing one) is not a cycle.
   d.write("shared.yaml", "top: 5\n");
   d.write("l.yaml", "base: shared.yaml\n");
@@ -183,19 +224,19 @@ TEST_CASE("config: base cycles and missing bases are reported") {
 TEST_CASE("config: unknown keys are rejected with full path, file and suggestion") {
   TempDir d;
   std::string p = d.write("cpu.yaml", "train:\n  optim:\n    lrr: 0.1\n");
-  CHECK_THROWS_WITH(load(p), p + ": unknown key 'train.optim.lrr' (did you mean 'lr'?)");
+  CHECK_THROWS_WITH(load(p), p + ": train.optim.lrr: unknown key (did you mean 'lr'?)");
   std::string q = d.write("q.yaml", "trian: {}\n");
-  CHECK_THROWS_WITH(load(q), q + ": unknown key 'trian' (did you mean 'train'?)");
+  CHECK_THROWS_WITH(load(q), q + ": trian: unknown key (did you mean 'train'?)");
   std::string z = d.write("z.yaml", "train: {zzzzzz: 1}\n");
-  CHECK_THROWS_WITH(load(z), z + ": unknown key 'train.zzzzzz'");
+  CHECK_THROWS_WITH(load(z), z + ": train.zzzzzz: unknown key");
   // The file named is the one the key came from.
   d.write("base.yaml", "train: {batchsize: 3}\n");
   std::string c = d.write("child.yaml", "base: base.yaml\ntop: 2\n");
   CHECK_THROWS_WITH(load(c), (d.path / "base.yaml").string() +
-                                 ": unknown key 'train.batchsize' (did you mean 'batch_size'?)");
+                                 ": train.batchsize: unknown key (did you mean 'batch_size'?)");
   // A scalar where a group is expected.
   std::string g = d.write("g.yaml", "train: 5\n");
-  CHECK_THROWS_WITH(load(g), g + ": key 'train': expected a group of options (a map), got '5'");
+  CHECK_THROWS_WITH(load(g), g + ": train: expected a group of options (a map), got '5'");
 }
 
 TEST_CASE("config: wrong types are named") {
@@ -212,29 +253,29 @@ TEST_CASE("config: wrong types are named") {
     return std::string("no error");
   };
   CHECK(err("train: {batch_size: abc}") ==
-        "key 'train.batch_size': expected an integer, got 'abc'");
+        "train.batch_size: expected an integer, got 'abc'");
   CHECK(err("train: {batch_size: 1.5}") ==
-        "key 'train.batch_size': expected an integer, got '1.5'");
+        "train.batch_size: expected an integer, got '1.5'");
   CHECK(err("train: {batch_size: 3000000000}") ==
-        "key 'train.batch_size': expected an integer in [-2147483648, 2147483647], got "
+        "train.batch_size: expected an integer in [-2147483648, 2147483647], got "
         "'3000000000'");
   CHECK(err("train: {batch_size: [1]}") ==
-        "key 'train.batch_size': expected an integer, got a list");
-  CHECK(err("train: {batch_size: }") == "key 'train.batch_size': expected an integer, got null");
+        "train.batch_size: expected an integer, got a list");
+  CHECK(err("train: {batch_size: }") == "train.batch_size: expected an integer, got null");
   CHECK(err("train: {data_seed: -1}") ==
-        "key 'train.data_seed': expected a non-negative integer, got '-1'");
+        "train.data_seed: expected a non-negative integer, got '-1'");
   CHECK(err("train: {shuffle: maybe}") ==
-        "key 'train.shuffle': expected true or false, got 'maybe'");
-  CHECK(err("train: {name: {a: 1}}") == "key 'train.name': expected a string, got a map");
-  CHECK(err("train: {optim: {lr: fast}}") == "key 'train.optim.lr': expected a number, got 'fast'");
-  CHECK(err("train: {optim: {lr: 0x10}}") == "key 'train.optim.lr': expected a number, got '0x10'");
+        "train.shuffle: expected true or false, got 'maybe'");
+  CHECK(err("train: {name: {a: 1}}") == "train.name: expected a string, got a map");
+  CHECK(err("train: {optim: {lr: fast}}") == "train.optim.lr: expected a number, got 'fast'");
+  CHECK(err("train: {optim: {lr: 0x10}}") == "train.optim.lr: expected a number, got '0x10'");
   CHECK(err("train: {optim: {momentum: 1e40}}") ==
-        "key 'train.optim.momentum': expected a number (float), got '1e40'");
-  CHECK(err("train: {milestones: 3}") == "key 'train.milestones': expected a list, got '3'");
+        "train.optim.momentum: expected a number (float), got '1e40'");
+  CHECK(err("train: {milestones: 3}") == "train.milestones: expected a list, got '3'");
   CHECK(err("train: {milestones: [1, x]}") ==
-        "key 'train.milestones[1]': expected an integer, got 'x'");
+        "train.milestones[1]: expected an integer, got 'x'");
   CHECK(err("train: {optim: {betas: [0.1, [2]]}}") ==
-        "key 'train.optim.betas[1]': expected a number, got a list");
+        "train.optim.betas[1]: expected a number, got a list");
   CHECK(err("[1, 2]") == "expected a map of options at the top level");
   CHECK(err("train: {a: 1, a: 2}") == "duplicate key 'train.a'");
   CHECK(err("train: [unclosed").rfind("1:", 0) == 0);  // "<file>:1:<col>: invalid YAML: ..."
@@ -274,9 +315,9 @@ TEST_CASE("config: --set overrides") {
   CHECK(load(p, {"train.name=a=b"}).train.name == "a=b");  // split at the first '='
 
   CHECK_THROWS_WITH(load(p, {"train.optim.lrr=1"}),
-                    "--set: unknown key 'train.optim.lrr' (did you mean 'lr'?)");
+                    "--set train.optim.lrr: unknown key (did you mean 'lr'?)");
   CHECK_THROWS_WITH(load(p, {"train.batch_size=abc"}),
-                    "--set: key 'train.batch_size': expected an integer, got 'abc'");
+                    "--set train.batch_size: expected an integer, got 'abc'");
   CHECK_THROWS_WITH(load(p, {"train.batch_size"}), "--set 'train.batch_size': expected key=value");
   CHECK_THROWS_WITH(load(p, {"=3"}), "--set '=3': expected key=value");
   CHECK_THROWS_WITH(load(p, {"train..x=3"}), "--set 'train..x=3': empty key component");
@@ -290,17 +331,17 @@ TEST_CASE("config: --set overrides") {
 TEST_CASE("config: check() runs after binding with the key path") {
   TempDir d;
   CHECK_THROWS_WITH(load(d.write("a.yaml", "train: {optim: {lr: -1}}\n")),
-                    (d.path / "a.yaml").string() + ": key 'train.optim': lr must be > 0, got -1");
+                    (d.path / "a.yaml").string() + ": train.optim.lr must be > 0, got -1");
   CHECK_THROWS_WITH(load(d.write("b.yaml", "train: {batch_size: 0}\n")),
-                    (d.path / "b.yaml").string() + ": key 'train': batch_size must be > 0, got 0");
+                    (d.path / "b.yaml").string() + ": train.batch_size must be > 0, got 0");
   CHECK_THROWS_WITH(
       load(d.write("c.yaml", "runtime: {threads: -2}\n")),
-      Catch::StartsWith((d.path / "c.yaml").string() + ": key 'runtime': threads must be >= 0"));
+      Catch::StartsWith((d.path / "c.yaml").string() + ": runtime.threads must be >= 0"));
   CHECK_THROWS_WITH(load(d.write("e.yaml", "top: 13\n")),
                     (d.path / "e.yaml").string() + ": top must not be 13");
   // Unknown keys are reported before checks (a typo leaves the default in place).
   CHECK_THROWS_WITH(load(d.write("f.yaml", "train: {batch_size: 0, bach: 1}\n")),
-                    Catch::Contains("unknown key 'train.bach'"));
+                    Catch::Contains("train.bach: unknown key"));
 }
 
 TEST_CASE("config: resolved YAML lists every field and round-trips") {
@@ -367,5 +408,90 @@ TEST_CASE("config: merged tree and Config::parse") {
   CHECK(r.train.optim.lr == 0.25);
   mshape::io::Config bad = mshape::io::Config::parse("nope: 1\n", "inline");
   Root r2;
-  CHECK_THROWS_WITH(bad.bind(r2), "inline: unknown key 'nope'");
+  CHECK_THROWS_WITH(bad.bind(r2), "inline: nope: unknown key");
+}
+
+TEST_CASE("config: enum options read and write their names") {
+  TempDir d;
+  EnumRoot r;
+  mshape::io::load_config(r, d.write("e.yaml", "model: {head: {rotation: 6d}}\n"));
+  CHECK(r.model.head.rotation == Rot::k6d);
+  CHECK(mshape::enum_name(r.model.head.rotation) == std::string("6d"));
+  const std::string yaml = mshape::io::resolved_yaml(r);
+  CHECK(yaml ==
+        "model:\n  head:\n    rotation: \"6d\"\n    scale: 1.0\n    weights: []\n  extra: {}\n");
+  // The written file lists the allowed names as a comment and reads back.
+  const std::string written = mshape::io::write_resolved_config(d.sub("out"), r);
+  const std::string text = mshape::read_text_file(written);
+  CHECK(text.find("    rotation: \"6d\"  # one of: axis_angle, 6d\n") != std::string::npos);
+  CHECK(text.find("# hash: " + mshape::io::config_hash(r)) != std::string::npos);
+  EnumRoot back;
+  back.model.head.rotation = Rot::kAxisAngle;
+  mshape::io::load_config(back, written);
+  CHECK(back.model.head.rotation == Rot::k6d);
+  CHECK(mshape::io::resolved_yaml(back) == yaml);
+  // --set takes the name too; the default stays otherwise.
+  EnumRoot s;
+  mshape::io::load_config(s, "", {"model.head.rotation=axis_angle"});
+  CHECK(s.model.head.rotation == Rot::kAxisAngle);
+  CHECK(mshape::parse_enum<Rot>("6d", "x") == Rot::k6d);
+  CHECK_THROWS_WITH(mshape::parse_enum<Rot>("6D", "x"),
+                    "x: expected one of axis_angle, 6d; got '6D'");
+}
+
+TEST_CASE("config: a bad enum name is refused, listing the names") {
+  TempDir d;
+  EnumRoot r;
+  const std::string p = d.write("bad.yaml", "model:\n  head:\n    rotation: foo\n");
+  CHECK_THROWS_WITH(mshape::io::load_config(r, p),
+                    p + ": model.head.rotation: expected one of axis_angle, 6d; got 'foo'");
+  CHECK_THROWS_WITH(mshape::io::load_config(r, "", {"model.head.rotation=foo"}),
+                    "--set model.head.rotation: expected one of axis_angle, 6d; got 'foo'");
+  CHECK_THROWS_WITH(mshape::io::load_config(r, "", {"model.head.rotation=[6d]"}),
+                    "--set model.head.rotation: expected one of axis_angle, 6d; got a list");
+  // Names are case-sensitive, as everywhere in configs.
+  CHECK_THROWS_WITH(mshape::io::load_config(r, "", {"model.head.rotation=AXIS_ANGLE"}),
+                    Catch::Contains("expected one of axis_angle, 6d"));
+}
+
+TEST_CASE("config: a nested check() names the full key path once, and where the value came from") {
+  TempDir d;
+  auto load_enum = [](const std::string& path, const std::vector<std::string>& sets = {}) {
+    EnumRoot r;  // fresh: a failed load leaves the values it bound
+    mshape::io::load_config(r, path, sets);
+  };
+  const std::string p = d.write("c.yaml", "model: {head: {scale: -1}}\n");
+  CHECK_THROWS_WITH(load_enum(p), p + ": model.head.scale must be > 0, got -1");
+  // The value from --set: the message names --set, not the file.
+  const std::string q = d.write("q.yaml", "model: {head: {rotation: 6d}}\n");
+  CHECK_THROWS_WITH(load_enum(q, {"model.head.scale=-2"}),
+                    "--set model.head.scale must be > 0, got -2");
+  // A message that names no field gets the struct's path.
+  CHECK_THROWS_WITH(load_enum(q, {"model.head.weights=[1]"}), q + ": model.head: 6d takes no weights");
+  // A field that kept its default is blamed on the config loaded.
+  const std::string e = d.write("e.yaml", "model: {head: {weights: [2]}}\n");
+  CHECK_THROWS_WITH(load_enum(e, {"model.head.rotation=6d"}),
+                    e + ": model.head: 6d takes no weights");
+  // Three levels deep (Root: train.optim), from --set.
+  CHECK_THROWS_WITH(load("", {"train.optim.lr=-1"}), "--set train.optim.lr must be > 0, got -1");
+  // A bad --set type error names --set and the key.
+  CHECK_THROWS_WITH(load("", {"train.optim.lr=x"}),
+                    "--set train.optim.lr: expected a number, got 'x'");
+}
+
+TEST_CASE("config: the emitter writes groups without fields as {} and strings quoted") {
+  EnumRoot r;
+  r.model.head.weights = {0.5, -.0, 1e300};
+  const std::string yaml = mshape::io::resolved_yaml(r);
+  CHECK(yaml.find("    weights: [0.5, -0.0, 1e+300]\n  extra: {}\n") != std::string::npos);
+  Root root;
+  root.train.name = "tab\there: \"q\" #not a comment";
+  root.train.datasets = {"", "a b", "yes"};
+  const std::string y = mshape::io::resolved_yaml(root);
+  CHECK(y.find("  name: \"tab\\there: \\\"q\\\" #not a comment\"\n") != std::string::npos);
+  CHECK(y.find("  datasets: [\"\", \"a b\", \"yes\"]\n") != std::string::npos);
+  Root back;
+  mshape::io::Config::parse(y, "y").bind(back);
+  CHECK(back.train.name == root.train.name);
+  CHECK(back.train.datasets == root.train.datasets);
 }
