@@ -18,8 +18,6 @@ void RuntimeOptions::check() const {
                    (device.rfind("cuda:", 0) == 0 && device.size() > 5 &&
                     device.find_first_not_of("0123456789", 5) == std::string::npos);
   MSHAPE_CHECK(device_ok, "device must be cpu, cuda, cuda:N or auto, got '", device, "'");
-  MSHAPE_CHECK(autocast == "off" || autocast == "bf16", "autocast must be off or bf16, got '",
-               autocast, "'");
 }
 
 c10::Device apply_runtime(const RuntimeOptions& options) {

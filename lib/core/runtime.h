@@ -19,6 +19,10 @@
 
 namespace mshape {
 
+// Mixed precision of the encoder (RuntimeOptions::autocast).
+enum class Autocast { kOff, kBf16 };
+MSHAPE_ENUM_NAMES(Autocast, {Autocast::kOff, "off"}, {Autocast::kBf16, "bf16"})
+
 struct RuntimeOptions {
   int threads = 0;
   int blas_threads = 1;
@@ -28,10 +32,10 @@ struct RuntimeOptions {
   // core/memory.h: reuse freed heap memory instead of returning it to the OS
   // (3x faster 256² training steps here); the process keeps its peak heap.
   bool keep_freed_memory = true;
-  // Mixed precision: "off" (float32 throughout) or "bf16" (the encoder under
+  // Mixed precision: off (float32 throughout) or bf16 (the encoder under
   // bf16 autocast, model/autocast.h; head, body layer and losses float32).
   // Read by the trainer; a GPU option (on this CPU build bf16 is slower).
-  std::string autocast = "off";
+  Autocast autocast = Autocast::kOff;
 
   void visit(OptionsVisitor& v) {
     v.field("threads", threads);

@@ -30,9 +30,6 @@ at::Tensor to_coco(const at::Tensor& joints, const std::array<int, 17>& map) {
 void Pw3dOptions::check() const {
   MSHAPE_CHECK(!image_root.empty() || !npz_path.empty(),
                "pw3d: image_root: the 3DPW folder must be given (", kPw3dUrl, ")");
-  MSHAPE_CHECK(
-      joints2d == "auto" || joints2d == "part" || joints2d == "openpose" || joints2d == "none",
-      "pw3d: joints2d: expected 'auto', 'part', 'openpose' or 'none', got '", joints2d, "'");
 }
 
 std::string Pw3dDataset::image_path(int64_t i) const {
@@ -88,8 +85,10 @@ Pw3dDataset load_pw3d(const Pw3dOptions& options) {
     }
   }
 
-  const bool want_part = options.joints2d == "part" || options.joints2d == "auto";
-  const bool want_op = options.joints2d == "openpose" || options.joints2d == "auto";
+  const bool want_part =
+      options.joints2d == Pw3dJoints2d::kPart || options.joints2d == Pw3dJoints2d::kAuto;
+  const bool want_op =
+      options.joints2d == Pw3dJoints2d::kOpenpose || options.joints2d == Pw3dJoints2d::kAuto;
   if (want_part && npz.count("part")) {
     d.joints2d_coco =
         to_coco(detail::numeric_key(npz, "part", file, {-2, 24, 3}, n, "imgname"), kSpin24ToCoco);
@@ -98,9 +97,10 @@ Pw3dDataset load_pw3d(const Pw3dOptions& options) {
     d.joints2d_coco = to_coco(detail::numeric_key(npz, "openpose", file, {-2, 25, 3}, n, "imgname"),
                               kOpenpose25ToCoco);
     d.joints2d_source = "openpose";
-  } else if (options.joints2d == "part" || options.joints2d == "openpose") {
-    fail(file, ": key '", options.joints2d, "': missing (asked for by joints2d = '",
-         options.joints2d, "')");
+  } else if (options.joints2d == Pw3dJoints2d::kPart ||
+             options.joints2d == Pw3dJoints2d::kOpenpose) {
+    fail(file, ": key '", enum_name(options.joints2d), "': missing (asked for by joints2d = '",
+         enum_name(options.joints2d), "')");
   }
 
   if (options.check_files) {

@@ -37,13 +37,18 @@ constexpr std::array<int, 17> kSpin24ToCoco = {19, 20, 21, 22, 23, 9, 8, 10, 7,
 constexpr std::array<int, 17> kOpenpose25ToCoco = {0, 16, 15, 18, 17, 5,  2,  6, 3,
                                                    7, 4,  12, 9,  13, 10, 14, 11};
 
+// Which 2D joints feed joints2d_coco (Pw3dOptions::joints2d).
+enum class Pw3dJoints2d { kAuto, kPart, kOpenpose, kNone };
+MSHAPE_ENUM_NAMES(Pw3dJoints2d, {Pw3dJoints2d::kAuto, "auto"}, {Pw3dJoints2d::kPart, "part"},
+                  {Pw3dJoints2d::kOpenpose, "openpose"}, {Pw3dJoints2d::kNone, "none"})
+
 struct Pw3dOptions {
   std::string npz_path;     // SPIN-style npz; empty: <image_root>/3dpw_test.npz
   std::string image_root;   // folder the imgname paths are relative to
   bool check_files = true;  // every image must exist
   // Which 2D joints feed joints2d_coco: "auto" (part, else openpose, else
   // none), "part", "openpose" or "none".
-  std::string joints2d = "auto";
+  Pw3dJoints2d joints2d = Pw3dJoints2d::kAuto;
   void visit(OptionsVisitor& v) {
     v.field("npz_path", npz_path);
     v.field("image_root", image_root);

@@ -33,8 +33,6 @@ char parse_gender(const std::string& g, const std::string& file, int64_t i) {
 
 void Ssp3dOptions::check() const {
   MSHAPE_CHECK(!root.empty(), "ssp3d: root: the SSP-3D folder must be given (", kSsp3dUrl, ")");
-  MSHAPE_CHECK(grouping == "shapes" || grouping == "fname_prefix",
-               "ssp3d: grouping: expected 'shapes' or 'fname_prefix', got '", grouping, "'");
 }
 
 std::string Ssp3dDataset::image_path(int64_t i) const {
@@ -88,12 +86,12 @@ Ssp3dDataset load_ssp3d(const Ssp3dOptions& options) {
     }
   }
 
-  d.subject = options.grouping == "shapes" ? subjects_from_shapes(d.shapes)
-                                           : subjects_from_fname_prefix(d.fnames);
+  d.subject = options.grouping == Ssp3dGrouping::kShapes ? subjects_from_shapes(d.shapes)
+                                                        : subjects_from_fname_prefix(d.fnames);
   d.num_subjects =
       d.subject.empty() ? 0 : *std::max_element(d.subject.begin(), d.subject.end()) + 1;
   spdlog::info("ssp3d: {} images of {} subjects from {} (grouping by {})", n, d.num_subjects, root,
-               options.grouping);
+               enum_name(options.grouping));
   return d;
 }
 

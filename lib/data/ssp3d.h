@@ -44,10 +44,15 @@ constexpr double kSsp3dFocalLength = 5000.0;  // pixels at kSsp3dImageSize
 constexpr int kSsp3dImageSize = 512;
 constexpr int kNumCoco = 17;
 
+// How images are grouped into subjects (above).
+enum class Ssp3dGrouping { kShapes, kFnamePrefix };
+MSHAPE_ENUM_NAMES(Ssp3dGrouping, {Ssp3dGrouping::kShapes, "shapes"},
+                  {Ssp3dGrouping::kFnamePrefix, "fname_prefix"})
+
 struct Ssp3dOptions {
   std::string root;                 // folder holding labels.npz, images/, silhouettes/
   bool check_files = true;          // every images/<fname> and silhouettes/<fname> must exist
-  std::string grouping = "shapes";  // subject grouping: "shapes" or "fname_prefix"
+  Ssp3dGrouping grouping = Ssp3dGrouping::kShapes;  // subject grouping (above)
   void visit(OptionsVisitor& v) {
     v.field("root", root);
     v.field("check_files", check_files);

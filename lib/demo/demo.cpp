@@ -43,8 +43,6 @@ void DemoOptions::check() const {
   MSHAPE_CHECK(height_cm >= 0 && height_cm < 300, "demo.height_cm must be in [0, 300) cm, got ",
                height_cm);
   MSHAPE_CHECK(batch_size >= 1, "demo.batch_size must be >= 1");
-  MSHAPE_CHECK(combine == "pc" || combine == "mean", "demo.combine must be 'pc' or 'mean', got '",
-               combine, "'");
   MSHAPE_CHECK(std::isfinite(outlier_threshold) && outlier_threshold > 0,
                "demo.outlier_threshold must be a chi-squared value > 0, got ", outlier_threshold);
 }
@@ -444,7 +442,7 @@ DemoResult run_demo(const std::vector<std::string>& inputs, const std::string& o
   const auto fmeans = means.index_select(0, fidx), fvars = vars.index_select(0, fidx);
   const auto pc = model::combine_product_of_gaussians(fmeans, fvars);
   const auto mc = model::combine_mean(fmeans, fvars);
-  const auto& fused = opt.combine == "pc" ? pc : mc;
+  const auto& fused = opt.combine == Combine::kPc ? pc : mc;
   res.fused_shape_mean = to_vec(fused.mean);
   res.fused_shape_var = to_vec(fused.var);
   const auto fused_m = fused.mean.to(torch::kFloat32).view({1, nb});
@@ -604,7 +602,7 @@ DemoResult run_demo(const std::vector<std::string>& inputs, const std::string& o
   // Group shape: files and renders.
   {
     write_shape(out_dir, "shape_tpose", "shape", tpose_v, faces, opt.view_size, skin,
-                "mshape demo: fused shape (" + opt.combine + ") in the T-pose");
+                str_cat("mshape demo: fused shape (", enum_name(opt.combine), ") in the T-pose"));
     std::vector<float> cm(tpose_unc.size());
     double mx = 0;
     for (size_t v = 0; v < cm.size(); ++v) mx = std::max(mx, double(cm[v] = 100 * tpose_unc[v]));
@@ -629,7 +627,7 @@ DemoResult run_demo(const std::vector<std::string>& inputs, const std::string& o
     sk.push_back(s);
   }
   root["skipped"] = io::Json(std::move(sk));
-  root["shape"]["combination"] = opt.combine;
+  root["shape"]["combination"] = std::string(enum_name(opt.combine));
   root["shape"]["mean"] = json_array(res.fused_shape_mean);
   root["shape"]["var"] = json_array(res.fused_shape_var);
   root["shape"]["pc_mean"] = json_array(to_vec(pc.mean));
@@ -715,7 +713,7 @@ DemoResult run_demo(const std::vector<std::string>& inputs, const std::string& o
       std::to_string(recs.size()) + " image(s)</h1>\n<p>" + html_escape(header) + "</p>\n";
   h +=
       "<h2>Fused shape (" +
-      std::string(opt.combine == "pc" ? "probabilistic combination" : "mean") + ", T-pose, " +
+      std::string(opt.combine == Combine::kPc ? "probabilistic combination" : "mean") + ", T-pose, " +
       std::to_string(res.fused) + " of " + std::to_string(recs.size()) + " image(s))</h2>\n" +
       "<div class=\"row\"><img src=\"shape_front.png\"><img src=\"shape_side.png\">"
       "<img src=\"shape_uncertainty.png\"></div>\n<p>Meshes: <a href=\"shape_tpose.obj\">OBJ</a>, "

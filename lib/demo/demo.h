@@ -57,6 +57,10 @@
 
 namespace mshape::demo {
 
+// How a group's shapes are fused (DemoOptions::combine).
+enum class Combine { kPc, kMean };
+MSHAPE_ENUM_NAMES(Combine, {Combine::kPc, "pc"}, {Combine::kMean, "mean"})
+
 struct DemoOptions {
   ImageInputOptions images;
   int uncertainty_samples = 100;  // paper supplementary: 100 samples
@@ -67,7 +71,7 @@ struct DemoOptions {
   double height_cm = 0;           // subject's height for the tape measurements (0: unscaled)
   int batch_size = 8;             // proxies per network call
   int64_t seed = 0;               // uncertainty sampling
-  std::string combine = "pc";     // group shape: "pc" (product of Gaussians) or "mean"
+  Combine combine = Combine::kPc;  // group shape: pc (product of Gaussians) or mean
   // Outlier views (model::flag_outliers): an image whose β Gaussian fails the
   // χ² test against the leave-one-out product of the others is flagged and
   // left out of the fused shape, unless keep_outliers. The threshold is a χ²

@@ -64,10 +64,4 @@ AutocastScope::~AutocastScope() {
   set(device_, was_enabled_, was_dtype_);
 }
 
-bool parse_autocast(const std::string& value, const char* key) {
-  if (value == "off") return false;
-  if (value == "bf16") return true;
-  fail(key, ": expected off or bf16, got '", value, "'");
-}
-
 }  // namespace mshape::model

@@ -31,7 +31,4 @@ class AutocastScope {
   c10::ScalarType was_dtype_ = c10::kFloat;
 };
 
-// "off" -> false, "bf16" -> true; throws mshape::Error naming `key` otherwise.
-bool parse_autocast(const std::string& value, const char* key = "runtime.autocast");
-
 }  // namespace mshape::model

@@ -15,8 +15,6 @@ void HeadOptions::check() const {
   MSHAPE_CHECK(num_pose > 0 && num_pose % 3 == 0,
                "head.num_pose must be a positive multiple of 3, got ", num_pose);
   MSHAPE_CHECK(num_betas > 0, "head.num_betas must be positive, got ", num_betas);
-  MSHAPE_CHECK(rotation == "axis_angle" || rotation == "6d",
-               "head.rotation must be 'axis_angle' or '6d', got '", rotation, "'");
   MSHAPE_CHECK(init_scale > 0, "head.init_scale must be positive, got ", init_scale);
 }
 
@@ -71,9 +69,7 @@ DistributionNetworkImpl::DistributionNetworkImpl(const NetworkOptions& options)
   head_ = register_module("head", DistributionHead(options_.encoder.feature_dim(), options_.head));
 }
 
-void DistributionNetworkImpl::set_autocast(const std::string& mode) {
-  autocast_ = parse_autocast(mode);
-}
+void DistributionNetworkImpl::set_autocast(Autocast mode) { autocast_ = mode == Autocast::kBf16; }
 
 Prediction DistributionNetworkImpl::forward(const torch::Tensor& proxy) {
   if (!autocast_) return head_->forward(encoder_->forward(proxy));

@@ -12,16 +12,21 @@
 #include <string>
 
 #include "core/options.h"
+#include "core/runtime.h"
 #include "model/encoder.h"
 
 namespace mshape::model {
+
+// Parametrisation of the global rotation γ the head predicts.
+enum class Rotation { kAxisAngle, k6d };
+MSHAPE_ENUM_NAMES(Rotation, {Rotation::kAxisAngle, "axis_angle"}, {Rotation::k6d, "6d"})
 
 struct HeadOptions {
   int hidden = 512;
   int num_pose = 69;  // 23 joints x axis-angle
   int num_betas = 10;
-  std::string rotation = "axis_angle";  // "axis_angle" (paper) or "6d"
-  double init_scale = 0.9;              // initial weak-perspective scale s
+  Rotation rotation = Rotation::kAxisAngle;  // axis_angle (paper) or 6d
+  double init_scale = 0.9;                   // initial weak-perspective scale s
   void visit(OptionsVisitor& v) {
     v.field("hidden", hidden);
     v.field("num_pose", num_pose);
@@ -30,7 +35,7 @@ struct HeadOptions {
     v.field("init_scale", init_scale);
   }
   void check() const;
-  int rotation_dim() const { return rotation == "6d" ? 6 : 3; }
+  int rotation_dim() const { return rotation == Rotation::k6d ? 6 : 3; }
   int output_dim() const { return 2 * num_pose + 2 * num_betas + rotation_dim() + 3; }
 };
 
@@ -85,7 +90,7 @@ class DistributionNetworkImpl : public torch::nn::Module {
   // encoder runs under bf16 autocast on the input's device type and its
   // features are cast back to float32, so the head, the body layer and the
   // losses stay float32. "off" (default): everything float32.
-  void set_autocast(const std::string& mode);
+  void set_autocast(Autocast mode);
   bool autocast() const { return autocast_; }
 
  private:

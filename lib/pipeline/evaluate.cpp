@@ -92,9 +92,10 @@ body::BodyModel load_body(const std::string& path, int num_betas, const char* ke
 
 // "gendered" or "neutral": what gender = auto | neutral | gendered means for
 // these options (auto: gendered when both gendered files are given).
-std::string ground_truth_gender(const EvalOptions& o) {
-  if (o.gender != "auto") return o.gender;
-  return !o.body_model_male.empty() && !o.body_model_female.empty() ? "gendered" : "neutral";
+GroundTruthGender ground_truth_gender(const EvalOptions& o) {
+  if (o.gender != GroundTruthGender::kAuto) return o.gender;
+  return !o.body_model_male.empty() && !o.body_model_female.empty() ? GroundTruthGender::kGendered
+                                                                    : GroundTruthGender::kNeutral;
 }
 
 // Ground-truth body models by gender ('n' neutral, 'm', 'f').
@@ -102,7 +103,7 @@ class GroundTruthBodies {
  public:
   GroundTruthBodies(const EvalOptions& o, const std::string& neutral_path, int num_betas,
                     const c10::Device& device)
-      : gendered_(ground_truth_gender(o) == "gendered"), device_(device) {
+      : gendered_(ground_truth_gender(o) == GroundTruthGender::kGendered), device_(device) {
     if (gendered_) {
       MSHAPE_CHECK(!o.body_model_male.empty() && !o.body_model_female.empty(),
                    "gender=gendered needs body_model_male and body_model_female (SMPL-format npz "
@@ -178,7 +179,7 @@ struct Context {
 class DetectorProxies {
  public:
   DetectorProxies(const EvalOptions& o, const ModelInfo& info)
-      : context_(o.detector_context), crop_to_box_(o.front_end.type != "files") {
+      : context_(o.detector_context), crop_to_box_(o.front_end.type != proxy::FrontEndType::kFiles) {
     proxy::FrontEndOptions fo = o.front_end;
     fo.proxy = info.proxy_encoding(fo.proxy);
     encoding_ = fo.proxy;
@@ -224,7 +225,7 @@ class DetectorProxies {
 // results.json / results.md lines naming the input protocol.
 io::Json protocol_json(const EvalOptions& o, const DetectorProxies* det) {
   io::Json j;
-  j["proxies"] = o.proxies;
+  j["proxies"] = std::string(enum_name(o.proxies));
   if (det) {
     j["front_end"] = det->describe();
     j["detector_context"] = o.detector_context;
@@ -247,7 +248,7 @@ io::Json model_json(const Context& c) {
   m["encoder_width"] = c.predictor->network_options().encoder.width;
   m["body_model"] = c.body_model_path;
   m["device"] = c.device.str();
-  m["ground_truth"] = ground_truth_gender(c.o);
+  m["ground_truth"] = std::string(enum_name(ground_truth_gender(c.o)));
   return m;
 }
 
@@ -258,7 +259,7 @@ std::string model_md(const Context& c) {
       "ground truth: {}.\n\n",
       c.predictor->model().path, c.predictor->model().kind, info.step, info.resolution,
       c.predictor->network_options().encoder.width, c.body_model_path,
-      ground_truth_gender(c.o) == "gendered"
+      ground_truth_gender(c.o) == GroundTruthGender::kGendered
           ? str_cat("gendered (", c.o.body_model_male, ", ", c.o.body_model_female, ")")
           : str_cat("neutral (", c.body_model_path, ")"));
 }
@@ -704,7 +705,7 @@ EvalResult evaluate_ssp3d(Context& c) {
   po = c.predictor->info().proxy_encoding(po);
   GroundTruthBodies gt(o, c.body_model_path, NB, c.device);
   std::optional<DetectorProxies> det;
-  if (o.proxies == "detector") det.emplace(o, c.predictor->info());
+  if (o.proxies == EvalProxies::kDetector) det.emplace(o, c.predictor->info());
   // bbox_centres are stored (row, col); the tight box side is bbox_whs.
   auto proxy_of = [&](int64_t k) {
     if (!det) return data::ssp3d_proxy(d, k, po);
@@ -851,7 +852,7 @@ EvalResult evaluate_ssp3d(Context& c) {
   md += fmt::format(
       "\nSingle image, {} proxies: PVE-T-SC {} mm, PVE-PA {} mm (paper with the dataset's "
       "silhouettes and joints, supplementary Table 6: {} and {}).\n",
-      o.proxies, mm(sg), mm(pa), mm(paper.at("gt_inputs/pve_t_sc").as_number()),
+      enum_name(o.proxies), mm(sg), mm(pa), mm(paper.at("gt_inputs/pve_t_sc").as_number()),
       mm(paper.at("gt_inputs/pve_pa").as_number()));
   md +=
       "STRAPS (paper Table 4): 15.9 single, 14.4 with Mean over groups of 5.\n\nFiles: "
@@ -947,7 +948,7 @@ EvalResult evaluate_pw3d(Context& c) {
   data::Pw3dOptions po3;
   po3.image_root = o.data_root;
   po3.npz_path = o.pw3d.npz;
-  const bool detector = o.proxies == "detector";
+  const bool detector = o.proxies == EvalProxies::kDetector;
   po3.check_files = o.pw3d.check_files || detector;  // the detector reads every image
   po3.joints2d = o.pw3d.joints2d;
   const data::Pw3dDataset d = data::load_pw3d(po3);
@@ -1116,8 +1117,6 @@ EvalResult evaluate_pw3d(Context& c) {
 }  // namespace
 
 void Ssp3dEvalOptions::check() const {
-  MSHAPE_CHECK(grouping == "shapes" || grouping == "fname_prefix",
-               "grouping: expected 'shapes' or 'fname_prefix', got '", grouping, "'");
   MSHAPE_CHECK(!group_sizes.empty(), "group_sizes: at least one group size");
   for (int g : group_sizes) MSHAPE_CHECK(g >= 1, "group_sizes: sizes must be >= 1, got ", g);
   MSHAPE_CHECK(num_shuffles >= 1, "num_shuffles must be >= 1, got ", num_shuffles);
@@ -1125,26 +1124,20 @@ void Ssp3dEvalOptions::check() const {
 }
 
 void Pw3dEvalOptions::check() const {
-  MSHAPE_CHECK(joints2d == "auto" || joints2d == "part" || joints2d == "openpose",
-               "joints2d: expected 'auto', 'part' or 'openpose', got '", joints2d, "'");
+  MSHAPE_CHECK(joints2d != data::Pw3dJoints2d::kNone,
+               "joints2d: expected auto, part or openpose, got none");
   MSHAPE_CHECK(focal_length > 0, "focal_length must be > 0, got ", focal_length);
 }
 
 void EvalOptions::check() const {
-  MSHAPE_CHECK(dataset == "synthetic" || dataset == "ssp3d" || dataset == "3dpw",
-               "dataset: expected 'synthetic', 'ssp3d' or '3dpw', got '", dataset, "'");
-  MSHAPE_CHECK(dataset == "synthetic" || !data_root.empty(), "data_root: the ", dataset,
-               " folder is required (--data-root DIR)");
-  MSHAPE_CHECK(gender == "auto" || gender == "neutral" || gender == "gendered",
-               "gender: expected 'auto', 'neutral' or 'gendered', got '", gender, "'");
-  MSHAPE_CHECK(proxies == "detector" || proxies == "dataset",
-               "proxies: expected 'detector' or 'dataset', got '", proxies, "'");
+  MSHAPE_CHECK(dataset == EvalDataset::kSynthetic || !data_root.empty(), "data_root: the ",
+               enum_name(dataset), " folder is required (--data-root DIR)");
   MSHAPE_CHECK(detector_context >= 1.0 && detector_context <= 10.0,
                "detector_context must be in [1,10], got ", detector_context);
   MSHAPE_CHECK(max_samples >= 0, "max_samples must be >= 0, got ", max_samples);
-  MSHAPE_CHECK(!refine || dataset == "synthetic",
+  MSHAPE_CHECK(!refine || dataset == EvalDataset::kSynthetic,
                "refine: test-time refinement is implemented for dataset=synthetic only (the ",
-               dataset, " path does not refine yet)");
+               enum_name(dataset), " path does not refine yet)");
   refinement.check();
   for (double l : calibration_levels)
     MSHAPE_CHECK(l > 0 && l < 1, "calibration_levels: each level must be in (0,1), got ", l);
@@ -1200,27 +1193,27 @@ EvalResult run_evaluation(const EvalOptions& options, const std::string& out_dir
   // SSP-3D and 3DPW labels are SMPL parameters: scoring them with another body
   // model's vertices gives numbers that mean nothing.
   constexpr int64_t kSmplVertices = 6890;
-  if (options.dataset != "synthetic" && body->num_vertices() != kSmplVertices &&
+  if (options.dataset != EvalDataset::kSynthetic && body->num_vertices() != kSmplVertices &&
       !options.allow_body_model_mismatch)
     fail(c.body_model_path, ": the network's body model has ", body->num_vertices(),
-         " vertices, but ", options.dataset,
+         " vertices, but ", enum_name(options.dataset),
          " labels are SMPL parameters (6890 vertices): evaluate a network trained on SMPL "
          "(train --set body_model=<SMPL neutral npz>, docs/body_models.md) and pass "
          "body_model_male/body_model_female for gendered ground truth, or --set "
          "allow_body_model_mismatch=true to score anyway (the figures then mean nothing)");
-  spdlog::info("eval: {} from {} into {}", options.dataset,
+  spdlog::info("eval: {} from {} into {}", enum_name(options.dataset),
                options.data_root.empty() ? std::string(kDefaultSyntheticRoot) : options.data_root,
                out_dir);
   EvalResult r;
-  if (options.dataset == "synthetic") {
+  if (options.dataset == EvalDataset::kSynthetic) {
     r = evaluate_synthetic(c);
-  } else if (options.dataset == "ssp3d") {
+  } else if (options.dataset == EvalDataset::kSsp3d) {
     r = evaluate_ssp3d(c);
   } else {
     r = evaluate_pw3d(c);
   }
   r.out_dir = out_dir;
-  r.results["paper"] = paper_figures().at(options.dataset);
+  r.results["paper"] = paper_figures().at(enum_name(options.dataset));
   io::save_json(out_dir + "/results.json", r.results);
   write_text(out_dir + "/results.md", r.markdown);
   spdlog::info("eval: wrote {}/results.md", out_dir);

@@ -63,6 +63,8 @@
 
 #include "core/options.h"
 #include "core/runtime.h"
+#include "data/pw3d.h"
+#include "data/ssp3d.h"
 #include "refine/refine.h"
 #include "io/json.h"
 #include "pipeline/predictor.h"
@@ -73,8 +75,23 @@ namespace mshape::pipeline {
 
 constexpr const char* kDefaultSyntheticRoot = "data/generated/synthetic_eval";
 
+// The benchmark evaluated (above).
+enum class EvalDataset { kSynthetic, kSsp3d, k3dpw };
+MSHAPE_ENUM_NAMES(EvalDataset, {EvalDataset::kSynthetic, "synthetic"},
+                  {EvalDataset::kSsp3d, "ssp3d"}, {EvalDataset::k3dpw, "3dpw"})
+
+// Ground-truth bodies (above "Ground truth").
+enum class GroundTruthGender { kAuto, kNeutral, kGendered };
+MSHAPE_ENUM_NAMES(GroundTruthGender, {GroundTruthGender::kAuto, "auto"},
+                  {GroundTruthGender::kNeutral, "neutral"}, {GroundTruthGender::kGendered, "gendered"})
+
+// Inputs on ssp3d / 3dpw (above "Proxies").
+enum class EvalProxies { kDetector, kDataset };
+MSHAPE_ENUM_NAMES(EvalProxies, {EvalProxies::kDetector, "detector"},
+                  {EvalProxies::kDataset, "dataset"})
+
 struct Ssp3dEvalOptions {
-  std::string grouping = "shapes";                 // subjects: "shapes" or "fname_prefix"
+  data::Ssp3dGrouping grouping = data::Ssp3dGrouping::kShapes;  // subjects (data/ssp3d.h)
   std::vector<int> group_sizes = {1, 2, 3, 4, 5};  // max group sizes N (Table 2)
   uint64_t group_seed = 0;                         // seed of the per-subject shuffles
   int num_shuffles = 1;                            // > 1: mean (and std) over seeds group_seed + s
@@ -94,7 +111,7 @@ struct Ssp3dEvalOptions {
 struct Pw3dEvalOptions {
   std::string npz;  // SPIN-style npz; "" = <data_root>/3dpw_test.npz
   std::string regressor = "data/J_regressor_h36m.npy";  // [17,V] H36M regressor (user file)
-  std::string joints2d = "auto";  // "auto", "part" or "openpose" (data/pw3d.h)
+  data::Pw3dJoints2d joints2d = data::Pw3dJoints2d::kAuto;  // auto, part or openpose (data/pw3d.h)
   bool check_files = false;       // require every image (always on with proxies = detector)
   double focal_length = 5000.0;   // px at a 224² crop (SPIN's), scaled to the model resolution
   double joint_threshold = 0.025;
@@ -111,11 +128,11 @@ struct Pw3dEvalOptions {
 
 struct EvalOptions {
   RuntimeOptions runtime;
-  std::string dataset = "synthetic";  // "synthetic", "ssp3d" or "3dpw"
+  EvalDataset dataset = EvalDataset::kSynthetic;
   std::string data_root;              // dataset folder ("" = kDefaultSyntheticRoot for synthetic)
   std::string checkpoint = kDefaultCheckpoint;  // model file, trainer checkpoint or run folder
   std::string body_model;       // neutral body model of the predictions; "" = the model's own
-  std::string gender = "auto";  // ground-truth bodies: "auto", "neutral" or "gendered"
+  GroundTruthGender gender = GroundTruthGender::kAuto;  // ground-truth bodies
   std::string body_model_male;     // gendered ground truth (gender = gendered)
   std::string body_model_female;
   PredictorOptions predictor;
@@ -124,7 +141,7 @@ struct EvalOptions {
   SyntheticSetOptions synthetic;
   Ssp3dEvalOptions ssp3d;
   Pw3dEvalOptions pw3d;
-  std::string proxies = "detector";  // ssp3d / 3dpw inputs: "detector" or "dataset" (above)
+  EvalProxies proxies = EvalProxies::kDetector;  // ssp3d / 3dpw inputs (above)
   double detector_context = 1.6;     // detector sees tight box side x this around the box
   // proxies = detector: the front end. Its proxy resolution, heatmap σ and
   // supersampling always come from the model file (ModelInfo::proxy_encoding).

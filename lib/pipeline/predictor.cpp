@@ -13,8 +13,6 @@ namespace mshape::pipeline {
 
 void PredictorOptions::check() const {
   MSHAPE_CHECK(batch_size >= 1, "batch_size must be >= 1, got ", batch_size);
-  MSHAPE_CHECK(resize == "bilinear" || resize == "reject",
-               "resize: expected 'bilinear' or 'reject', got '", resize, "'");
 }
 
 Predictor::Predictor(LoadedModel model, body::BodyModel body, const c10::Device& device,
@@ -70,7 +68,7 @@ at::Tensor Predictor::prepare(const at::Tensor& proxies) const {
               proxies.scalar_type());
   const int64_t R = model_.info.resolution;
   if (proxies.size(2) == R && proxies.size(3) == R) return proxies;
-  MSHAPE_CHECK(options_.resize == "bilinear", "Predictor: proxies are ", proxies.size(2), "x",
+  MSHAPE_CHECK(options_.resize == Resize::kBilinear, "Predictor: proxies are ", proxies.size(2), "x",
                proxies.size(3), " but the model expects ", R, "x", R,
                " (set predictor.resize=bilinear to resample them)");
   namespace F = torch::nn::functional;

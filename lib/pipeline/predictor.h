@@ -37,9 +37,13 @@
 
 namespace mshape::pipeline {
 
+// Proxies whose side is not the network's (above).
+enum class Resize { kBilinear, kReject };
+MSHAPE_ENUM_NAMES(Resize, {Resize::kBilinear, "bilinear"}, {Resize::kReject, "reject"})
+
 struct PredictorOptions {
   int batch_size = 32;              // proxies per network forward
-  std::string resize = "bilinear";  // "bilinear" or "reject" (see above)
+  Resize resize = Resize::kBilinear;  // bilinear or reject (see above)
   void visit(OptionsVisitor& v) {
     v.field("batch_size", batch_size);
     v.field("resize", resize);

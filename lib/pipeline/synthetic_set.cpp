@@ -49,7 +49,7 @@ void pack_bits(const std::vector<uint8_t>& sil, int R, uint8_t* out) {
 }
 
 std::shared_ptr<const synth::PoseSource> pose_source(const synth::SynthOptions& o) {
-  if (o.pose_source == "npz") return std::make_shared<synth::NpzPoseSource>(o.pose_npz);
+  if (o.pose_source == synth::PoseSourceKind::kNpz) return std::make_shared<synth::NpzPoseSource>(o.pose_npz);
   return std::make_shared<synth::PoseSampler>(o.pose_sampler);
 }
 

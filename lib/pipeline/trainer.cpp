@@ -286,8 +286,6 @@ void OptimOptions::check() const {
   MSHAPE_CHECK(lr > 0, "optim.lr must be positive, got ", lr);
   MSHAPE_CHECK(weight_decay >= 0, "optim.weight_decay must be >= 0, got ", weight_decay);
   MSHAPE_CHECK(grad_clip >= 0, "optim.grad_clip must be >= 0, got ", grad_clip);
-  MSHAPE_CHECK(schedule == "constant" || schedule == "cosine",
-               "optim.schedule must be 'constant' or 'cosine', got '", schedule, "'");
   MSHAPE_CHECK(final_lr_factor >= 0 && final_lr_factor <= 1,
                "optim.final_lr_factor must be in [0,1], got ", final_lr_factor);
   MSHAPE_CHECK(warmup_steps >= 0, "optim.warmup_steps must be >= 0, got ", warmup_steps);
@@ -295,7 +293,7 @@ void OptimOptions::check() const {
 
 double OptimOptions::lr_at(int64_t step, int64_t steps) const {
   double f = 1.0;
-  if (schedule == "cosine" && steps > 0) {
+  if (schedule == LrSchedule::kCosine && steps > 0) {
     const double t = std::min(1.0, double(step) / double(steps));
     f = final_lr_factor + (1.0 - final_lr_factor) * 0.5 * (1.0 + std::cos(M_PI * t));
   }

@@ -44,14 +44,18 @@
 
 namespace mshape::pipeline {
 
+// Learning-rate schedule (OptimOptions::schedule).
+enum class LrSchedule { kConstant, kCosine };
+MSHAPE_ENUM_NAMES(LrSchedule, {LrSchedule::kConstant, "constant"}, {LrSchedule::kCosine, "cosine"})
+
 struct OptimOptions {
   double lr = 1e-4;  // Adam (paper)
   double weight_decay = 0.0;
   double grad_clip = 0.0;  // max global grad norm; 0 = off
-  // Learning-rate schedule over `steps`: "constant" (paper) or "cosine"
+  // Learning-rate schedule over `steps`: constant (paper) or cosine
   // (lr·[f + (1 − f)·(1 + cos(π·s/steps))/2], f = final_lr_factor), after
   // `warmup_steps` of linear warm-up from 0 (both schedules).
-  std::string schedule = "constant";
+  LrSchedule schedule = LrSchedule::kConstant;
   double final_lr_factor = 0.01;
   int64_t warmup_steps = 0;
   void visit(OptionsVisitor& v) {

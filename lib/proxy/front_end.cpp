@@ -22,9 +22,6 @@ namespace fs = std::filesystem;
 using Keypoints17 = std::array<float, 17 * 3>;
 
 void EmbeddedOptions::check() const {
-  MSHAPE_CHECK(keypoint_model == "thunder" || keypoint_model == "lightning",
-               "front_end.embedded.keypoint_model: expected thunder or lightning, got '",
-               keypoint_model, "'");
   MSHAPE_CHECK(refine_margin >= 1, "front_end.embedded.refine_margin: must be >= 1, got ",
                refine_margin);
   MSHAPE_CHECK(segment_margin >= 1, "front_end.embedded.segment_margin: must be >= 1, got ",
@@ -43,12 +40,10 @@ void FilesOptions::check() const {
 }
 
 void FrontEndOptions::check() const {
-  MSHAPE_CHECK(type == "embedded" || type == "files",
-               "front_end.type: expected embedded or files, got '", type, "'");
   proxy.check();
   embedded.check();
   files.check();
-  if (type == "files") {
+  if (type == FrontEndType::kFiles) {
     MSHAPE_CHECK(!files.keypoints.empty(), "front_end.files.keypoints: required for type files");
     MSHAPE_CHECK(!files.masks.empty(), "front_end.files.masks: required for type files");
   }
@@ -222,11 +217,11 @@ class EmbeddedFrontEnd : public ProxyFrontEnd {
  public:
   explicit EmbeddedFrontEnd(const FrontEndOptions& o)
       : o_(o),
-        movenet_(model_path(o.embedded, "movenet-" + o.embedded.keypoint_model + ".json")),
+        movenet_(model_path(o.embedded, str_cat("movenet-", enum_name(o.embedded.keypoint_model), ".json"))),
         selfie_(model_path(o.embedded, "selfie.json")) {}
 
   std::string describe() const override {
-    return str_cat("embedded front end: MoveNet ", o_.embedded.keypoint_model, " (",
+    return str_cat("embedded front end: MoveNet ", enum_name(o_.embedded.keypoint_model), " (",
                    movenet_.resolution(), "²", o_.embedded.refine ? ", refined on a crop" : "",
                    ") + selfie segmentation (", selfie_.resolution(), "²) from ",
                    o_.embedded.models_dir);
@@ -391,7 +386,7 @@ class FilesFrontEnd : public ProxyFrontEnd {
 std::unique_ptr<ProxyFrontEnd> make_front_end(const FrontEndOptions& options) {
   options.check();
   std::unique_ptr<ProxyFrontEnd> fe;
-  if (options.type == "files")
+  if (options.type == FrontEndType::kFiles)
     fe = std::make_unique<FilesFrontEnd>(options);
   else
     fe = std::make_unique<EmbeddedFrontEnd>(options);

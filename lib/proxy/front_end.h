@@ -48,9 +48,18 @@ class NoPersonError : public mshape::Error {
   using mshape::Error::Error;
 };
 
+// MoveNet variant of the embedded front end.
+enum class KeypointModel { kThunder, kLightning };
+MSHAPE_ENUM_NAMES(KeypointModel, {KeypointModel::kThunder, "thunder"},
+                  {KeypointModel::kLightning, "lightning"})
+
+// Where detections come from (FrontEndOptions::type).
+enum class FrontEndType { kEmbedded, kFiles };
+MSHAPE_ENUM_NAMES(FrontEndType, {FrontEndType::kEmbedded, "embedded"}, {FrontEndType::kFiles, "files"})
+
 struct EmbeddedOptions {
   std::string models_dir = "data/models/detectors";  // scripts/fetch_models.sh
-  std::string keypoint_model = "thunder";            // "thunder" (256²) or "lightning" (192²)
+  KeypointModel keypoint_model = KeypointModel::kThunder;  // thunder (256²) or lightning (192²)
   bool refine = true;           // second MoveNet pass on a crop around the first pass's joints
   double refine_margin = 1.5;   // refine crop side = keypoint box side * this
   double segment_margin = 1.3;  // segmentation crop side = keypoint box side * this
@@ -87,7 +96,7 @@ struct FilesOptions {
 };
 
 struct FrontEndOptions {
-  std::string type = "embedded";  // "embedded" | "files"
+  FrontEndType type = FrontEndType::kEmbedded;  // embedded | files
   // resolution must match the network's input; bbox_scale and joint_threshold as above.
   data::ProxyOptions proxy;
   EmbeddedOptions embedded;

@@ -84,9 +84,8 @@ void check_prob(double p, const char* key) {
 }
 
 std::shared_ptr<const PoseSource> make_pose_source(const SynthOptions& o) {
-  if (o.pose_source == "sampler") return std::make_shared<PoseSampler>(o.pose_sampler);
-  if (o.pose_source == "npz") return std::make_shared<NpzPoseSource>(o.pose_npz);
-  fail("synth.pose_source: expected 'sampler' or 'npz', got '", o.pose_source, "'");
+  if (o.pose_source == PoseSourceKind::kNpz) return std::make_shared<NpzPoseSource>(o.pose_npz);
+  return std::make_shared<PoseSampler>(o.pose_sampler);
 }
 
 }  // namespace
@@ -176,8 +175,6 @@ void SynthOptions::check() const {
   MSHAPE_CHECK(vertex_noise >= 0, "synth.vertex_noise: must be >= 0, got ", vertex_noise);
   MSHAPE_CHECK(heatmap_sigma > 0, "synth.heatmap_sigma: must be > 0, got ", heatmap_sigma);
   MSHAPE_CHECK(heatmap_truncate > 0, "synth.heatmap_truncate: must be > 0, got ", heatmap_truncate);
-  MSHAPE_CHECK(pose_source == "sampler" || pose_source == "npz",
-               "synth.pose_source: expected 'sampler' or 'npz', got '", pose_source, "'");
   pose_sampler.check();
   pose_npz.check();
   camera.check();

@@ -95,6 +95,10 @@ struct FramingOptions {
   void check() const;
 };
 
+// Where θ and γ come from (SynthOptions::pose_source).
+enum class PoseSourceKind { kSampler, kNpz };
+MSHAPE_ENUM_NAMES(PoseSourceKind, {PoseSourceKind::kSampler, "sampler"}, {PoseSourceKind::kNpz, "npz"})
+
 struct SynthOptions {
   uint64_t seed = 0;
   int resolution = 256;  // proxy H = W, pixels (paper: 256)
@@ -109,7 +113,7 @@ struct SynthOptions {
   double vertex_noise = 0.01;           // metres, uniform ± per coordinate (paper: ±10 mm)
   double heatmap_sigma = 4.0;           // pixels at 256²
   double heatmap_truncate = 4.0;        // heatmaps are zero beyond this many σ
-  std::string pose_source = "sampler";  // "sampler" (built-in) or "npz"
+  PoseSourceKind pose_source = PoseSourceKind::kSampler;  // sampler (built-in) or npz
   PoseSamplerOptions pose_sampler;
   NpzPoseOptions pose_npz;
   CameraSamplingOptions camera;

@@ -699,16 +699,13 @@ void NpzPoseOptions::visit(OptionsVisitor& v) {
 }
 
 void NpzPoseOptions::check() const {
-  MSHAPE_CHECK(global_orient_frame == "camera" || global_orient_frame == "body",
-               "synth.pose_npz.global_orient_frame: expected \"camera\" or \"body\", got \"",
-               global_orient_frame, "\"");
   global_orient.check();
 }
 
 namespace {
 // poses [N*72] in `frame` -> body-frame γ in place (double in, float out).
-void to_body_frame(const std::string& frame, const double* in, std::vector<float>& poses) {
-  if (frame != "camera") return;
+void to_body_frame(OrientFrame frame, const double* in, std::vector<float>& poses) {
+  if (frame != OrientFrame::kCamera) return;
   const size_t n = poses.size() / kPoseDim;
   for (size_t r = 0; r < n; ++r) {
     double go[3];
@@ -765,7 +762,7 @@ void NpzPoseSource::sample(Rng& rng, float* pose72) const {
 std::string NpzPoseSource::describe() const {
   return str_cat(opt_.path.empty() ? std::string("in-memory poses") : opt_.path, " (", size(),
                  " poses",
-                 opt_.keep_global_orient ? str_cat(", γ kept, ", opt_.global_orient_frame, " frame")
+                 opt_.keep_global_orient ? str_cat(", γ kept, ", enum_name(opt_.global_orient_frame), " frame")
                                          : std::string(),
                  ")");
 }

@@ -162,6 +162,10 @@ class PoseSampler : public PoseSource {
 // camera-frame γ back to the body frame. Angle of the result in [0, π].
 void flip_global_orient_frame(const double aa[3], double out[3]);
 
+// Frame of an npz file's global orientation (NpzPoseOptions).
+enum class OrientFrame { kCamera, kBody };
+MSHAPE_ENUM_NAMES(OrientFrame, {OrientFrame::kCamera, "camera"}, {OrientFrame::kBody, "body"})
+
 struct NpzPoseOptions {
   std::string path;                 // .npz with `poses` [N,72] (float32/64), optional `fnames`
   bool keep_global_orient = false;  // use the dataset's root rotation instead of sampling one
@@ -171,7 +175,7 @@ struct NpzPoseOptions {
   // MPI-INF-3DHP, ...) and SSP-3D hold it; "body" — the SMPL body frame (y up,
   // facing +z) the generator uses. Converted to the body frame at load time
   // (docs/synthetic_data.md "Poses").
-  std::string global_orient_frame = "camera";
+  OrientFrame global_orient_frame = OrientFrame::kCamera;
   GlobalOrientOptions global_orient;
   void visit(OptionsVisitor& v);
   void check() const;

@@ -144,11 +144,11 @@ TEST_CASE("pw3d: validation errors", "[data][pw3d]") {
                z["part"] = io::NpyArray::from_tensor(torch::zeros({2, 17, 3}));
              }),
              Contains("key 'part': expected shape [N,24,3]"));
-  o.joints2d = "openpose";
+  o.joints2d = mshape::data::Pw3dJoints2d::kOpenpose;
   CHECK_THAT(with([](io::Npz&) {}), Contains("key 'openpose': missing"));
-  o.joints2d = "none";
+  o.joints2d = mshape::data::Pw3dJoints2d::kNone;
   CHECK(with([](io::Npz&) {}).empty());
-  o.joints2d = "auto";
+  o.joints2d = mshape::data::Pw3dJoints2d::kAuto;
   CHECK(with([](io::Npz& z) {
           z.erase("part");
           z["openpose"] = io::NpyArray::from_tensor(torch::ones({2, 25, 3}));

@@ -80,7 +80,7 @@ TEST_CASE("ssp3d: fixture round trip through the reader", "[data][ssp3d]") {
     CHECK(std::filesystem::exists(d.silhouette_path(i)));
   }
   // fname-prefix grouping agrees on this layout.
-  o.grouping = "fname_prefix";
+  o.grouping = mshape::data::Ssp3dGrouping::kFnamePrefix;
   CHECK(load_ssp3d(o).subject == d.subject);
 
   // The labels follow the dataset's camera convention: COCO joints of the

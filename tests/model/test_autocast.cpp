@@ -40,7 +40,7 @@ TEST_CASE("the network with autocast bf16: float32 outputs close to float32, gra
   torch::manual_seed(9);
   const auto proxy = torch::rand({2, 18, 32, 32});
   const auto ref = net->forward(proxy);
-  net->set_autocast("bf16");
+  net->set_autocast(mshape::Autocast::kBf16);
   CHECK(net->autocast());
   auto mixed = net->forward(proxy);
   CHECK(mixed.shape_mean.scalar_type() == torch::kFloat32);
@@ -60,7 +60,7 @@ TEST_CASE("the network with autocast bf16: float32 outputs close to float32, gra
     REQUIRE(p.value().grad().defined());
     CHECK(p.value().grad().scalar_type() == torch::kFloat32);
   }
-  net->set_autocast("off");
+  net->set_autocast(mshape::Autocast::kOff);
   CHECK_FALSE(net->autocast());
-  CHECK_THROWS_AS(net->set_autocast("fp8"), mshape::Error);
+  CHECK_THROWS_AS(mshape::parse_enum<mshape::Autocast>("fp8", "runtime.autocast"), mshape::Error);
 }

@@ -34,7 +34,7 @@ TEST_CASE("distribution network output shapes and initial state", "[model][netwo
 TEST_CASE("6D rotation head starts at a valid rotation", "[model][network]") {
   m::NetworkOptions opt;
   opt.encoder.width = 8;
-  opt.head.rotation = "6d";
+  opt.head.rotation = m::Rotation::k6d;
   CHECK(opt.head.output_dim() == 167);
   m::DistributionNetwork net(opt);
   net->eval();
@@ -45,8 +45,8 @@ TEST_CASE("6D rotation head starts at a valid rotation", "[model][network]") {
 
 TEST_CASE("invalid network options are rejected", "[model][network]") {
   m::HeadOptions h;
-  h.rotation = "quaternion";
-  CHECK_THROWS_WITH(h.check(), Catch::Contains("head.rotation"));
+  CHECK_THROWS_WITH(mshape::parse_enum<m::Rotation>("quaternion", "head.rotation"),
+                    "head.rotation: expected one of axis_angle, 6d; got 'quaternion'");
   m::EncoderOptions e;
   e.width = 3;
   CHECK_THROWS_WITH(e.check(), Catch::Contains("encoder.width"));

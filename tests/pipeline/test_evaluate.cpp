@@ -33,7 +33,7 @@ p::EvalOptions base_options(const std::string& dataset, const std::string& root)
   o.runtime.threads = 1;
   o.runtime.device = "cpu";
   o.runtime.log_level = "warn";
-  o.dataset = dataset;
+  o.dataset = mshape::parse_enum<p::EvalDataset>(dataset, "dataset");
   o.data_root = root;
   o.checkpoint = t::model_file();
   o.body_model = t::body_file();
@@ -43,7 +43,7 @@ p::EvalOptions base_options(const std::string& dataset, const std::string& root)
   // The capsule figure is no SMPL model, and these tests score the dataset's
   // own proxies; the guard and the detector protocol have their own tests.
   o.allow_body_model_mismatch = true;
-  o.proxies = "dataset";
+  o.proxies = p::EvalProxies::kDataset;
   return o;
 }
 
@@ -217,7 +217,7 @@ TEST_CASE("eval ssp3d: groups of N = 1..5, PC and Mean, on the rendered fixture"
 
   // Gendered ground truth with the neutral file for both genders: same figures.
   auto og = o;
-  og.gender = "gendered";
+  og.gender = p::GroundTruthGender::kGendered;
   og.body_model_male = og.body_model_female = t::body_file();
   const auto rg = p::run_evaluation(og, dir.sub("out_gendered"));
   CHECK(rg.results.at("model").at("ground_truth").as_string() == "gendered");
@@ -225,7 +225,7 @@ TEST_CASE("eval ssp3d: groups of N = 1..5, PC and Mean, on the rendered fixture"
   CHECK_THAT(rg.markdown, Contains("ground truth: gendered ("));
   CHECK(r.results.at("protocol").at("proxies").as_string() == "dataset");
   auto oa = og;  // gender = auto: gendered because both files are given
-  oa.gender = "auto";
+  oa.gender = p::GroundTruthGender::kAuto;
   CHECK(p::run_evaluation(oa, dir.sub("out_auto"))
             .results.at("model")
             .at("ground_truth")
@@ -335,7 +335,7 @@ TEST_CASE("eval ssp3d and 3dpw with detector proxies on rendered fixtures with i
   mshape::data::write_ssp3d_fixture(dir.sub("ssp3d"), body, so);
   auto o = base_options("ssp3d", dir.sub("ssp3d"));
   o.body_model = open_body_file();
-  o.proxies = "detector";
+  o.proxies = p::EvalProxies::kDetector;
   o.front_end.embedded.models_dir = models;
   o.ssp3d.group_sizes = {1, 2};
   const auto r = p::run_evaluation(o, dir.sub("out_ssp3d"));
@@ -347,7 +347,7 @@ TEST_CASE("eval ssp3d and 3dpw with detector proxies on rendered fixtures with i
   CHECK_THAT(r.markdown, Contains("**proxies = detector**"));
   // The same fixture with the dataset's own silhouettes and joints.
   auto od = o;
-  od.proxies = "dataset";
+  od.proxies = p::EvalProxies::kDataset;
   const auto rd = p::run_evaluation(od, dir.sub("out_ssp3d_dataset"));
   CHECK(rd.results.at("protocol").at("proxies").as_string() == "dataset");
   CHECK(std::isfinite(rd.results.at("single_pve_t_sc_mm").as_number()));
@@ -379,7 +379,7 @@ TEST_CASE("eval ssp3d and 3dpw with detector proxies on rendered fixtures with i
     mshape::io::save_json(dir.sub("ssp3d_keypoints.json"), root);
   }
   auto of = o;
-  of.front_end.type = "files";
+  of.front_end.type = mshape::proxy::FrontEndType::kFiles;
   of.front_end.files.keypoints = dir.sub("ssp3d_keypoints.json");
   of.front_end.files.masks = dir.sub("ssp3d/silhouettes");
   const auto rf = p::run_evaluation(of, dir.sub("out_ssp3d_files"));
@@ -396,10 +396,10 @@ TEST_CASE("eval ssp3d and 3dpw with detector proxies on rendered fixtures with i
   auto o3 = base_options("3dpw", fx.root);
   o3.body_model = open_body_file();
   o3.pw3d.regressor = fx.regressor_path;
-  o3.proxies = "dataset";
+  o3.proxies = p::EvalProxies::kDataset;
   CHECK_THAT(error_of([&] { p::run_evaluation(o3, dir.sub("x")); }),
              Contains("use --set proxies=detector"));
-  o3.proxies = "detector";
+  o3.proxies = p::EvalProxies::kDetector;
   o3.front_end.embedded.models_dir = models;
   const auto r3 = p::run_evaluation(o3, dir.sub("out_pw3d"));
   CHECK(r3.results.at("protocol").at("detector_failures").size() == 0);

@@ -181,7 +181,7 @@ TEST_CASE("Predictor: batching equals one shot; resizing and its refusal",
   CHECK(torch::allclose(prepared.slice(1, 1), torch::full({2, 17, 32, 32}, 0.25f)));
   CHECK(a.predict(big_in).shape_mean.size(0) == 2);
   p::PredictorOptions strict;
-  strict.resize = "reject";
+  strict.resize = p::Resize::kReject;
   p::Predictor s(p::load_model_file(t::model_file(), torch::kCPU), t::load_body(), torch::kCPU,
                  strict);
   CHECK_THAT(error_of([&] { s.predict(big_in); }),

@@ -168,7 +168,7 @@ TEST_CASE("learning-rate schedules: constant, cosine to final_lr_factor, warm-up
   o.lr = 1e-3;
   CHECK(o.lr_at(0, 100) == 1e-3);
   CHECK(o.lr_at(99, 100) == 1e-3);
-  o.schedule = "cosine";
+  o.schedule = p::LrSchedule::kCosine;
   o.final_lr_factor = 0.1;
   CHECK(o.lr_at(0, 100) == Approx(1e-3));
   CHECK(o.lr_at(50, 100) == Approx(0.55e-3));
@@ -177,9 +177,8 @@ TEST_CASE("learning-rate schedules: constant, cosine to final_lr_factor, warm-up
   o.warmup_steps = 10;
   CHECK(o.lr_at(0, 100) == Approx(1e-4));  // 1/10 of the cosine's start
   CHECK(o.lr_at(4, 100) < o.lr_at(9, 100));
-  o.schedule = "linear";
-  CHECK_THROWS_WITH(o.check(), Catch::Contains("optim.schedule"));
-  o.schedule = "cosine";
+  CHECK_THROWS_WITH(mshape::parse_enum<p::LrSchedule>("linear", "optim.schedule"),
+                    "optim.schedule: expected one of constant, cosine; got 'linear'");
   o.final_lr_factor = 2;
   CHECK_THROWS_WITH(o.check(), Catch::Contains("final_lr_factor"));
 }

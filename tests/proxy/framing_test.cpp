@@ -110,7 +110,7 @@ TEST_CASE("framing: generator and files front end make the same crop of one body
   io::save_json(dir + "/coco.json", coco);
 
   proxy::FrontEndOptions fe_opt;
-  fe_opt.type = "files";
+  fe_opt.type = mshape::proxy::FrontEndType::kFiles;
   fe_opt.proxy.resolution = R;
   fe_opt.proxy.bbox_scale = o.framing.bbox_scale;
   fe_opt.files.keypoints = dir + "/coco.json";

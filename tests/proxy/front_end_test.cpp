@@ -129,7 +129,7 @@ TEST_CASE("files front end: COCO JSON and OpenPose folders with mask PNGs", "[pr
   io::save_json(dir + "/coco.json", coco);
 
   FrontEndOptions o;
-  o.type = "files";
+  o.type = mshape::proxy::FrontEndType::kFiles;
   o.proxy.resolution = 64;
   o.files.keypoints = dir + "/coco.json";
   o.files.masks = dir + "/masks";

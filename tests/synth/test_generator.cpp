@@ -285,7 +285,7 @@ TEST_CASE("synth: npz pose source", "[synth]") {
   // Kept global orientation, used as stored when the file is in the body frame
   // (camera-frame files: test_pose_npz.cpp).
   o.keep_global_orient = true;
-  o.global_orient_frame = "body";
+  o.global_orient_frame = s::OrientFrame::kBody;
   s::NpzPoseSource keep(o);
   keep.sample(rng, pose);
   bool row_match = false;
@@ -293,7 +293,7 @@ TEST_CASE("synth: npz pose source", "[synth]") {
   CHECK(row_match);
   // A generator fed from the file.
   s::SynthOptions so = small_options(32);
-  so.pose_source = "npz";
+  so.pose_source = s::PoseSourceKind::kNpz;
   so.pose_npz.path = path;
   s::SynthGenerator g(so, figure_model(1200));
   CHECK(g.generate(0, 2).size() == 2);

@@ -80,7 +80,7 @@ TEST_CASE("synth: npz poses in the camera frame give back the body-frame γ", "[
   s::NpzPoseOptions o;
   o.path = dir.sub("poses.npz");
   o.keep_global_orient = true;
-  CHECK(o.global_orient_frame == "camera");  // the default: what SPIN-style files hold
+  CHECK(o.global_orient_frame == s::OrientFrame::kCamera);  // the default: what SPIN-style files hold
   s::NpzPoseSource src(o);
   mshape::Rng rng(5);
   int seen = 0;
@@ -95,7 +95,7 @@ TEST_CASE("synth: npz poses in the camera frame give back the body-frame γ", "[
   CHECK(__builtin_popcount(unsigned(seen)) >= n - 2);  // most rows were drawn
 
   // "body": the file's γ is used as it is.
-  o.global_orient_frame = "body";
+  o.global_orient_frame = s::OrientFrame::kBody;
   s::NpzPoseSource as_is(o);
   float pose[s::kPoseDim];
   as_is.sample(rng, pose);
@@ -103,7 +103,7 @@ TEST_CASE("synth: npz poses in the camera frame give back the body-frame γ", "[
   REQUIRE(r >= 0);
   for (int i = 0; i < 3; ++i) CHECK(pose[i] == float(cam[r][i].item<double>()));
   // The in-memory constructor converts the same way.
-  o.global_orient_frame = "camera";
+  o.global_orient_frame = s::OrientFrame::kCamera;
   o.path.clear();
   const at::Tensor camf = cam.to(torch::kFloat).contiguous();
   s::NpzPoseSource mem(
@@ -113,8 +113,8 @@ TEST_CASE("synth: npz poses in the camera frame give back the body-frame γ", "[
   REQUIRE(rm >= 0);
   for (int i = 0; i < 3; ++i) CHECK(std::abs(pose[i] - body[rm][i].item<double>()) < 1e-6);
   // Unknown frames are refused naming the key.
-  o.global_orient_frame = "world";
-  CHECK_THROWS_WITH(o.check(), Catch::Contains("global_orient_frame"));
+  CHECK_THROWS_WITH(mshape::parse_enum<s::OrientFrame>("world", "global_orient_frame"),
+                    Catch::Contains("expected one of camera, body"));
 }
 
 TEST_CASE("synth: flip_global_orient_frame is R_x(pi) times the rotation, and an involution",
@@ -164,7 +164,7 @@ TEST_CASE("synth: bodies from a camera-frame npz come out upright", "[synth]") {
   model->to(torch::kFloat);
   s::SynthOptions so;
   so.resolution = 64;
-  so.pose_source = "npz";
+  so.pose_source = s::PoseSourceKind::kNpz;
   so.pose_npz.path = dir.sub("poses.npz");
   so.pose_npz.keep_global_orient = true;
   so.crop.crop_prob = so.crop.extreme_crop_prob = 0;
