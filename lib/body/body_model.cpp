@@ -14,7 +14,7 @@
 namespace mshape::body {
 
 void BodyModelOptions::check() const {
-  MSHAPE_CHECK(num_betas > 0, "body.num_betas: must be positive, got ", num_betas);
+  MSHAPE_CHECK(num_betas > 0, "num_betas: must be positive, got ", num_betas);
 }
 
 struct BodyModelImpl::Posed {

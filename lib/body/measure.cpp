@@ -14,8 +14,8 @@ namespace mshape::body {
 
 void TapeOptions::check() const {
   MSHAPE_CHECK(std::isfinite(height_cm) && height_cm >= 0 && height_cm < 1000,
-               "tape: height_cm must be in [0, 1000) (0 = no rescaling), got ", height_cm);
-  MSHAPE_CHECK(search_steps >= 2 && search_steps <= 1000, "tape: search_steps must be in [2, 1000]",
+               "height_cm must be in [0, 1000) (0 = no rescaling), got ", height_cm);
+  MSHAPE_CHECK(search_steps >= 2 && search_steps <= 1000, "search_steps must be in [2, 1000]",
                ", got ", search_steps);
 }
 

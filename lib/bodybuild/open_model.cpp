@@ -33,15 +33,15 @@ void OpenBodyOptions::visit(OptionsVisitor& v) {
 }
 
 void OpenBodyOptions::check() const {
-  MSHAPE_CHECK(population >= 100, "open body model: population must be >= 100");
-  MSHAPE_CHECK(num_betas >= 1 && num_betas <= 20, "open body model: num_betas must be in [1,20]");
+  MSHAPE_CHECK(population >= 100, "population must be >= 100");
+  MSHAPE_CHECK(num_betas >= 1 && num_betas <= 20, "num_betas must be in [1,20]");
   MSHAPE_CHECK(grid_spacing >= 0.004 && grid_spacing <= 0.015,
-               "open body model: grid_spacing must be in [0.004,0.015] m");
+               "grid_spacing must be in [0.004,0.015] m");
   MSHAPE_CHECK(target_vertices >= 3000 && target_vertices <= 8000,
-               "open body model: target_vertices must be in [3000,8000]");
-  MSHAPE_CHECK(relax_iterations >= 0, "open body model: relax_iterations must be >= 0");
+               "target_vertices must be in [3000,8000]");
+  MSHAPE_CHECK(relax_iterations >= 0, "relax_iterations must be >= 0");
   MSHAPE_CHECK(weight_diffusion_iterations >= 0,
-               "open body model: weight_diffusion_iterations must be >= 0");
+               "weight_diffusion_iterations must be >= 0");
 }
 
 namespace {

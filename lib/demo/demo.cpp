@@ -34,17 +34,17 @@ void DemoOptions::check() const {
   refinement.check();
   viewer.check();
   MSHAPE_CHECK(uncertainty_samples >= 2 && uncertainty_samples <= 10000,
-               "demo.uncertainty_samples must be in [2, 10000], got ", uncertainty_samples);
-  MSHAPE_CHECK(uncertainty_max_cm >= 0, "demo.uncertainty_max_cm must be >= 0 (0 = automatic)");
-  MSHAPE_CHECK(max_output_side >= 64, "demo.max_output_side must be >= 64, got ", max_output_side);
-  MSHAPE_CHECK(view_size >= 64 && view_size <= 4096, "demo.view_size must be in [64, 4096]");
+               "uncertainty_samples must be in [2, 10000], got ", uncertainty_samples);
+  MSHAPE_CHECK(uncertainty_max_cm >= 0, "uncertainty_max_cm must be >= 0 (0 = automatic)");
+  MSHAPE_CHECK(max_output_side >= 64, "max_output_side must be >= 64, got ", max_output_side);
+  MSHAPE_CHECK(view_size >= 64 && view_size <= 4096, "view_size must be in [64, 4096]");
   MSHAPE_CHECK(overlay_opacity >= 0 && overlay_opacity <= 1,
-               "demo.overlay_opacity must be in [0, 1]");
-  MSHAPE_CHECK(height_cm >= 0 && height_cm < 300, "demo.height_cm must be in [0, 300) cm, got ",
+               "overlay_opacity must be in [0, 1]");
+  MSHAPE_CHECK(height_cm >= 0 && height_cm < 300, "height_cm must be in [0, 300) cm, got ",
                height_cm);
-  MSHAPE_CHECK(batch_size >= 1, "demo.batch_size must be >= 1");
+  MSHAPE_CHECK(batch_size >= 1, "batch_size must be >= 1");
   MSHAPE_CHECK(std::isfinite(outlier_threshold) && outlier_threshold > 0,
-               "demo.outlier_threshold must be a chi-squared value > 0, got ", outlier_threshold);
+               "outlier_threshold must be a chi-squared value > 0, got ", outlier_threshold);
 }
 
 std::string DemoResult::timing_summary() const {

@@ -12,8 +12,8 @@ namespace mshape::demo {
 namespace fs = std::filesystem;
 
 void ImageInputOptions::check() const {
-  MSHAPE_CHECK(min_side >= 1, "images.min_side must be >= 1, got ", min_side);
-  MSHAPE_CHECK(max_pixels >= 1, "images.max_pixels must be >= 1, got ", max_pixels);
+  MSHAPE_CHECK(min_side >= 1, "min_side must be >= 1, got ", min_side);
+  MSHAPE_CHECK(max_pixels >= 1, "max_pixels must be >= 1, got ", max_pixels);
 }
 
 std::vector<std::string> list_inputs(const std::vector<std::string>& args,

@@ -296,9 +296,9 @@ const char* const kViewerJs =
 }  // namespace
 
 void ViewerOptions::check() const {
-  MSHAPE_CHECK(!three_dir.empty(), "viewer.three_dir must not be empty");
+  MSHAPE_CHECK(!three_dir.empty(), "three_dir must not be empty");
   MSHAPE_CHECK(uncertainty_max_cm >= 0 && std::isfinite(uncertainty_max_cm),
-               "viewer.uncertainty_max_cm must be >= 0 (0 = automatic)");
+               "uncertainty_max_cm must be >= 0 (0 = automatic)");
 }
 
 std::string find_three_dir(const std::string& dir) {

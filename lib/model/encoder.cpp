@@ -9,8 +9,8 @@ namespace mshape::model {
 namespace nn = torch::nn;
 
 void EncoderOptions::check() const {
-  MSHAPE_CHECK(in_channels > 0, "encoder.in_channels must be positive, got ", in_channels);
-  MSHAPE_CHECK(width >= 4 && width % 4 == 0, "encoder.width must be a positive multiple of 4, got ",
+  MSHAPE_CHECK(in_channels > 0, "in_channels must be positive, got ", in_channels);
+  MSHAPE_CHECK(width >= 4 && width % 4 == 0, "width must be a positive multiple of 4, got ",
                width);
 }
 

@@ -11,11 +11,11 @@ namespace mshape::model {
 namespace nn = torch::nn;
 
 void HeadOptions::check() const {
-  MSHAPE_CHECK(hidden > 0, "head.hidden must be positive, got ", hidden);
+  MSHAPE_CHECK(hidden > 0, "hidden must be positive, got ", hidden);
   MSHAPE_CHECK(num_pose > 0 && num_pose % 3 == 0,
-               "head.num_pose must be a positive multiple of 3, got ", num_pose);
-  MSHAPE_CHECK(num_betas > 0, "head.num_betas must be positive, got ", num_betas);
-  MSHAPE_CHECK(init_scale > 0, "head.init_scale must be positive, got ", init_scale);
+               "num_pose must be a positive multiple of 3, got ", num_pose);
+  MSHAPE_CHECK(num_betas > 0, "num_betas must be positive, got ", num_betas);
+  MSHAPE_CHECK(init_scale > 0, "init_scale must be positive, got ", init_scale);
 }
 
 torch::Tensor Prediction::pose_var() const { return torch::exp(pose_log_var); }

@@ -9,11 +9,11 @@
 namespace mshape::model {
 
 void LossOptions::check() const {
-  MSHAPE_CHECK(lambda_glob >= 0, "loss.lambda_glob must be >= 0, got ", lambda_glob);
-  MSHAPE_CHECK(lambda_2d >= 0, "loss.lambda_2d must be >= 0, got ", lambda_2d);
-  MSHAPE_CHECK(lambda_shape > 0, "loss.lambda_shape must be > 0, got ", lambda_shape);
-  MSHAPE_CHECK(lambda_vertex >= 0, "loss.lambda_vertex must be >= 0, got ", lambda_vertex);
-  MSHAPE_CHECK(num_samples >= 1, "loss.num_samples must be >= 1, got ", num_samples);
+  MSHAPE_CHECK(lambda_glob >= 0, "lambda_glob must be >= 0, got ", lambda_glob);
+  MSHAPE_CHECK(lambda_2d >= 0, "lambda_2d must be >= 0, got ", lambda_2d);
+  MSHAPE_CHECK(lambda_shape > 0, "lambda_shape must be > 0, got ", lambda_shape);
+  MSHAPE_CHECK(lambda_vertex >= 0, "lambda_vertex must be >= 0, got ", lambda_vertex);
+  MSHAPE_CHECK(num_samples >= 1, "num_samples must be >= 1, got ", num_samples);
 }
 
 torch::Tensor gaussian_nll(const torch::Tensor& mean, const torch::Tensor& log_var,

@@ -283,12 +283,12 @@ void prune_checkpoints(const std::string& dir, int keep) {
 }  // namespace
 
 void OptimOptions::check() const {
-  MSHAPE_CHECK(lr > 0, "optim.lr must be positive, got ", lr);
-  MSHAPE_CHECK(weight_decay >= 0, "optim.weight_decay must be >= 0, got ", weight_decay);
-  MSHAPE_CHECK(grad_clip >= 0, "optim.grad_clip must be >= 0, got ", grad_clip);
+  MSHAPE_CHECK(lr > 0, "lr must be positive, got ", lr);
+  MSHAPE_CHECK(weight_decay >= 0, "weight_decay must be >= 0, got ", weight_decay);
+  MSHAPE_CHECK(grad_clip >= 0, "grad_clip must be >= 0, got ", grad_clip);
   MSHAPE_CHECK(final_lr_factor >= 0 && final_lr_factor <= 1,
-               "optim.final_lr_factor must be in [0,1], got ", final_lr_factor);
-  MSHAPE_CHECK(warmup_steps >= 0, "optim.warmup_steps must be >= 0, got ", warmup_steps);
+               "final_lr_factor must be in [0,1], got ", final_lr_factor);
+  MSHAPE_CHECK(warmup_steps >= 0, "warmup_steps must be >= 0, got ", warmup_steps);
 }
 
 double OptimOptions::lr_at(int64_t step, int64_t steps) const {

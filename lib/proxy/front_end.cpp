@@ -22,21 +22,21 @@ namespace fs = std::filesystem;
 using Keypoints17 = std::array<float, 17 * 3>;
 
 void EmbeddedOptions::check() const {
-  MSHAPE_CHECK(refine_margin >= 1, "front_end.embedded.refine_margin: must be >= 1, got ",
+  MSHAPE_CHECK(refine_margin >= 1, "refine_margin: must be >= 1, got ",
                refine_margin);
-  MSHAPE_CHECK(segment_margin >= 1, "front_end.embedded.segment_margin: must be >= 1, got ",
+  MSHAPE_CHECK(segment_margin >= 1, "segment_margin: must be >= 1, got ",
                segment_margin);
   MSHAPE_CHECK(mask_threshold > 0 && mask_threshold < 1,
-               "front_end.embedded.mask_threshold: expected 0..1, got ", mask_threshold);
+               "mask_threshold: expected 0..1, got ", mask_threshold);
   MSHAPE_CHECK(person_score >= 0 && person_score <= 1,
-               "front_end.embedded.person_score: expected 0..1, got ", person_score);
+               "person_score: expected 0..1, got ", person_score);
   MSHAPE_CHECK(min_keypoints >= 1 && min_keypoints <= 17,
-               "front_end.embedded.min_keypoints: expected 1..17, got ", min_keypoints);
+               "min_keypoints: expected 1..17, got ", min_keypoints);
 }
 
 void FilesOptions::check() const {
   MSHAPE_CHECK(person_score >= 0 && person_score <= 1,
-               "front_end.files.person_score: expected 0..1, got ", person_score);
+               "person_score: expected 0..1, got ", person_score);
 }
 
 void FrontEndOptions::check() const {
@@ -44,8 +44,8 @@ void FrontEndOptions::check() const {
   embedded.check();
   files.check();
   if (type == FrontEndType::kFiles) {
-    MSHAPE_CHECK(!files.keypoints.empty(), "front_end.files.keypoints: required for type files");
-    MSHAPE_CHECK(!files.masks.empty(), "front_end.files.masks: required for type files");
+    MSHAPE_CHECK(!files.keypoints.empty(), "files.keypoints: required for type files");
+    MSHAPE_CHECK(!files.masks.empty(), "files.masks: required for type files");
   }
 }
 

@@ -68,7 +68,7 @@ void cam_from_body(const float* points_body, int64_t n, const double t_cam[3], f
 }
 
 void RasterOptions::check() const {
-  MSHAPE_CHECK(near > 0 && std::isfinite(near), "render.near: must be > 0, got ", near);
+  MSHAPE_CHECK(near > 0 && std::isfinite(near), "near: must be > 0, got ", near);
 }
 
 int64_t Fragments::coverage() const {

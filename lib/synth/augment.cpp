@@ -11,8 +11,7 @@ namespace mshape::synth {
 namespace {
 
 void check_prob(double p, const char* key) {
-  MSHAPE_CHECK(p >= 0.0 && p <= 1.0, "synth.augment.", key, ": probability must be in [0,1], got ",
-               p);
+  MSHAPE_CHECK(p >= 0.0 && p <= 1.0, key, ": probability must be in [0,1], got ", p);
 }
 
 }  // namespace
@@ -36,11 +35,11 @@ void AugmentOptions::check() const {
   check_prob(half_image_prob, "half_image_prob");
   check_prob(joint_removal_prob, "joint_removal_prob");
   check_prob(lr_swap_prob, "lr_swap_prob");
-  MSHAPE_CHECK(occlusion_box_size > 0, "synth.augment.occlusion_box_size: must be > 0, got ",
+  MSHAPE_CHECK(occlusion_box_size > 0, "occlusion_box_size: must be > 0, got ",
                occlusion_box_size);
-  MSHAPE_CHECK(joint_noise >= 0, "synth.augment.joint_noise: must be >= 0, got ", joint_noise);
-  MSHAPE_CHECK(visibility_radius >= 0, "synth.augment.visibility_radius: must be >= 0");
-  MSHAPE_CHECK(visibility_min_pixels >= 0, "synth.augment.visibility_min_pixels: must be >= 0");
+  MSHAPE_CHECK(joint_noise >= 0, "joint_noise: must be >= 0, got ", joint_noise);
+  MSHAPE_CHECK(visibility_radius >= 0, "visibility_radius: must be >= 0");
+  MSHAPE_CHECK(visibility_min_pixels >= 0, "visibility_min_pixels: must be >= 0");
 }
 
 void occlude_parts(SampleFrame& s, double prob, Rng& rng) {

@@ -80,7 +80,7 @@ class ProxyPool : public std::enable_shared_from_this<ProxyPool> {
 namespace {
 
 void check_prob(double p, const char* key) {
-  MSHAPE_CHECK(p >= 0.0 && p <= 1.0, "synth.", key, ": probability must be in [0,1], got ", p);
+  MSHAPE_CHECK(p >= 0.0 && p <= 1.0, key, ": probability must be in [0,1], got ", p);
 }
 
 std::shared_ptr<const PoseSource> make_pose_source(const SynthOptions& o) {
@@ -98,11 +98,11 @@ void CameraSamplingOptions::visit(OptionsVisitor& v) {
 }
 
 void CameraSamplingOptions::check() const {
-  MSHAPE_CHECK(t_mean.size() == 3, "synth.camera.t_mean: expected 3 values, got ", t_mean.size());
-  MSHAPE_CHECK(t_var.size() == 3, "synth.camera.t_var: expected 3 values, got ", t_var.size());
-  for (double v : t_var) MSHAPE_CHECK(v >= 0, "synth.camera.t_var: variances must be >= 0");
-  MSHAPE_CHECK(min_depth > 0.1, "synth.camera.min_depth: must be > 0.1 m, got ", min_depth);
-  MSHAPE_CHECK(focal_length > 0, "synth.camera.focal_length: must be > 0, got ", focal_length);
+  MSHAPE_CHECK(t_mean.size() == 3, "t_mean: expected 3 values, got ", t_mean.size());
+  MSHAPE_CHECK(t_var.size() == 3, "t_var: expected 3 values, got ", t_var.size());
+  for (double v : t_var) MSHAPE_CHECK(v >= 0, "t_var: variances must be >= 0");
+  MSHAPE_CHECK(min_depth > 0.1, "min_depth: must be > 0.1 m, got ", min_depth);
+  MSHAPE_CHECK(focal_length > 0, "focal_length: must be > 0, got ", focal_length);
 }
 
 void CropOptions::visit(OptionsVisitor& v) {
@@ -117,16 +117,16 @@ void CropOptions::visit(OptionsVisitor& v) {
 }
 
 void CropOptions::check() const {
-  check_prob(crop_prob, "crop.crop_prob");
-  check_prob(extreme_crop_prob, "crop.extreme_crop_prob");
+  check_prob(crop_prob, "crop_prob");
+  check_prob(extreme_crop_prob, "extreme_crop_prob");
   MSHAPE_CHECK(crop_prob + extreme_crop_prob <= 1.0,
-               "synth.crop: crop_prob + extreme_crop_prob must be <= 1");
+               "crop_prob + extreme_crop_prob must be <= 1");
   MSHAPE_CHECK(crop_zoom_min > 0 && crop_zoom_min <= crop_zoom_max,
-               "synth.crop: need 0 < crop_zoom_min <= crop_zoom_max");
+               "need 0 < crop_zoom_min <= crop_zoom_max");
   MSHAPE_CHECK(extreme_zoom_min > 0 && extreme_zoom_min <= extreme_zoom_max,
-               "synth.crop: need 0 < extreme_zoom_min <= extreme_zoom_max");
+               "need 0 < extreme_zoom_min <= extreme_zoom_max");
   MSHAPE_CHECK(crop_shift >= 0 && extreme_jitter >= 0,
-               "synth.crop: crop_shift and extreme_jitter must be >= 0");
+               "crop_shift and extreme_jitter must be >= 0");
 }
 
 void FramingOptions::visit(OptionsVisitor& v) {
@@ -138,12 +138,12 @@ void FramingOptions::visit(OptionsVisitor& v) {
 
 void FramingOptions::check() const {
   MSHAPE_CHECK(bbox_scale >= 0.5 && bbox_scale <= 4.0,
-               "synth.framing.bbox_scale: must be in [0.5,4], got ", bbox_scale);
+               "bbox_scale: must be in [0.5,4], got ", bbox_scale);
   MSHAPE_CHECK(scale_jitter >= 0 && scale_jitter < bbox_scale - 0.25,
-               "synth.framing.scale_jitter: must be in [0, bbox_scale - 0.25) = [0, ",
+               "scale_jitter: must be in [0, bbox_scale - 0.25) = [0, ",
                bbox_scale - 0.25, "), got ", scale_jitter);
   MSHAPE_CHECK(centre_jitter >= 0 && centre_jitter <= 64,
-               "synth.framing.centre_jitter: must be in [0,64] pixels at 256², got ",
+               "centre_jitter: must be in [0,64] pixels at 256², got ",
                centre_jitter);
 }
 
@@ -167,14 +167,14 @@ void SynthOptions::visit(OptionsVisitor& v) {
 
 void SynthOptions::check() const {
   MSHAPE_CHECK(resolution >= 16 && resolution <= 4096,
-               "synth.resolution: must be in [16,4096], got ", resolution);
-  MSHAPE_CHECK(supersample >= 1 && supersample <= 8, "synth.supersample: must be in [1,8], got ",
+               "resolution: must be in [16,4096], got ", resolution);
+  MSHAPE_CHECK(supersample >= 1 && supersample <= 8, "supersample: must be in [1,8], got ",
                supersample);
-  MSHAPE_CHECK(num_betas > 0, "synth.num_betas: must be > 0, got ", num_betas);
-  MSHAPE_CHECK(shape_var >= 0, "synth.shape_var: must be >= 0, got ", shape_var);
-  MSHAPE_CHECK(vertex_noise >= 0, "synth.vertex_noise: must be >= 0, got ", vertex_noise);
-  MSHAPE_CHECK(heatmap_sigma > 0, "synth.heatmap_sigma: must be > 0, got ", heatmap_sigma);
-  MSHAPE_CHECK(heatmap_truncate > 0, "synth.heatmap_truncate: must be > 0, got ", heatmap_truncate);
+  MSHAPE_CHECK(num_betas > 0, "num_betas: must be > 0, got ", num_betas);
+  MSHAPE_CHECK(shape_var >= 0, "shape_var: must be >= 0, got ", shape_var);
+  MSHAPE_CHECK(vertex_noise >= 0, "vertex_noise: must be >= 0, got ", vertex_noise);
+  MSHAPE_CHECK(heatmap_sigma > 0, "heatmap_sigma: must be > 0, got ", heatmap_sigma);
+  MSHAPE_CHECK(heatmap_truncate > 0, "heatmap_truncate: must be > 0, got ", heatmap_truncate);
   pose_sampler.check();
   pose_npz.check();
   camera.check();
@@ -572,10 +572,10 @@ void ProducerOptions::visit(OptionsVisitor& v) {
 }
 
 void ProducerOptions::check() const {
-  MSHAPE_CHECK(batch_size > 0, "synth.producer.batch_size: must be > 0, got ", batch_size);
-  MSHAPE_CHECK(num_workers > 0, "synth.producer.num_workers: must be > 0, got ", num_workers);
-  MSHAPE_CHECK(prefetch > 0, "synth.producer.prefetch: must be > 0, got ", prefetch);
-  MSHAPE_CHECK(first_batch >= 0, "synth.producer.first_batch: must be >= 0");
+  MSHAPE_CHECK(batch_size > 0, "batch_size: must be > 0, got ", batch_size);
+  MSHAPE_CHECK(num_workers > 0, "num_workers: must be > 0, got ", num_workers);
+  MSHAPE_CHECK(prefetch > 0, "prefetch: must be > 0, got ", prefetch);
+  MSHAPE_CHECK(first_batch >= 0, "first_batch: must be >= 0");
 }
 
 SynthProducer::SynthProducer(std::shared_ptr<const SynthGenerator> generator,

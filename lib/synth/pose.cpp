@@ -159,7 +159,7 @@ void quat_to_axis_angle(Quat q, float* out) {
 }
 
 void check_finite(double v, const char* key) {
-  MSHAPE_CHECK(std::isfinite(v), "synth.", key, ": must be finite, got ", v);
+  MSHAPE_CHECK(std::isfinite(v), key, ": must be finite, got ", v);
 }
 
 }  // namespace
@@ -264,12 +264,12 @@ void GlobalOrientOptions::visit(OptionsVisitor& v) {
 }
 
 void GlobalOrientOptions::check() const {
-  check_finite(yaw_min, "global_orient.yaw_min");
-  check_finite(yaw_max, "global_orient.yaw_max");
-  MSHAPE_CHECK(yaw_min <= yaw_max, "synth.global_orient: yaw_min ", yaw_min, " > yaw_max ",
+  check_finite(yaw_min, "yaw_min");
+  check_finite(yaw_max, "yaw_max");
+  MSHAPE_CHECK(yaw_min <= yaw_max, "yaw_min ", yaw_min, " > yaw_max ",
                yaw_max);
   MSHAPE_CHECK(pitch_std >= 0 && roll_std >= 0,
-               "synth.global_orient: pitch_std and roll_std must be >= 0");
+               "pitch_std and roll_std must be >= 0");
 }
 
 void sample_global_orient(const GlobalOrientOptions& opt, Rng& rng, float* out) {
@@ -291,24 +291,24 @@ void PoseSamplerOptions::visit(OptionsVisitor& v) {
 void PoseSamplerOptions::check() const {
   const int n = int(family_weights.size());
   MSHAPE_CHECK(n == kNumPoseFamilies || n == kNumLegacyPoseFamilies,
-               "synth.pose_sampler.family_weights: expected ", kNumPoseFamilies,
+               "family_weights: expected ", kNumPoseFamilies,
                " weights (standing, walking, sitting, reaching, crouching, running, lunge, "
                "kick, squat, sitting_floor, twisting, arms_free, one_leg) or the first ",
                kNumLegacyPoseFamilies, ", got ", n);
   double sum = 0;
   for (int i = 0; i < n; ++i) {
     const double w = family_weights[i];
-    MSHAPE_CHECK(w >= 0 && std::isfinite(w), "synth.pose_sampler.family_weights[", i, "] (",
+    MSHAPE_CHECK(w >= 0 && std::isfinite(w), "family_weights[", i, "] (",
                  pose_family_name(PoseFamily(i)), "): must be finite and >= 0, got ", w);
     sum += w;
   }
-  MSHAPE_CHECK(sum > 0, "synth.pose_sampler.family_weights: all weights are zero");
-  MSHAPE_CHECK(jitter >= 0 && std::isfinite(jitter), "synth.pose_sampler.jitter: must be >= 0");
+  MSHAPE_CHECK(sum > 0, "family_weights: all weights are zero");
+  MSHAPE_CHECK(jitter >= 0 && std::isfinite(jitter), "jitter: must be >= 0");
   MSHAPE_CHECK(mirror_probability >= 0 && mirror_probability <= 1,
-               "synth.pose_sampler.mirror_probability: must be in [0, 1], got ",
+               "mirror_probability: must be in [0, 1], got ",
                mirror_probability);
   MSHAPE_CHECK(min_std >= 0 && min_std <= 0.2,
-               "synth.pose_sampler.min_std: must be in [0, 0.2] radians, got ", min_std);
+               "min_std: must be in [0, 0.2] radians, got ", min_std);
   global_orient.check();
 }
 

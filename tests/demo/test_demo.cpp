@@ -496,5 +496,5 @@ TEST_CASE("an image whose shape disagrees with the group is flagged and left out
 
   // The threshold is checked.
   opt.outlier_threshold = 0;
-  CHECK_THROWS_WITH(opt.check(), Catch::Contains("demo.outlier_threshold"));
+  CHECK_THROWS_WITH(opt.check(), Catch::Contains("outlier_threshold must be"));
 }

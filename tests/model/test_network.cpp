@@ -49,7 +49,7 @@ TEST_CASE("invalid network options are rejected", "[model][network]") {
                     "head.rotation: expected one of axis_angle, 6d; got 'quaternion'");
   m::EncoderOptions e;
   e.width = 3;
-  CHECK_THROWS_WITH(e.check(), Catch::Contains("encoder.width"));
+  CHECK_THROWS_WITH(e.check(), Catch::Contains("width must be a positive multiple of 4"));
 }
 
 TEST_CASE("first forward from two threads at once matches a serial forward", "[model][network]") {

@@ -135,11 +135,11 @@ TEST_CASE("synth: framing options are range-checked with their key paths", "[syn
     edit(b);
     CHECK_THROWS_WITH(b.check(), Catch::Matchers::Contains(key));
   };
-  bad([](s::SynthOptions& b) { b.framing.bbox_scale = 0.2; }, "synth.framing.bbox_scale");
-  bad([](s::SynthOptions& b) { b.framing.scale_jitter = -0.1; }, "synth.framing.scale_jitter");
-  bad([](s::SynthOptions& b) { b.framing.scale_jitter = 1.0; }, "synth.framing.scale_jitter");
-  bad([](s::SynthOptions& b) { b.framing.centre_jitter = -1; }, "synth.framing.centre_jitter");
-  bad([](s::SynthOptions& b) { b.framing.centre_jitter = 100; }, "synth.framing.centre_jitter");
+  bad([](s::SynthOptions& b) { b.framing.bbox_scale = 0.2; }, "bbox_scale: must be");
+  bad([](s::SynthOptions& b) { b.framing.scale_jitter = -0.1; }, "scale_jitter: must be");
+  bad([](s::SynthOptions& b) { b.framing.scale_jitter = 1.0; }, "scale_jitter: must be");
+  bad([](s::SynthOptions& b) { b.framing.centre_jitter = -1; }, "centre_jitter: must be");
+  bad([](s::SynthOptions& b) { b.framing.centre_jitter = 100; }, "centre_jitter: must be");
 }
 
 TEST_CASE("synth: person_box and person_crop follow the front end's rule", "[synth]") {
