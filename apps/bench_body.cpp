@@ -15,7 +15,7 @@
 #include <fstream>
 #include <sstream>
 
-#include "body/benchmark.h"
+#include "bench_body_layer.h"
 #include "core/cli.h"
 #include "core/memory.h"
 #include "core/threads.h"

@@ -1,4 +1,4 @@
-#include "body/benchmark.h"
+#include "bench_body_layer.h"
 
 #include <spdlog/spdlog.h>
 #include <torch/cuda.h>
@@ -9,7 +9,7 @@
 #include <cmath>
 
 #include "body/body_model.h"
-#include "body/random_model.h"
+#include "testing/random_model.h"
 #include "core/device.h"
 #include "core/error.h"
 #include "core/threads.h"

@@ -1,4 +1,4 @@
-#include "proxy/benchmark.h"
+#include "bench_detectors.h"
 
 #include <torch/torch.h>
 

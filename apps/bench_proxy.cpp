@@ -13,7 +13,7 @@
 
 #include "core/cli.h"
 #include "core/threads.h"
-#include "proxy/benchmark.h"
+#include "bench_detectors.h"
 
 namespace {
 

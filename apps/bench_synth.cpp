@@ -24,7 +24,7 @@
 #include "core/cli.h"
 #include "core/error.h"
 #include "core/threads.h"
-#include "synth/figure_model.h"
+#include "testing/figure_model.h"
 #include "synth/generator.h"
 
 namespace {

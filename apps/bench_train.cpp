@@ -25,7 +25,7 @@
 #include <vector>
 
 #include "body/body_model.h"
-#include "body/random_model.h"
+#include "testing/random_model.h"
 #include "core/cli.h"
 #include "core/device.h"
 #include "core/memory.h"

@@ -10,7 +10,7 @@
 #include <exception>
 #include <string>
 
-#include "body/open_model.h"
+#include "bodybuild/open_model.h"
 #include "core/cli.h"
 #include "core/log.h"
 

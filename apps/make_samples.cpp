@@ -8,7 +8,7 @@
 // (labels.npz, images/, silhouettes/) or a 3DPW folder in SPIN's layout
 // (3dpw_test.npz without 2D joints unless --pw3d-joints, imageFiles/,
 // J_regressor_h36m.npy), both
-// rendered from the body model (lib/data/fixtures.h), for running
+// rendered from the body model (lib/testing/fixtures.h), for running
 // `eval --dataset ssp3d|3dpw` end to end without the real data.
 
 #include <spdlog/spdlog.h>
@@ -20,10 +20,10 @@
 
 #include "body/body_model.h"
 #include "body/model_data.h"
-#include "body/open_model.h"
+#include "bodybuild/open_model.h"
 #include "core/cli.h"
 #include "core/log.h"
-#include "data/fixtures.h"
+#include "testing/fixtures.h"
 #include "demo/samples.h"
 
 int main(int argc, char** argv) {

@@ -18,7 +18,7 @@
 
 #include "body/body_model.h"
 #include "body/model_data.h"
-#include "body/open_model.h"
+#include "bodybuild/open_model.h"
 #include "core/cli.h"
 #include "core/log.h"
 #include "render/camera.h"

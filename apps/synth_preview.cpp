@@ -35,7 +35,7 @@
 #include "core/log.h"
 #include "core/options.h"
 #include "io/config.h"
-#include "synth/figure_model.h"
+#include "testing/figure_model.h"
 #include "synth/generator.h"
 #include "synth/preview.h"
 

@@ -26,26 +26,28 @@ function(mshape_test module)
     PROPERTIES ENVIRONMENT "OMP_NUM_THREADS=1")
 endfunction()
 
-# Bottom to top, as in lib/.
+# Bottom to top, as in lib/. Tests may link the tooling targets: mshape::testing
+# (fixtures, figure body, random model) and mshape::bodybuild (the open model).
 mshape_test(core DEPS mshape::core)
 mshape_test(io TORCH DEPS mshape::io)
 mshape_test(geometry TORCH DEPS mshape::geometry)
-mshape_test(body TORCH DEPS mshape::body)
+mshape_test(body TORCH DEPS mshape::body mshape::bodybuild mshape::testing)
+mshape_test(bodybuild TORCH DEPS mshape::bodybuild)
 mshape_test(render TORCH DEPS mshape::render)
-mshape_test(synth TORCH DEPS mshape::synth)
+mshape_test(synth TORCH DEPS mshape::synth mshape::testing)
 mshape_test(model TORCH DEPS mshape::model)
-mshape_test(data TORCH DEPS mshape::data)
+mshape_test(data TORCH DEPS mshape::data mshape::testing)
 mshape_test(eval TORCH DEPS mshape::eval mshape::geometry)
-mshape_test(proxy TORCH DEPS mshape::proxy)
-mshape_test(pipeline TORCH DEPS mshape::pipeline mshape::synth)
+mshape_test(proxy TORCH DEPS mshape::proxy mshape::testing)
+mshape_test(pipeline TORCH DEPS mshape::pipeline mshape::synth mshape::bodybuild mshape::testing)
 if(TARGET tests_pipeline)
   # The multi-process and kill tests run the real train app.
   target_compile_definitions(tests_pipeline PRIVATE MSHAPE_TRAIN_BIN="$<TARGET_FILE:train>")
   add_dependencies(tests_pipeline train)
 endif()
-mshape_test(refine TORCH DEPS mshape::refine mshape::demo)
-mshape_test(demo TORCH DEPS mshape::demo)
-mshape_test(demo_session TORCH DEPS mshape::demo_session)
+mshape_test(refine TORCH DEPS mshape::refine mshape::demo mshape::bodybuild)
+mshape_test(demo TORCH DEPS mshape::demo mshape::bodybuild)
+mshape_test(demo_session TORCH DEPS mshape::demo_session mshape::bodybuild)
 
 # The evaluation tests also run the real binaries.
 if(TARGET tests_pipeline AND TARGET eval AND TARGET export_model)

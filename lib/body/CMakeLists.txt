@@ -6,10 +6,5 @@ mshape_library(body TORCH
     skin_kernel.cpp
     skin_grad.cpp
     body_model.cpp
-    random_model.cpp
-    benchmark.cpp
-    mesh_ops.cpp
-    open_model.cpp
-    open_model_shape.cpp
     measure.cpp
   DEPS mshape::core mshape::io mshape::geometry spdlog::spdlog Eigen3::Eigen)

@@ -1,4 +1,4 @@
-#include "body/mesh_ops.h"
+#include "bodybuild/mesh_ops.h"
 
 #include <Eigen/Dense>
 

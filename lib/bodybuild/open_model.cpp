@@ -1,4 +1,4 @@
-#include "body/open_model.h"
+#include "bodybuild/open_model.h"
 
 #include <spdlog/spdlog.h>
 #include <Eigen/Dense>
@@ -11,7 +11,7 @@
 #include <utility>
 #include <vector>
 
-#include "body/open_model_shape.h"
+#include "bodybuild/open_model_shape.h"
 #include "core/error.h"
 
 namespace mshape::body {

@@ -26,17 +26,13 @@
 #include <cstdint>
 #include <string>
 
-#include "body/mesh_ops.h"
+#include "body/default_model.h"  // kDefaultBodyModelPath, where the built model goes
 #include "body/smpl_tree.h"
+#include "bodybuild/mesh_ops.h"
 #include "core/options.h"
 #include "io/npy.h"
 
 namespace mshape::body {
-
-// Default model file, relative to the repository root (apps resolve it);
-// written by `build_body_model` during setup. The config key `body_model`
-// switches to any SMPL-format npz.
-constexpr const char* kDefaultBodyModelPath = "data/body_models/open_body_neutral.npz";
 
 constexpr int kOpenNumJoints = int(kNumJoints);
 // SMPL joint names, SMPL order (parents: kSmplParents, body/smpl_tree.h).

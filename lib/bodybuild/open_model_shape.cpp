@@ -1,4 +1,4 @@
-#include "body/open_model_shape.h"
+#include "bodybuild/open_model_shape.h"
 
 #include <Eigen/Geometry>
 

@@ -5,7 +5,7 @@
 
 #include <filesystem>
 
-#include "body/open_model.h"
+#include "body/default_model.h"
 #include "core/error.h"
 #include "geometry/rotation.h"
 

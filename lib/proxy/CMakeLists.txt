@@ -2,5 +2,5 @@
 # embedded detectors (MoveNet keypoints, selfie segmentation) and the files
 # front end, all producing the network's 18-channel proxy via data/proxy.h.
 mshape_library(proxy TORCH
-  SOURCES tfjs_graph.cpp detectors.cpp front_end.cpp benchmark.cpp
+  SOURCES tfjs_loader.cpp tfjs_ops.cpp tfjs_graph.cpp detectors.cpp front_end.cpp
   DEPS mshape::core mshape::io mshape::data spdlog::spdlog ${OpenCV_LIBS})

@@ -1,3 +1,3 @@
 mshape_library(synth TORCH
-  SOURCES pose.cpp augment.cpp framing.cpp figure_model.cpp generator.cpp preview.cpp
+  SOURCES pose.cpp augment.cpp framing.cpp generator.cpp preview.cpp
   DEPS mshape::body mshape::render mshape::io mshape::core spdlog::spdlog)

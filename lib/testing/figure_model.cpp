@@ -1,4 +1,4 @@
-#include "synth/figure_model.h"
+#include "testing/figure_model.h"
 
 #include <torch/torch.h>
 
@@ -7,7 +7,7 @@
 #include <cmath>
 #include <vector>
 
-#include "body/random_model.h"
+#include "testing/random_model.h"
 #include "core/error.h"
 #include "core/random.h"
 

@@ -1,4 +1,4 @@
-#include "data/fixtures.h"
+#include "testing/fixtures.h"
 
 #include <algorithm>
 #include <cmath>

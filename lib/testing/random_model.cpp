@@ -1,4 +1,4 @@
-#include "body/random_model.h"
+#include "testing/random_model.h"
 
 #include <torch/torch.h>
 

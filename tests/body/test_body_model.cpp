@@ -10,7 +10,7 @@
 #include "body/body_model.h"
 #include "body/lbs.h"
 #include "body/model_data.h"
-#include "body/random_model.h"
+#include "testing/random_model.h"
 #include "body/skin_grad.h"
 #include "body/skin_kernel.h"
 #include "common/test_support.h"

@@ -5,7 +5,7 @@
 #include <catch2/catch.hpp>
 
 #include "body/body_model.h"
-#include "body/random_model.h"
+#include "testing/random_model.h"
 #include "common/cuda.h"
 
 namespace b = mshape::body;

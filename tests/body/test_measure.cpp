@@ -5,7 +5,7 @@
 #include <cmath>
 
 #include "body/measure.h"
-#include "body/open_model.h"
+#include "bodybuild/open_model.h"
 #include "core/error.h"
 
 namespace {

@@ -10,9 +10,9 @@
 #include <filesystem>
 
 #include "body/body_model.h"
-#include "body/mesh_ops.h"
+#include "bodybuild/mesh_ops.h"
 #include "body/model_data.h"
-#include "body/open_model.h"
+#include "bodybuild/open_model.h"
 #include "core/error.h"
 
 using mshape::body::OpenBodyModel;

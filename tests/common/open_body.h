@@ -14,7 +14,7 @@
 
 #include "body/body_model.h"
 #include "body/model_data.h"
-#include "body/open_model.h"
+#include "bodybuild/open_model.h"
 #include "common/test_support.h"
 #include "data/proxy.h"
 #include "demo/figures.h"

@@ -6,7 +6,7 @@
 #include <opencv2/core.hpp>
 
 #include "core/error.h"
-#include "data/fixtures.h"
+#include "testing/fixtures.h"
 #include "data/proxy.h"
 #include "data/ssp3d.h"
 #include "io/image.h"

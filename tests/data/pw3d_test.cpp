@@ -6,7 +6,7 @@
 #include <torch/torch.h>
 
 #include "core/error.h"
-#include "data/fixtures.h"
+#include "testing/fixtures.h"
 #include "data/proxy.h"
 #include "data/pw3d.h"
 #include "io/npy.h"

@@ -8,7 +8,7 @@
 #include <torch/torch.h>
 
 #include "core/error.h"
-#include "data/fixtures.h"
+#include "testing/fixtures.h"
 #include "data/ssp3d.h"
 #include "io/npy.h"
 #include "test_util.h"

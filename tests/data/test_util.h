@@ -6,7 +6,7 @@
 
 #include "body/body_model.h"
 #include "common/test_support.h"
-#include "synth/figure_model.h"
+#include "testing/figure_model.h"
 
 // Beside TempDir & co. of common/test_support.h, in the same namespace.
 namespace mshape::test {

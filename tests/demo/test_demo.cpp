@@ -17,7 +17,7 @@
 
 #include "body/body_model.h"
 #include "body/model_data.h"
-#include "body/open_model.h"
+#include "bodybuild/open_model.h"
 #include "common/open_body.h"
 #include "common/test_support.h"
 #include "core/fs.h"

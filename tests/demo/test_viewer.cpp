@@ -23,7 +23,7 @@
 
 #include <opencv2/imgcodecs.hpp>
 
-#include "body/open_model.h"
+#include "bodybuild/open_model.h"
 #include "common/detector_models.h"  // running_under_ci()
 #include "common/headless_browser.h"
 #include "common/test_support.h"

@@ -8,7 +8,7 @@
 #include <string>
 
 #include "body/model_data.h"
-#include "body/open_model.h"
+#include "bodybuild/open_model.h"
 #include "common/cuda.h"
 #include "common/test_support.h"
 #include "demo/samples.h"

@@ -17,7 +17,7 @@
 #include <filesystem>
 
 #include "body/model_data.h"
-#include "body/open_model.h"
+#include "bodybuild/open_model.h"
 #include "core/random.h"
 #include "demo/samples.h"
 #include "demo/session.h"

@@ -16,7 +16,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "body/model_data.h"
-#include "body/open_model.h"
+#include "bodybuild/open_model.h"
 #include "common/detector_models.h"
 #include "demo/samples.h"
 #include "demo/session.h"

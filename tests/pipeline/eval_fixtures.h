@@ -14,7 +14,7 @@
 #include "common/test_support.h"
 #include "model/head.h"
 #include "pipeline/model_file.h"
-#include "synth/figure_model.h"
+#include "testing/figure_model.h"
 
 namespace mshape::pipeline::test {
 

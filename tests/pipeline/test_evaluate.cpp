@@ -8,12 +8,12 @@
 #include <fstream>
 #include <sstream>
 
-#include "body/open_model.h"
+#include "bodybuild/open_model.h"
 #include "common/detector_models.h"
 #include "common/test_support.h"
 #include "core/error.h"
 #include "core/fs.h"
-#include "data/fixtures.h"
+#include "testing/fixtures.h"
 #include "data/ssp3d.h"
 #include "eval_fixtures.h"
 #include "io/json.h"

@@ -2,7 +2,7 @@
 #include <catch2/catch.hpp>
 
 #include "body/body_model.h"
-#include "body/random_model.h"
+#include "testing/random_model.h"
 #include "eval/metrics.h"
 #include "geometry/rotation.h"
 #include "model/head.h"

@@ -16,7 +16,7 @@
 #include "io/config.h"
 #include "model/head.h"
 #include "pipeline/trainer.h"
-#include "synth/figure_model.h"
+#include "testing/figure_model.h"
 #include "trainer_fixtures.h"
 
 namespace fs = std::filesystem;

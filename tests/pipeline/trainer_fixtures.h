@@ -13,7 +13,7 @@
 #include "body/model_data.h"
 #include "model/head.h"
 #include "pipeline/trainer.h"
-#include "synth/figure_model.h"
+#include "testing/figure_model.h"
 
 namespace mshape::test {
 

@@ -17,7 +17,7 @@
 #include "proxy/front_end.h"
 #include "render/camera.h"
 #include "render/rasterizer.h"
-#include "synth/figure_model.h"
+#include "testing/figure_model.h"
 #include "synth/generator.h"
 
 using namespace mshape;

@@ -1,5 +1,5 @@
 #pragma once
-// The capsule figure (synth/figure_model.h) as a float32 CPU BodyModel with
+// The capsule figure (testing/figure_model.h) as a float32 CPU BodyModel with
 // V vertices: the small body most synth tests run on.
 
 #include <torch/torch.h>
@@ -7,7 +7,7 @@
 #include <cstdint>
 
 #include "body/body_model.h"
-#include "synth/figure_model.h"
+#include "testing/figure_model.h"
 
 namespace mshape::synth::test {
 

@@ -19,7 +19,7 @@
 #include "body/body_model.h"
 #include "core/error.h"
 #include "figure_body.h"
-#include "synth/figure_model.h"
+#include "testing/figure_model.h"
 #include "synth/generator.h"
 #include "synth/pose.h"
 

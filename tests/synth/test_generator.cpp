@@ -15,7 +15,7 @@
 #include "render/camera.h"
 #include "render/rasterizer.h"
 #include "figure_body.h"
-#include "synth/figure_model.h"
+#include "testing/figure_model.h"
 #include "synth/generator.h"
 #include "synth/pose.h"
 

@@ -11,7 +11,7 @@
 #include "common/test_support.h"
 #include "geometry/rotation.h"
 #include "io/npy.h"
-#include "synth/figure_model.h"
+#include "testing/figure_model.h"
 #include "synth/generator.h"
 #include "synth/pose.h"
 
@@ -43,7 +43,7 @@ at::Tensor body_frame_poses(int n) {
   return poses;
 }
 
-// The datasets' convention (data/ssp3d.h, data/fixtures.h), computed with
+// The datasets' convention (data/ssp3d.h, testing/fixtures.h), computed with
 // lib/geometry independently of the code under test: R_cam = R_x(π)·R_body.
 at::Tensor to_camera_frame(const at::Tensor& poses_body) {
   namespace g = mshape::geometry;
