@@ -119,7 +119,7 @@ int bench_synth_main(const std::vector<std::string>& args) {
     auto model = mshape::synth::load_generator_body_model(spec, 10);
     for (const std::string& rs : split(res_list)) {
       mshape::synth::SynthOptions o;  // paper defaults: every augmentation on
-      o.resolution = std::stoi(rs);
+      o.encoding.resolution = std::stoi(rs);
       auto gen = std::make_shared<mshape::synth::SynthGenerator>(o, model);
       const double one = single_thread_rate(*gen, batch, seconds);
       // Stage split: the batched body forward alone.

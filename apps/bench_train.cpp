@@ -184,7 +184,7 @@ int bench_train_main(const std::vector<std::string>& args) {
       std::unique_ptr<mshape::synth::SynthProducer> producer;
       if (data_workers > 0) {
         mshape::synth::SynthOptions so;
-        so.resolution = res;
+        so.encoding.resolution = res;
         auto gen = std::make_shared<mshape::synth::SynthGenerator>(so, body);
         mshape::synth::ProducerOptions po;
         po.batch_size = batch;

@@ -174,7 +174,7 @@ int main(int argc, char** argv) {
     const std::string path = (std::filesystem::path(out) / "synth_grid.png").string();
     mshape::synth::write_preview_grid(recs, path, cols);
     spdlog::info("wrote {} ({} samples from {}, {}x{} px, body model {})", path, n, first,
-                 cfg.synth.resolution, cfg.synth.resolution, cfg.body_model);
+                 cfg.synth.encoding.resolution, cfg.synth.encoding.resolution, cfg.body_model);
   } catch (const std::exception& e) {
     std::fprintf(stderr, "synth_preview: %s\n", e.what());
     return 1;

@@ -2,7 +2,7 @@
 # (issue #14, points 4 and 5), for the retraining of the default checkpoint:
 #  - synth.framing: every training proxy is cropped to the person's box
 #    (silhouette + COCO joints) x bbox_scale 1.2, the front end's own rule
-#    (synth::person_crop, synth/framing.h), with bbox_scale jitter U(±0.2)
+#    (encoding::person_crop, encoding/framing.h), with bbox_scale jitter U(±0.2)
 #    and centre jitter U(±5 px at 256²), before the paper's crops (zoom/shift,
 #    extreme crops, kept) and the occlusion augmentations;
 #  - synth.augment.visibility_own_part: a joint is visible only if its own

@@ -21,7 +21,7 @@ mkdir -p "$out/corpus_$target" tests/fuzz/findings
 # shellcheck disable=SC2086
 clang++ -std=c++17 -g -O1 -Wall -Wextra -Wno-unused-parameter \
   -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=undefined -fno-omit-frame-pointer \
-  -Ilib "tests/fuzz/fuzz_$target.cpp" $srcs -lz -o "$out/fuzz_$target"
+  -Ilib "tests/fuzz/fuzz_$target.cpp" $srcs -lzip -lz -o "$out/fuzz_$target"
 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
   "$out/fuzz_$target" -max_total_time="$secs" -rss_limit_mb=2048 -timeout=10 -max_len=16384 \
   -print_final_stats=1 -artifact_prefix=tests/fuzz/findings/ "$out/corpus_$target" "$seeds"

@@ -6,7 +6,7 @@
 # detector and training stacks.
 mshape_library(demo TORCH
   SOURCES inputs.cpp figures.cpp samples.cpp fit.cpp viewer.cpp demo.cpp
-  DEPS mshape::core mshape::io mshape::body mshape::render mshape::data mshape::model mshape::refine
+  DEPS mshape::core mshape::io mshape::body mshape::render mshape::encoding mshape::model mshape::refine
        mshape::geometry spdlog::spdlog Eigen3::Eigen ${OpenCV_LIBS})
 mshape_library(demo_session TORCH
   SOURCES session.cpp

@@ -81,7 +81,7 @@ struct Record {
   int width = 0, height = 0;  // decoded photo
   cv::Mat photo;              // downscaled for pictures
   double photo_scale = 1;     // picture pixels per photo pixel
-  data::Proxy proxy;
+  encoding::Proxy proxy;
   Estimate net;                // the network's answer
   Estimate ref;                // refined (options.refine; the network's where it was kept)
   refine::ImageReport report;  // how refinement went
@@ -117,7 +117,7 @@ at::Tensor row_tensor(const std::vector<float>& v) {
 // samples of (θ, β) through the body model, mean distance of each vertex from
 // the sample mean (supplementary, "Uncertainty Visualisation").
 void pose_estimate(Estimate& e, body::BodyModelImpl& body, const at::Tensor& faces,
-                   const data::Proxy& proxy, int S, at::Generator& gen) {
+                   const encoding::Proxy& proxy, int S, at::Generator& gen) {
   const auto pm = row_tensor(e.pose_mean), sm = row_tensor(e.shape_mean), go = row_tensor(e.orient);
   const auto mean_out = body.forward(sm, pm, go);
   e.vertices = to_vec(mean_out.vertices[0]);
@@ -368,9 +368,9 @@ DemoResult run_demo(const std::vector<std::string>& inputs, const std::string& o
   auto t0 = Clock::now();
   for (size_t b0 = 0; b0 < recs.size(); b0 += size_t(opt.batch_size)) {
     const size_t b1 = std::min(recs.size(), b0 + size_t(opt.batch_size));
-    std::vector<data::Proxy> batch;
+    std::vector<encoding::Proxy> batch;
     for (size_t i = b0; i < b1; ++i) batch.push_back(recs[i].proxy);
-    const auto pred = predict(data::stack_proxies(batch));
+    const auto pred = predict(encoding::stack_proxies(batch));
     MSHAPE_CHECK(pred.pose_mean.defined() && pred.pose_mean.size(0) == int64_t(b1 - b0),
                  "demo: the predictor returned ",
                  pred.pose_mean.defined() ? pred.pose_mean.size(0) : 0, " rows for ", b1 - b0,

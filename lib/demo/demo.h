@@ -48,7 +48,7 @@
 #include "body/body_model.h"
 #include "body/measure.h"
 #include "core/options.h"
-#include "data/proxy.h"
+#include "encoding/proxy.h"
 #include "demo/fit.h"
 #include "demo/inputs.h"
 #include "demo/viewer.h"
@@ -111,8 +111,8 @@ struct DemoOptions {
 // Photo (CV_8UC3 RGB) -> proxy at the network's resolution. Returns false with
 // a one-line reason (e.g. "no person found") to skip the image. `path` names
 // the image (for sidecar files and messages).
-using ProxyFn = std::function<bool(const cv::Mat& rgb, const std::string& path, data::Proxy* out,
-                                   std::string* why)>;
+using ProxyFn = std::function<bool(const cv::Mat& rgb, const std::string& path,
+                                   encoding::Proxy* out, std::string* why)>;
 // Proxies [B,18,R,R] float32 CPU -> the network's prediction (any device; the
 // demo moves it to the CPU).
 using PredictFn = std::function<model::Prediction(const at::Tensor& proxies)>;

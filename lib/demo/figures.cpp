@@ -14,7 +14,7 @@
 
 namespace mshape::demo {
 
-OrthoView weak_perspective_view(const float cam[3], const data::CropTransform& crop,
+OrthoView weak_perspective_view(const float cam[3], const encoding::CropTransform& crop,
                                 double photo_scale, int width, int height) {
   MSHAPE_CHECK(crop.scale > 0 && crop.resolution > 0, "weak_perspective_view: invalid crop");
   const double R = crop.resolution, s = cam[0];
@@ -198,7 +198,7 @@ cv::Mat with_colour_bar(const cv::Mat& image, double vmax, const std::string& un
   return out;
 }
 
-cv::Mat proxy_picture(const data::Proxy& proxy, int min_size) {
+cv::Mat proxy_picture(const encoding::Proxy& proxy, int min_size) {
   const int R = proxy.resolution;
   MSHAPE_CHECK(R > 0 && proxy.data.size() == size_t(18) * R * R,
                "proxy_picture: proxy data must be [18,R,R]");

@@ -13,7 +13,7 @@
 
 #include <opencv2/core.hpp>
 
-#include "data/proxy.h"
+#include "encoding/proxy.h"
 #include "render/shading.h"
 
 namespace mshape::demo {
@@ -29,7 +29,7 @@ struct OrthoView {
 // crop-normalised coordinates n = s·(xy + t) in [-1, 1] (geometry/projection.h),
 // crop pixels (n + 1)·R/2, photo pixels through crop.invert(), then scaled by
 // `photo_scale` (output pixels per photo pixel) into a width x height picture.
-OrthoView weak_perspective_view(const float cam[3], const data::CropTransform& crop,
+OrthoView weak_perspective_view(const float cam[3], const encoding::CropTransform& crop,
                                 double photo_scale, int width, int height);
 
 // A view that fits the points' x-y bounding box into width x height with
@@ -80,7 +80,7 @@ cv::Mat with_colour_bar(const cv::Mat& image, double vmax, const std::string& un
 // Proxy picture: silhouette grey, heatmaps coloured (the person's left joints
 // cyan/blue, right orange/red, face green), joint centres of drawn heatmaps as
 // dots; upscaled (nearest) to at least `min_size` pixels.
-cv::Mat proxy_picture(const data::Proxy& proxy, int min_size = 256);
+cv::Mat proxy_picture(const encoding::Proxy& proxy, int min_size = 256);
 
 // Text over a picture (top-left, white on a dark box); returns a copy.
 cv::Mat with_caption(const cv::Mat& image, const std::string& text);

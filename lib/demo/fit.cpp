@@ -15,7 +15,7 @@ constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 }
 
 FitMeasure fit_measure(const at::Tensor& coco, const at::Tensor& vertices, const at::Tensor& faces,
-                       const at::Tensor& cam, const data::Proxy& proxy) {
+                       const at::Tensor& cam, const encoding::Proxy& proxy) {
   const int R = proxy.resolution;
   TORCH_CHECK(R > 0 && proxy.data.size() >= size_t(R) * R, "fit_measure: malformed proxy");
   TORCH_CHECK(vertices.dim() == 2 && vertices.size(1) == 3 &&
@@ -56,7 +56,7 @@ FitMeasure fit_measure(const at::Tensor& coco, const at::Tensor& vertices, const
   }
 
   // Silhouette: the overlay's view with the identity crop is the crop frame.
-  data::CropTransform identity;
+  encoding::CropTransform identity;
   identity.resolution = R;
   const auto view = weak_perspective_view(camv, identity, 1.0, R, R);
   const auto vb = vertices.contiguous();

@@ -22,7 +22,7 @@
 
 #include <ATen/core/Tensor.h>
 
-#include "data/proxy.h"
+#include "encoding/proxy.h"
 
 namespace mshape::demo {
 
@@ -41,7 +41,7 @@ struct FitMeasure {
 // proxy: the network's input (resolution R, silhouette channel, joints in crop pixels).
 // All CPU tensors. Throws (TORCH_CHECK) on a wrong shape, dtype or device.
 FitMeasure fit_measure(const at::Tensor& coco_joints_body, const at::Tensor& vertices_body,
-                       const at::Tensor& faces, const at::Tensor& cam, const data::Proxy& proxy);
+                       const at::Tensor& faces, const at::Tensor& cam, const encoding::Proxy& proxy);
 
 // The group's figures: the mean of the images' joint distances and IoUs
 // (NaNs left out; NaN if there is none) and the total joint count.

@@ -29,8 +29,7 @@ DemoSession::DemoSession(DemoConfig cfg) : cfg_(std::move(cfg)) {
     body_cpu_ = body::BodyModel(bopt);
   }
   // Proxies exactly as the network was trained on them.
-  cfg_.front_end.proxy = info.proxy_encoding(cfg_.front_end.proxy);
-  front_end_ = proxy::make_front_end(cfg_.front_end);
+  front_end_ = proxy::make_front_end(cfg_.front_end, info.encoding);
   spdlog::info("demo: {}", describe());
 }
 
@@ -38,13 +37,13 @@ DemoSession::~DemoSession() = default;
 
 std::string DemoSession::describe() const {
   const auto& m = predictor_->model();
-  return str_cat("checkpoint ", m.path, " (step ", m.info.step, ", ", m.info.resolution, "x",
-                 m.info.resolution, " proxies), body model ", body_cpu_->data().source,
+  return str_cat("checkpoint ", m.path, " (step ", m.info.step, ", ", m.info.encoding.resolution,
+                 "x", m.info.encoding.resolution, " proxies), body model ", body_cpu_->data().source,
                  ", front end ", front_end_->describe());
 }
 
 DemoResult DemoSession::run(const std::vector<std::string>& inputs, const std::string& out_dir) {
-  const ProxyFn front = [this](const cv::Mat& rgb, const std::string& path, data::Proxy* out,
+  const ProxyFn front = [this](const cv::Mat& rgb, const std::string& path, encoding::Proxy* out,
                                std::string* why) {
     try {
       *out = front_end_->process(rgb, path).proxy;

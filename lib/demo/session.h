@@ -8,9 +8,9 @@
 //   checkpoint:  model file (pipeline/model_file.h), default data/checkpoints/default.pt
 //   body_model:  SMPL-format npz; "" = the one the model was trained with
 //                (ModelInfo::body_model) if it exists, else the open body model
-//   front_end:   proxy/front_end.h (type embedded | files, ...); its proxy
-//                resolution, heatmap σ and silhouette supersampling always come
-//                from the model file
+//   front_end:   proxy/front_end.h (type embedded | files, ...); the proxy
+//                encoding (resolution, heatmap σ, silhouette supersampling) is
+//                the model file's (ModelInfo::encoding), not a key here
 //   predictor:   pipeline/predictor.h (batch size, resize)
 //   demo:        demo/demo.h (uncertainty samples, height_cm, picture sizes, ...)
 

@@ -7,7 +7,8 @@ mshape_library(io TORCH
     image.cpp
     image_check.cpp
     json.cpp
+    json_file.cpp
     config.cpp
     plot.cpp
     mesh.cpp
-  DEPS mshape::core libzip::zip ZLIB::ZLIB JPEG::JPEG yaml-cpp ${OpenCV_LIBS})
+  DEPS mshape::core nlohmann_json::nlohmann_json libzip::zip ZLIB::ZLIB JPEG::JPEG yaml-cpp ${OpenCV_LIBS})

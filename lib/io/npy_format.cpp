@@ -625,7 +625,8 @@ Npz parse_npz(const uint8_t* d, size_t n, const std::string& name) {
     const bool nozip = zip_error_code_zip(&err) == ZIP_ER_NOZIP;
     std::string msg = zip_error_text(&err);
     zip_error_fini(&err);
-    fail(name, nozip ? ": not a zip archive (" : ": corrupt zip archive (", msg, ")");
+    if (nozip) fail(name, ": not a zip archive (truncated, or not an npz)");
+    fail(name, ": corrupt zip archive (", msg, ")");
   }
   zip_error_fini(&err);
   Npz out;

@@ -15,6 +15,7 @@
 #include "core/log.h"
 #include "core/progress.h"
 #include "data/proxy.h"
+#include "encoding/proxy.h"
 #include "data/pw3d.h"
 #include "data/ssp3d.h"
 #include "eval/calibration.h"
@@ -180,10 +181,8 @@ class DetectorProxies {
  public:
   DetectorProxies(const EvalOptions& o, const ModelInfo& info)
       : context_(o.detector_context), crop_to_box_(o.front_end.type != proxy::FrontEndType::kFiles) {
-    proxy::FrontEndOptions fo = o.front_end;
-    fo.proxy = info.proxy_encoding(fo.proxy);
-    encoding_ = fo.proxy;
-    front_end_ = proxy::make_front_end(fo);
+    encoding_ = info.encoding;
+    front_end_ = proxy::make_front_end(o.front_end, encoding_);
   }
   // The proxy of the person in `image_path` whose tight square box of side
   // `tight_side` is centred at (cx, cy) (photo pixels). The front end sees only
@@ -192,22 +191,23 @@ class DetectorProxies {
   // resolution (zero outside the photo), capped at 1024 px a side.
   // The files front end reads keypoints and masks given in the photo's own
   // pixels, one person per image: it gets the whole photo.
-  data::Proxy make(const std::string& image_path, double cx, double cy, double tight_side) {
+  encoding::Proxy make(const std::string& image_path, double cx, double cy, double tight_side) {
     const cv::Mat photo = io::load_image_rgb(image_path);
     cv::Mat view = photo;
     if (crop_to_box_) {
       const double side = std::max(1.0, tight_side * context_);
       const int px = int(std::clamp(std::round(side), 32.0, 1024.0));
-      view = data::warp_crop(photo, data::square_crop(cx, cy, side, px));
+      view = encoding::warp_crop(photo, encoding::square_crop(cx, cy, side, px));
     }
     try {
       return front_end_->process(view, image_path).proxy;
     } catch (const proxy::NoPersonError& e) {
       failures_.push_back(e.what());
       spdlog::warn("eval: {} (scored with an empty proxy)", e.what());
-      data::Proxy empty;
+      encoding::Proxy empty;
       empty.resolution = encoding_.resolution;
-      empty.data.assign(size_t(18) * encoding_.resolution * encoding_.resolution, 0.f);
+      empty.data.assign(size_t(encoding::kNumChannels) * encoding_.resolution * encoding_.resolution,
+                        0.f);
       return empty;
     }
   }
@@ -217,7 +217,7 @@ class DetectorProxies {
  private:
   double context_;
   bool crop_to_box_;
-  data::ProxyOptions encoding_;
+  encoding::ProxyEncoding encoding_;
   std::unique_ptr<proxy::ProxyFrontEnd> front_end_;
   std::vector<std::string> failures_;
 };
@@ -244,7 +244,7 @@ io::Json model_json(const Context& c) {
   m["file"] = c.predictor->model().path;
   m["kind"] = c.predictor->model().kind;
   m["step"] = info.step;
-  m["resolution"] = info.resolution;
+  m["resolution"] = info.encoding.resolution;
   m["encoder_width"] = c.predictor->network_options().encoder.width;
   m["body_model"] = c.body_model_path;
   m["device"] = c.device.str();
@@ -257,7 +257,7 @@ std::string model_md(const Context& c) {
   return fmt::format(
       "Model: `{}` ({}, step {}, {}² proxies, encoder width {}); body model `{}`; "
       "ground truth: {}.\n\n",
-      c.predictor->model().path, c.predictor->model().kind, info.step, info.resolution,
+      c.predictor->model().path, c.predictor->model().kind, info.step, info.encoding.resolution,
       c.predictor->network_options().encoder.width, c.body_model_path,
       ground_truth_gender(c.o) == GroundTruthGender::kGendered
           ? str_cat("gendered (", c.o.body_model_male, ", ", c.o.body_model_female, ")")
@@ -305,11 +305,7 @@ EvalResult evaluate_synthetic(Context& c) {
   const int64_t M =
       o.max_samples > 0 ? std::min<int64_t>(o.max_samples, set.num_bodies) : set.num_bodies;
   const int64_t N = M * kNumViews;
-  SyntheticProxyOptions po;
-  po.resolution = c.predictor->resolution();
-  po.heatmap_sigma = c.predictor->info().heatmap_sigma;
-  po.heatmap_truncate = c.predictor->info().heatmap_truncate;
-  po.supersample = c.predictor->info().supersample;
+  const encoding::ProxyEncoding po = c.predictor->info().encoding;
 
   const char* variant_key[2] = {"clean", "corrupted"};
   // errors[variant][group kind][method] per group, in group order.
@@ -699,16 +695,16 @@ EvalResult evaluate_ssp3d(Context& c) {
   const int NB = c.predictor->info().num_betas;
   MSHAPE_CHECK(NB <= d.shapes.size(1), "ssp3d: the network predicts ", NB, " betas, labels have ",
                d.shapes.size(1));
-  data::ProxyOptions po;
-  po.bbox_scale = o.ssp3d.bbox_scale;
-  po.joint_threshold = o.ssp3d.joint_threshold;
-  po = c.predictor->info().proxy_encoding(po);
+  const encoding::ProxyEncoding po = c.predictor->info().encoding;
+  encoding::ProxyInputOptions input;
+  input.bbox_scale = o.ssp3d.bbox_scale;
+  input.joint_threshold = o.ssp3d.joint_threshold;
   GroundTruthBodies gt(o, c.body_model_path, NB, c.device);
   std::optional<DetectorProxies> det;
   if (o.proxies == EvalProxies::kDetector) det.emplace(o, c.predictor->info());
   // bbox_centres are stored (row, col); the tight box side is bbox_whs.
   auto proxy_of = [&](int64_t k) {
-    if (!det) return data::ssp3d_proxy(d, k, po);
+    if (!det) return data::ssp3d_proxy(d, k, po, input);
     const auto ctr = d.bbox_centres[k];
     return det->make(d.image_path(k), ctr[1].item<double>(), ctr[0].item<double>(),
                      d.bbox_whs[k].item<double>());
@@ -723,9 +719,9 @@ EvalResult evaluate_ssp3d(Context& c) {
     const int64_t pc = proxy_chunk(po.resolution);
     for (int64_t i = 0; i < N; i += pc) {
       const int64_t n = std::min(pc, N - i);
-      std::vector<data::Proxy> proxies;
+      std::vector<encoding::Proxy> proxies;
       for (int64_t k = i; k < i + n; ++k) proxies.push_back(proxy_of(k));
-      Distributions p = c.predictor->predict_distributions(data::stack_proxies(proxies));
+      Distributions p = c.predictor->predict_distributions(encoding::stack_proxies(proxies));
       const std::vector<char> g(d.genders.begin() + i, d.genders.begin() + i + n);
       const auto betas = d.shapes.slice(0, i, i + n).slice(1, 0, NB);
       const auto tt = gt.tpose(betas, g);
@@ -962,9 +958,9 @@ EvalResult evaluate_pw3d(Context& c) {
   MSHAPE_CHECK(gt.num_vertices() == body->num_vertices(),
                "3dpw: ground-truth and prediction body models differ in vertex count (",
                gt.num_vertices(), " vs ", body->num_vertices(), ")");
-  data::ProxyOptions po;
-  po.joint_threshold = o.pw3d.joint_threshold;
-  po = c.predictor->info().proxy_encoding(po);
+  const encoding::ProxyEncoding po = c.predictor->info().encoding;
+  encoding::ProxyInputOptions input;
+  input.joint_threshold = o.pw3d.joint_threshold;
   std::optional<DetectorProxies> det;
   if (detector) det.emplace(o, c.predictor->info());
   const double f = o.pw3d.focal_length * R / 224.0;
@@ -1003,7 +999,7 @@ EvalResult evaluate_pw3d(Context& c) {
       }
       coco = torch::cat(cs, 0).contiguous();
     }
-    std::vector<data::Proxy> proxies(static_cast<size_t>(n));
+    std::vector<encoding::Proxy> proxies(static_cast<size_t>(n));
     if (det) {
       // SPIN's box side (200·scale) has the 1.2 margin in it: the tight box is / 1.2.
       for (int64_t k = 0; k < n; ++k) {
@@ -1015,7 +1011,7 @@ EvalResult evaluate_pw3d(Context& c) {
     } else {
       render::parallel_for(n, 0, [&](int64_t k) {
         const int64_t row = i + k;
-        const data::CropTransform crop = data::pw3d_crop(d, row, po);
+        const encoding::CropTransform crop = data::pw3d_crop(d, row, R);
         const float* j = d.joints2d_coco.data_ptr<float>() + row * data::kNumCoco * 3;
         float j3[data::kNumCoco * 3], uv[data::kNumCoco * 2];  // j3: render-grid pixels
         uint8_t use[data::kNumCoco];
@@ -1027,7 +1023,7 @@ EvalResult evaluate_pw3d(Context& c) {
           j3[3 * q + 2] = j[3 * q + 2];
           uv[2 * q] = float(u);
           uv[2 * q + 1] = float(v);
-          use[q] = j[3 * q + 2] >= po.joint_threshold && std::isfinite(u) && std::isfinite(v);
+          use[q] = j[3 * q + 2] >= input.joint_threshold && std::isfinite(u) && std::isfinite(v);
         }
         double t[3];
         fit_translation(coco.data_ptr<float>() + k * data::kNumCoco * 3, uv, use, f, 0.5 * R, R, t);
@@ -1041,10 +1037,10 @@ EvalResult evaluate_pw3d(Context& c) {
         cv::Mat sil(Rf, Rf, CV_8UC1);
         for (int p = 0; p < Rf * Rf; ++p) sil.data[p] = fr.face_id[size_t(p)] >= 0 ? 1 : 0;
         proxies[size_t(k)] =
-            data::make_proxy(sil, j3, data::square_crop(0.5 * Rf, 0.5 * Rf, Rf, R), po);
+            encoding::make_proxy(sil, j3, encoding::square_crop(0.5 * Rf, 0.5 * Rf, Rf, R), po, input);
       });
     }
-    const Distributions p = c.predictor->predict_distributions(data::stack_proxies(proxies));
+    const Distributions p = c.predictor->predict_distributions(encoding::stack_proxies(proxies));
     const auto vp = c.predictor->posed_vertices(p.shape_mean, p.pose_mean,
                                                 camera_frame_orient(p.global_orient));
     const auto jp = data::regress_lsp14(vp, regr), jt = data::regress_lsp14(vt, regr);

@@ -144,7 +144,7 @@ struct EvalOptions {
   EvalProxies proxies = EvalProxies::kDetector;  // ssp3d / 3dpw inputs (above)
   double detector_context = 1.6;     // detector sees tight box side x this around the box
   // proxies = detector: the front end. Its proxy resolution, heatmap σ and
-  // supersampling always come from the model file (ModelInfo::proxy_encoding).
+  // supersampling always come from the model file (ModelInfo::encoding).
   proxy::FrontEndOptions front_end;
   bool allow_body_model_mismatch = false;  // score SMPL labels with a non-SMPL network anyway
   // Test-time refinement of every prediction (refine/refine.h) before it is

@@ -55,7 +55,7 @@ LoadedModel finish(LoadedModel m, const c10::Device& device) {
   m.net->to(device);
   m.net->eval();
   spdlog::info("model: {} ({}, step {}, {}² proxies, width {})", m.path, m.kind, m.info.step,
-               m.info.resolution, m.network.encoder.width);
+               m.info.encoding.resolution, m.network.encoder.width);
   return m;
 }
 
@@ -129,29 +129,13 @@ LoadedModel load_checkpoint_format(const std::string& path,
 }  // namespace
 
 void ModelInfo::check() const {
-  MSHAPE_CHECK(resolution >= 16 && resolution <= 4096, "resolution must be in [16,4096], got ",
-               resolution);
-  MSHAPE_CHECK(heatmap_sigma > 0, "heatmap_sigma must be > 0, got ", heatmap_sigma);
-  MSHAPE_CHECK(heatmap_truncate > 0, "heatmap_truncate must be > 0, got ", heatmap_truncate);
+  encoding.check();
   MSHAPE_CHECK(num_betas >= 1, "num_betas must be >= 1, got ", num_betas);
-  MSHAPE_CHECK(supersample >= 1 && supersample <= 8, "supersample must be in [1,8], got ",
-               supersample);
-}
-
-data::ProxyOptions ModelInfo::proxy_encoding(data::ProxyOptions base) const {
-  base.resolution = resolution;
-  base.heatmap_sigma = heatmap_sigma;
-  base.heatmap_truncate = heatmap_truncate;
-  base.supersample = supersample;  // soft (area-coverage) silhouettes when > 1
-  return base;
 }
 
 ModelInfo model_info_from_training(const TrainOptions& options) {
   ModelInfo info;
-  info.resolution = options.synth.resolution;
-  info.heatmap_sigma = options.synth.heatmap_sigma;
-  info.heatmap_truncate = options.synth.heatmap_truncate;
-  info.supersample = options.synth.supersample;
+  info.encoding = options.synth.encoding;
   info.num_betas = options.network.head.num_betas;
   info.body_model = options.body_model;
   TrainOptions copy = options;

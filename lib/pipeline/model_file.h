@@ -1,7 +1,7 @@
 #pragma once
 // Trained-model files: one self-describing file holding the network's
 // weights, its architecture (model::NetworkOptions) and what its inputs must
-// look like (ModelInfo: proxy resolution, heatmap σ, ...), so eval and the
+// look like (ModelInfo: the proxy encoding, ...), so eval and the
 // demo need nothing but the file.
 //
 // Format (a LibTorch serialize archive, i.e. a zip file, version 1):
@@ -27,7 +27,7 @@
 #include <c10/core/Device.h>
 
 #include "core/options.h"
-#include "data/proxy.h"
+#include "encoding/encoding.h"
 #include "model/head.h"
 
 namespace mshape::pipeline {
@@ -42,22 +42,19 @@ constexpr const char* kModelFileFormat = "mshape-model-v1";
 constexpr const char* kDefaultCheckpoint = "data/checkpoints/default.pt";
 
 struct ModelInfo {
-  int resolution = 256;           // proxy H = W, pixels
-  double heatmap_sigma = 4.0;     // heatmap σ in pixels at 256² (scaled by resolution/256)
-  double heatmap_truncate = 4.0;  // heatmaps are zero beyond this many σ
-  // Silhouette channel: 1 = 0/1 mask (paper); > 1 = covered fraction of each
-  // pixel at supersample² samples (synth.supersample; data::ProxyOptions).
-  int supersample = 1;
+  // The proxy encoding the network was trained on (encoding/encoding.h: the
+  // training config's synth.resolution, heatmap_sigma, heatmap_truncate and
+  // supersample), stored flattened under those keys. Every consumer (demo,
+  // eval, training validation) builds its proxies with this, so they cannot
+  // drift from the model file.
+  encoding::ProxyEncoding encoding;
   int num_betas = 10;
   std::string body_model;   // body model file the network was trained with
   int64_t step = 0;         // training step of the weights
   std::string source;       // checkpoint the weights came from
   std::string config_hash;  // io::config_hash of the training config ("" if unknown)
   void visit(OptionsVisitor& v) {
-    v.field("resolution", resolution);
-    v.field("heatmap_sigma", heatmap_sigma);
-    v.field("heatmap_truncate", heatmap_truncate);
-    v.field("supersample", supersample);
+    encoding.visit(v);
     v.field("num_betas", num_betas);
     v.field("body_model", body_model);
     v.field("step", step);
@@ -65,12 +62,6 @@ struct ModelInfo {
     v.field("config_hash", config_hash);
   }
   void check() const;
-  // The proxy encoding this network was trained on: `base` with resolution,
-  // heatmap σ and truncation and silhouette supersampling replaced by the
-  // model's (the crop rule, bbox_scale, and joint_threshold stay the caller's).
-  // Every consumer (demo, eval, training validation) builds its proxies
-  // through this, so they cannot drift from the model file.
-  data::ProxyOptions proxy_encoding(data::ProxyOptions base = {}) const;
 };
 
 // The info a network trained with `options` needs (resolution, σ, supersampling, β count,

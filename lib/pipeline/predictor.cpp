@@ -66,7 +66,7 @@ at::Tensor Predictor::prepare(const at::Tensor& proxies) const {
               "Predictor: proxies must be [N,", C, ",H,W] with N >= 1, got ", proxies.sizes());
   TORCH_CHECK(proxies.scalar_type() == torch::kFloat, "Predictor: proxies must be float32, got ",
               proxies.scalar_type());
-  const int64_t R = model_.info.resolution;
+  const int64_t R = model_.info.encoding.resolution;
   if (proxies.size(2) == R && proxies.size(3) == R) return proxies;
   MSHAPE_CHECK(options_.resize == Resize::kBilinear, "Predictor: proxies are ", proxies.size(2), "x",
                proxies.size(3), " but the model expects ", R, "x", R,
@@ -78,7 +78,7 @@ at::Tensor Predictor::prepare(const at::Tensor& proxies) const {
                                          .mode(torch::kBilinear)
                                          .align_corners(false)
                                          .antialias(shrink));
-  if (model_.info.supersample == 1)
+  if (model_.info.encoding.supersample == 1)
     out.select(1, 0).copy_((out.select(1, 0) >= 0.5).to(out.scalar_type()));
   return out;
 }

@@ -96,7 +96,7 @@ class Predictor {
   // The body model file (from_checkpoint; "" when built from objects).
   const std::string& body_model_path() const { return body_model_path_; }
   const PredictorOptions& options() const { return options_; }
-  int resolution() const { return model_.info.resolution; }
+  int resolution() const { return model_.info.encoding.resolution; }
 
  private:
   LoadedModel model_;

@@ -13,7 +13,7 @@
 #include "core/fs.h"
 #include "core/progress.h"
 #include "core/random.h"
-#include "data/proxy.h"
+#include "encoding/proxy.h"
 #include "io/config.h"
 #include "io/json.h"
 #include "io/npy.h"
@@ -65,8 +65,9 @@ void SyntheticSetOptions::check() const {
   MSHAPE_CHECK(num_bodies >= 1, "num_bodies must be >= 1, got ", num_bodies);
   MSHAPE_CHECK(view_pitch_std >= 0 && view_roll_std >= 0,
                "view_pitch_std/view_roll_std must be >= 0");
-  MSHAPE_CHECK(synth.resolution % 8 == 0, "synth.resolution must be a multiple of 8 (bit-packed ",
-               "silhouettes), got ", synth.resolution);
+  MSHAPE_CHECK(synth.encoding.resolution % 8 == 0,
+               "synth.resolution must be a multiple of 8 (bit-packed ",
+               "silhouettes), got ", synth.encoding.resolution);
   synth.check();
 }
 
@@ -78,7 +79,7 @@ void write_synthetic_set(const std::string& dir, const SyntheticSetOptions& opti
   const synth::SynthOptions& so = options.synth;
   MSHAPE_CHECK(body->num_betas() >= so.num_betas, "synthetic set: synth.num_betas ", so.num_betas,
                " exceeds the body model's ", body->num_betas());
-  const int M = options.num_bodies, R = so.resolution, NB = so.num_betas, RB = R / 8;
+  const int M = options.num_bodies, R = so.encoding.resolution, NB = so.num_betas, RB = R / 8;
   const int64_t V = body->num_vertices();
   const uint64_t seed = derive_seed(so.seed, stream_id("synthetic_eval_set"));
   const auto poses_src = pose_source(so);
@@ -329,19 +330,15 @@ std::vector<uint8_t> synthetic_silhouette(const SyntheticSet& set, int variant, 
 }
 
 at::Tensor make_synthetic_proxies(const SyntheticSet& set, int variant, int64_t first,
-                                  int64_t count, const SyntheticProxyOptions& options) {
+                                  int64_t count, const encoding::ProxyEncoding& encoding) {
   MSHAPE_CHECK(first >= 0 && count >= 1 && first + count <= set.num_images(),
                "synthetic set: images [", first, ",", first + count, ") out of range (",
                set.num_images(), " images)");
-  const int S = set.resolution, R = options.resolution;
-  data::ProxyOptions po;
-  po.resolution = R;
-  po.heatmap_sigma = options.heatmap_sigma;
-  po.heatmap_truncate = options.heatmap_truncate;
-  po.supersample = options.supersample;
-  po.joint_threshold = 0.5;      // confidence = stored 0/1 "drawn" flag
-  po.drop_out_of_frame = false;  // as the generator: noised joints near the border still draw
-  const data::CropTransform crop = data::square_crop(0.5 * S, 0.5 * S, S, R);
+  const int S = set.resolution, R = encoding.resolution;
+  encoding::ProxyInputOptions input;
+  input.joint_threshold = 0.5;      // confidence = stored 0/1 "drawn" flag
+  input.drop_out_of_frame = false;  // as the generator: noised joints near the border still draw
+  const encoding::CropTransform crop = encoding::square_crop(0.5 * S, 0.5 * S, S, R);
   at::Tensor out = torch::empty({count, 1 + kJ, R, R}, torch::kFloat);
   const at::Tensor j = set.joints2d.select(2, variant).reshape({-1, kJ, 2}).contiguous();
   const at::Tensor w = set.visibility.select(2, variant).reshape({-1, kJ}).contiguous();
@@ -358,7 +355,7 @@ at::Tensor make_synthetic_proxies(const SyntheticSet& set, int variant, int64_t 
       j3[3 * q + 1] = on ? jp[2 * q + 1] : 0.f;
       j3[3 * q + 2] = on ? 1.f : 0.f;
     }
-    const data::Proxy p = data::make_proxy(mask, j3, crop, po);
+    const encoding::Proxy p = encoding::make_proxy(mask, j3, crop, encoding, input);
     std::memcpy(out[k].data_ptr<float>(), p.data.data(), p.data.size() * sizeof(float));
   });
   return out;

@@ -89,25 +89,19 @@ struct SyntheticSet {
 // naming it and saying how the set is made (eval --dataset synthetic writes it).
 SyntheticSet load_synthetic_set(const std::string& dir);
 
-struct SyntheticProxyOptions {
-  int resolution = 256;        // output H = W
-  double heatmap_sigma = 4.0;  // px at 256²
-  double heatmap_truncate = 4.0;
-  int supersample = 1;  // > 1: soft silhouette, covered fraction (ModelInfo::supersample)
-};
-
 // Proxies [count,18,R,R] float32 of images [first, first+count) (image i =
 // body i/4, view i%4) of `variant` (0 clean, 1 corrupted): the stored
 // silhouette resampled to R (bilinear on the 0/1 mask, threshold 0.5; the
 // identity at the stored resolution) or, with supersample > 1, to
-// R·supersample and area-averaged to R (data::make_proxy; when the stored
-// resolution is R·supersample, e.g. 256 = 64·4, this is exactly the
-// generator's soft silhouette), the stored joints scaled by R/stored
-// and drawn with synth::draw_proxy (σ = heatmap_sigma·R/256), joints not
+// R·supersample and area-averaged to R (encoding::make_proxy; when the
+// stored resolution is R·supersample, e.g. 256 = 64·4, this is exactly the
+// generator's soft silhouette), the stored joints scaled by R/stored and
+// drawn with encoding::draw_proxy (σ = heatmap_sigma·R/256), joints not
 // drawn at generation time stay zero — so at the stored resolution the
-// proxies are the generator's to the bit.
+// proxies are the generator's to the bit. R, σ, truncation and supersampling
+// are `encoding`'s (the model's: ModelInfo::encoding).
 at::Tensor make_synthetic_proxies(const SyntheticSet& set, int variant, int64_t first,
-                                  int64_t count, const SyntheticProxyOptions& options);
+                                  int64_t count, const encoding::ProxyEncoding& encoding);
 
 // Unpacked silhouette of one image, [R*R] 0/1.
 std::vector<uint8_t> synthetic_silhouette(const SyntheticSet& set, int variant, int64_t image);

@@ -267,7 +267,7 @@ void init_from_weights(const TrainOptions& options, model::DistributionNetwork& 
                  src.info.body_model, options.body_model);
   }
   spdlog::info("initialised from {} (step {}, {}² proxies; this run: {}²)", src.path, src.info.step,
-               src.info.resolution, options.synth.resolution);
+               src.info.encoding.resolution, options.synth.encoding.resolution);
 }
 
 void prune_checkpoints(const std::string& dir, int keep) {

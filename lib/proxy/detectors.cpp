@@ -12,9 +12,9 @@
 namespace mshape::proxy {
 
 cv::Mat sample_square(const cv::Mat& rgb, double cx, double cy, double side, int R,
-                      data::CropTransform* crop) {
+                      encoding::CropTransform* crop) {
   MSHAPE_CHECK(!rgb.empty() && rgb.type() == CV_8UC3, "sample_square: expected CV_8UC3 RGB");
-  *crop = data::square_crop(cx, cy, side, R);
+  *crop = encoding::square_crop(cx, cy, side, R);
   // Shrinking by more than 2x: area-average the picture first to about twice
   // the crop's scale, then warp (bilinear from 2x is nearly alias-free).
   if (crop->scale < 0.5) {
@@ -24,7 +24,7 @@ cv::Mat sample_square(const cv::Mat& rgb, double cx, double cy, double side, int
     cv::Mat small;
     cv::resize(rgb, small, cv::Size(w, h), 0, 0, cv::INTER_AREA);
     // Source pixel u maps to u * w / cols in `small` (continuous frame); the
-    // warp below is data::warp_crop's with one scale per axis.
+    // warp below is encoding::warp_crop's with one scale per axis.
     const double kx = crop->scale * rgb.cols / w, ky = crop->scale * rgb.rows / h;
     const cv::Mat m = (cv::Mat_<double>(2, 3) << kx, 0.0, crop->offset_x + 0.5 * kx - 0.5, 0.0, ky,
                        crop->offset_y + 0.5 * ky - 0.5);
@@ -33,7 +33,7 @@ cv::Mat sample_square(const cv::Mat& rgb, double cx, double cy, double side, int
                    cv::Scalar::all(0));
     return out;
   }
-  return data::warp_crop(rgb, *crop, false);
+  return encoding::warp_crop(rgb, *crop, false);
 }
 
 namespace {

@@ -6,7 +6,7 @@
 //  - MediaPipe selfie segmentation (256²): per-pixel person probability.
 //
 // Pictures are cv::Mat CV_8UC3 RGB. Coordinates are the continuous pixel frame
-// of data/proxy.h (pixel (col,row) covers [col,col+1) x [row,row+1)).
+// of encoding/proxy.h (pixel (col,row) covers [col,col+1) x [row,row+1)).
 
 #include <array>
 #include <string>
@@ -14,7 +14,7 @@
 #include <ATen/core/Tensor.h>
 #include <opencv2/core.hpp>
 
-#include "data/proxy.h"
+#include "encoding/proxy.h"
 #include "proxy/tfjs_graph.h"
 
 namespace mshape::proxy {
@@ -27,7 +27,7 @@ using Keypoints = std::array<float, 17 * 3>;
 // are area-averaged first (a plain bilinear warp would alias), so the crop
 // looks like a downsized photo. Returns the crop; *crop gets the transform.
 cv::Mat sample_square(const cv::Mat& rgb, double cx, double cy, double side, int R,
-                      data::CropTransform* crop);
+                      encoding::CropTransform* crop);
 
 class MoveNet {
  public:

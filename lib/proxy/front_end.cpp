@@ -11,10 +11,10 @@
 #include <filesystem>
 #include <map>
 
+#include "encoding/framing.h"
 #include "io/image.h"
 #include "io/json.h"
 #include "proxy/detectors.h"
-#include "synth/framing.h"
 
 namespace mshape::proxy {
 
@@ -85,7 +85,7 @@ int count_confident(const Keypoints17& kp, double score, int w, int h) {
 }
 
 // Keypoints found in the crop `c` (crop pixels) -> photo pixels.
-Keypoints17 from_crop(const Keypoints17& k, const data::CropTransform& c) {
+Keypoints17 from_crop(const Keypoints17& k, const encoding::CropTransform& c) {
   Keypoints17 out = k;
   for (int j = 0; j < 17; ++j) {
     double u, v;
@@ -133,7 +133,8 @@ Keypoints17 openpose_to_coco17(const std::vector<double>& values, const std::str
 
 FrontEndResult build_proxy(const cv::Mat& mask, double threshold, const Keypoints17& keypoints,
                            double person_score, int min_keypoints,
-                           const data::ProxyOptions& options, const std::string& name) {
+                           const encoding::ProxyEncoding& encoding,
+                           const encoding::ProxyInputOptions& input, const std::string& name) {
   MSHAPE_CHECK(!mask.empty() && (mask.type() == CV_8UC1 || mask.type() == CV_32FC1), name,
                ": mask must be CV_8UC1 or CV_32FC1");
   const int W = mask.cols, H = mask.rows;
@@ -200,14 +201,15 @@ FrontEndResult build_proxy(const cv::Mat& mask, double threshold, const Keypoint
       if (keep[lab[x]] && lab[x]) out[x] = 255;
   }
   // Step 5: the box of the selected mask and the confident keypoints x
-  // bbox_scale, by synth::person_crop, the rule the training generator's
+  // bbox_scale, by encoding::person_crop, the rule the training generator's
   // framing uses too (synth.framing), so training and test framing agree.
-  synth::PersonBox box;
-  MSHAPE_CHECK(synth::person_box(res.mask.ptr<uint8_t>(0), W, H, res.mask.step[0], keypoints.data(),
-                                 person_score, &box),
+  encoding::PersonBox box;
+  MSHAPE_CHECK(encoding::person_box(res.mask.ptr<uint8_t>(0), W, H, res.mask.step[0],
+                                    keypoints.data(), person_score, &box),
                name, ": empty person box");
-  const data::CropTransform crop = synth::person_crop(box, options.bbox_scale, options.resolution);
-  res.proxy = data::make_proxy(res.mask, keypoints.data(), crop, options);
+  const encoding::CropTransform crop =
+      encoding::person_crop(box, input.bbox_scale, encoding.resolution);
+  res.proxy = encoding::make_proxy(res.mask, keypoints.data(), crop, encoding, input);
   return res;
 }
 
@@ -215,8 +217,9 @@ namespace {
 
 class EmbeddedFrontEnd : public ProxyFrontEnd {
  public:
-  explicit EmbeddedFrontEnd(const FrontEndOptions& o)
+  EmbeddedFrontEnd(const FrontEndOptions& o, const encoding::ProxyEncoding& enc)
       : o_(o),
+        enc_(enc),
         movenet_(model_path(o.embedded, str_cat("movenet-", enum_name(o.embedded.keypoint_model), ".json"))),
         selfie_(model_path(o.embedded, "selfie.json")) {}
 
@@ -235,7 +238,7 @@ class EmbeddedFrontEnd : public ProxyFrontEnd {
     const int Rk = movenet_.resolution();
 
     // 1. The whole photo, padded to a centred square.
-    data::CropTransform c;
+    encoding::CropTransform c;
     Keypoints17 kp = from_crop(movenet_.detect(sample_square(rgb, 0.5 * W, 0.5 * H, S, Rk, &c)), c);
     // 2. Refined on the person.
     double x0, y0, x1, y1, cx, cy, side;
@@ -263,7 +266,8 @@ class EmbeddedFrontEnd : public ProxyFrontEnd {
     const double segment_ms = ms_since(t1);
     // 4-5. Person selection and the proxy.
     FrontEndResult res =
-        build_proxy(prob, e.mask_threshold, kp, e.person_score, e.min_keypoints, o_.proxy, name);
+        build_proxy(prob, e.mask_threshold, kp, e.person_score, e.min_keypoints, enc_, o_.proxy,
+                    name);
     res.probability = prob;
     res.keypoint_ms = keypoint_ms;
     res.segment_ms = segment_ms;
@@ -279,13 +283,14 @@ class EmbeddedFrontEnd : public ProxyFrontEnd {
   }
 
   FrontEndOptions o_;
+  encoding::ProxyEncoding enc_;
   MoveNet movenet_;
   SelfieSegmenter selfie_;
 };
 
 class FilesFrontEnd : public ProxyFrontEnd {
  public:
-  explicit FilesFrontEnd(const FrontEndOptions& o) : o_(o) {
+  FilesFrontEnd(const FrontEndOptions& o, const encoding::ProxyEncoding& enc) : o_(o), enc_(enc) {
     const auto& f = o.files;
     MSHAPE_CHECK(fs::is_directory(f.masks), f.masks, ": mask folder not found");
     if (fs::is_directory(f.keypoints)) return;  // OpenPose: read per image
@@ -371,25 +376,28 @@ class FilesFrontEnd : public ProxyFrontEnd {
     cv::extractChannel(mask_rgb, mask, 0);
     MSHAPE_CHECK(mask.cols == W && mask.rows == H, name, ": mask ", mask_path, " is ", mask.cols,
                  "x", mask.rows, ", the picture ", W, "x", H);
-    FrontEndResult res = build_proxy(mask, 0.5, people[best], score, 2, o_.proxy, name);
+    FrontEndResult res = build_proxy(mask, 0.5, people[best], score, 2, enc_, o_.proxy, name);
     res.total_ms = ms_since(t0);
     return res;
   }
 
  private:
   FrontEndOptions o_;
+  encoding::ProxyEncoding enc_;
   std::map<std::string, std::vector<std::pair<Keypoints17, bool>>> coco_;
 };
 
 }  // namespace
 
-std::unique_ptr<ProxyFrontEnd> make_front_end(const FrontEndOptions& options) {
+std::unique_ptr<ProxyFrontEnd> make_front_end(const FrontEndOptions& options,
+                                              const encoding::ProxyEncoding& encoding) {
   options.check();
+  encoding.check();
   std::unique_ptr<ProxyFrontEnd> fe;
   if (options.type == FrontEndType::kFiles)
-    fe = std::make_unique<FilesFrontEnd>(options);
+    fe = std::make_unique<FilesFrontEnd>(options, encoding);
   else
-    fe = std::make_unique<EmbeddedFrontEnd>(options);
+    fe = std::make_unique<EmbeddedFrontEnd>(options, encoding);
   spdlog::info("{}", fe->describe());
   return fe;
 }

@@ -1,6 +1,7 @@
 #pragma once
 // The proxy front end: a photo in, the network's 18-channel proxy
-// representation out (silhouette + 17 COCO joint heatmaps, data/proxy.h),
+// representation out (silhouette + 17 COCO joint heatmaps, encoding/proxy.h)
+// in the network's encoding (given by the caller: the model file's),
 // behind one interface with two implementations chosen in config:
 //
 //  - "embedded" (default): MoveNet (Thunder, or Lightning as the fast option)
@@ -17,8 +18,9 @@
 //         most confident keypoints (ties: the largest, most central), plus
 //         smaller components that also hold keypoints (a limb split off);
 //      5. the square box around the selected mask and keypoints, times
-//         proxy.bbox_scale (1.2), resized to proxy.resolution; joints below
-//         proxy.joint_threshold (0.025, the paper's t) are dropped.
+//         proxy.bbox_scale (1.2), resized to the encoding's resolution;
+//         joints below proxy.joint_threshold (0.025, the paper's t) are
+//         dropped.
 //  - "files": keypoints from a COCO-format keypoint JSON file (images +
 //    annotations) or a folder of OpenPose JSON files (BODY_25, COCO-18 or
 //    COCO-17 layouts), and silhouettes from a folder of mask PNGs named after
@@ -39,7 +41,7 @@
 
 #include "core/error.h"
 #include "core/options.h"
-#include "data/proxy.h"
+#include "encoding/proxy.h"
 
 namespace mshape::proxy {
 
@@ -97,8 +99,11 @@ struct FilesOptions {
 
 struct FrontEndOptions {
   FrontEndType type = FrontEndType::kEmbedded;  // embedded | files
-  // resolution must match the network's input; bbox_scale and joint_threshold as above.
-  data::ProxyOptions proxy;
+  // How the detections are read (bbox_scale, joint_threshold,
+  // drop_out_of_frame: front_end.proxy.*). The encoding (resolution, σ,
+  // supersampling) is not a user key: it is the network's, passed to
+  // make_front_end from the model file.
+  encoding::ProxyInputOptions proxy;
   EmbeddedOptions embedded;
   FilesOptions files;
   void visit(OptionsVisitor& v) {
@@ -111,7 +116,7 @@ struct FrontEndOptions {
 };
 
 struct FrontEndResult {
-  data::Proxy proxy;                      // [18,R,R] and the crop transform (photo -> crop pixels)
+  encoding::Proxy proxy;                  // [18,R,R] and the crop transform (photo -> crop pixels)
   std::array<float, 17 * 3> keypoints{};  // (x, y, score), photo pixels, COCO-17 order, raw
   cv::Mat mask;                           // [H,W] CV_8UC1 0/255: the selected person
   cv::Mat probability;        // [H,W] CV_32FC1 person probability (embedded), else empty
@@ -128,8 +133,10 @@ class ProxyFrontEnd {
   virtual std::string describe() const = 0;  // one line for logs
 };
 
-// Checks `options` and loads the models / keypoint files.
-std::unique_ptr<ProxyFrontEnd> make_front_end(const FrontEndOptions& options);
+// Checks `options` and `encoding` and loads the models / keypoint files. The
+// proxies come out in `encoding` (the model's: ModelInfo::encoding).
+std::unique_ptr<ProxyFrontEnd> make_front_end(const FrontEndOptions& options,
+                                              const encoding::ProxyEncoding& encoding);
 
 // Person selection and the proxy from a person-probability or 0/255 mask
 // [H,W] (CV_8UC1 or CV_32FC1; person where > threshold * max for 8-bit, >
@@ -138,8 +145,8 @@ std::unique_ptr<ProxyFrontEnd> make_front_end(const FrontEndOptions& options);
 // `min_keypoints` keypoints reach `person_score` or no mask component is left.
 FrontEndResult build_proxy(const cv::Mat& mask, double threshold,
                            const std::array<float, 17 * 3>& keypoints, double person_score,
-                           int min_keypoints, const data::ProxyOptions& options,
-                           const std::string& name);
+                           int min_keypoints, const encoding::ProxyEncoding& encoding,
+                           const encoding::ProxyInputOptions& input, const std::string& name);
 
 // OpenPose pose_keypoints_2d (75 = BODY_25, 54 = COCO-18, 51 = COCO-17
 // values) to COCO-17 (x, y, score). Throws on another length.

@@ -3,4 +3,4 @@
 # Below eval's pipeline and the demo, which both use it.
 mshape_library(refine TORCH
   SOURCES refine.cpp
-  DEPS mshape::core mshape::body mshape::data mshape::model spdlog::spdlog ${OpenCV_LIBS})
+  DEPS mshape::core mshape::body mshape::encoding mshape::model spdlog::spdlog ${OpenCV_LIBS})

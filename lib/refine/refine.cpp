@@ -52,7 +52,7 @@ const char* status_name(RefineStatus s) {
   return "?";
 }
 
-Target target_from_proxy(const data::Proxy& proxy) {
+Target target_from_proxy(const encoding::Proxy& proxy) {
   const int R = proxy.resolution;
   TORCH_CHECK(R > 0 && proxy.data.size() == size_t(18) * R * R,
               "target_from_proxy: malformed proxy");

@@ -72,7 +72,7 @@
 
 #include "body/body_model.h"
 #include "core/options.h"
-#include "data/proxy.h"
+#include "encoding/proxy.h"
 #include "model/distributions.h"
 
 namespace mshape::refine {
@@ -139,7 +139,7 @@ struct Target {
 
 // From the front end's proxy: the joints it drew (Proxy::visible) with their
 // confidence clamped to [0, 1] as weight, and its silhouette channel.
-Target target_from_proxy(const data::Proxy& proxy);
+Target target_from_proxy(const encoding::Proxy& proxy);
 // From a proxy tensor [18,R,R] float32 CPU (the network's input: channel 0
 // silhouette, 1..17 heatmaps): each joint at its heatmap's maximum with a
 // parabolic sub-pixel offset, weight 1; an all-zero heatmap (the joint was

@@ -203,45 +203,20 @@ void augment(SampleFrame& s, const AugmentOptions& o, Rng& rng) {
   lr_swap(s, o.lr_swap_prob, rng);
 }
 
-void draw_proxy(const SampleFrame& s, double sigma, double truncate, float* out) {
-  MSHAPE_CHECK(sigma > 0, "synth: heatmap sigma must be > 0, got ", sigma);
-  const int W = s.width, H = s.height;
-  const size_t plane = size_t(W) * H;
-  if (!s.coverage.empty()) {
-    MSHAPE_CHECK(s.coverage.size() == plane, "synth: coverage has ", s.coverage.size(),
-                 " pixels, expected ", plane);
-    std::copy(s.coverage.begin(), s.coverage.end(), out);
-  } else {
-    for (size_t i = 0; i < plane; ++i) out[i] = float(s.silhouette[i]);
-  }
-  std::memset(out + plane, 0, plane * kNumCoco * sizeof(float));
-  const double inv2s2 = 1.0 / (2.0 * sigma * sigma);
-  const double reach = truncate * sigma;
-  std::vector<float> gx(W), gy(H);
-  for (int k = 0; k < kNumCoco; ++k) {
-    if (!s.input_visible[k]) continue;
-    const double u = s.input_joints[2 * k], v = s.input_joints[2 * k + 1];
-    // Separable Gaussian over the window of pixel centres within `reach`.
-    const int c0 = std::max(0, int(std::ceil(u - reach - 0.5)));
-    const int c1 = std::min(W - 1, int(std::floor(u + reach - 0.5)));
-    const int r0 = std::max(0, int(std::ceil(v - reach - 0.5)));
-    const int r1 = std::min(H - 1, int(std::floor(v + reach - 0.5)));
-    if (c0 > c1 || r0 > r1) continue;
-    for (int c = c0; c <= c1; ++c) {
-      const double d = c + 0.5 - u;
-      gx[c] = float(std::exp(-d * d * inv2s2));
-    }
-    for (int r = r0; r <= r1; ++r) {
-      const double d = r + 0.5 - v;
-      gy[r] = float(std::exp(-d * d * inv2s2));
-    }
-    float* hm = out + plane * (1 + k);
-    for (int r = r0; r <= r1; ++r) {
-      float* row = hm + size_t(r) * W;
-      const float y = gy[r];
-      for (int c = c0; c <= c1; ++c) row[c] = y * gx[c];
-    }
-  }
+encoding::ProxyPlanes proxy_planes(const SampleFrame& s) {
+  const size_t plane = size_t(s.width) * s.height;
+  MSHAPE_CHECK(s.silhouette.size() == plane, "synth: silhouette has ", s.silhouette.size(),
+               " pixels, expected ", plane);
+  MSHAPE_CHECK(s.coverage.empty() || s.coverage.size() == plane, "synth: coverage has ",
+               s.coverage.size(), " pixels, expected ", plane);
+  encoding::ProxyPlanes p;
+  p.width = s.width;
+  p.height = s.height;
+  p.silhouette = s.silhouette.data();
+  p.coverage = s.coverage.empty() ? nullptr : s.coverage.data();
+  p.joints = s.input_joints.data();
+  p.visible = s.input_visible.data();
+  return p;
 }
 
 }  // namespace mshape::synth

@@ -1,7 +1,8 @@
 #pragma once
 // Proxy-representation augmentations of the paper (supplementary table
-// "synthetic training data augmentations"), joint visibility and the proxy
-// itself, on one sample at a time (torch-free, plain arrays).
+// "synthetic training data augmentations") and joint visibility, on one
+// sample at a time (plain arrays); the proxy itself is drawn by
+// encoding::draw_proxy (encoding/encoding.h) from proxy_planes().
 //
 // Conventions: images are row-major [H,W]; 2D joints are pixel coordinates
 // in the continuous frame of render/camera.h (pixel (col,row) covers
@@ -34,10 +35,11 @@
 
 #include "core/options.h"
 #include "core/random.h"
+#include "encoding/encoding.h"
 
 namespace mshape::synth {
 
-constexpr int kNumCoco = 17;
+constexpr int kNumCoco = encoding::kNumJoints;
 constexpr int kNumParts = 24;
 // COCO pairs swapped by the L/R swap: shoulders, elbows, wrists, hips, knees, ankles.
 constexpr std::array<std::array<int, 2>, 6> kLrSwapPairs = {
@@ -138,12 +140,8 @@ void lr_swap(SampleFrame& s, double prob, Rng& rng);
 // half-image occlusion, visibility, joint removal, joint noise, L/R swap.
 void augment(SampleFrame& s, const AugmentOptions& opt, Rng& rng);
 
-// Writes the proxy [18,H,W] float32 to `out`: channel 0 = silhouette (0/1,
-// or the soft coverage when s.coverage is set),
-// channels 1..17 = Gaussian heatmaps exp(-d^2 / (2 sigma^2)) of the input
-// joints evaluated at pixel centres, zero for invisible input joints and
-// beyond `truncate` sigmas (in x or y) from the joint. sigma in pixels at
-// the current resolution.
-void draw_proxy(const SampleFrame& s, double sigma, double truncate, float* out);
+// The proxy of a corrupted sample (its silhouette or coverage, input joints
+// and input visibility) for encoding::draw_proxy (encoding/encoding.h).
+encoding::ProxyPlanes proxy_planes(const SampleFrame& s);
 
 }  // namespace mshape::synth

@@ -149,13 +149,17 @@ void FramingOptions::check() const {
 
 void SynthOptions::visit(OptionsVisitor& v) {
   v.field("seed", seed);
-  v.field("resolution", resolution);
-  v.field("supersample", supersample);
+  // The encoding's keys one by one rather than encoding.visit(v): this keeps
+  // their historical order in the resolved config, whose hash a training run
+  // checks on --resume (and a synthetic set records), so runs and sets made
+  // before the encoding had its own struct still match.
+  v.field("resolution", encoding.resolution);
+  v.field("supersample", encoding.supersample);
   v.field("num_betas", num_betas);
   v.field("shape_var", shape_var);
   v.field("vertex_noise", vertex_noise);
-  v.field("heatmap_sigma", heatmap_sigma);
-  v.field("heatmap_truncate", heatmap_truncate);
+  v.field("heatmap_sigma", encoding.heatmap_sigma);
+  v.field("heatmap_truncate", encoding.heatmap_truncate);
   v.field("pose_source", pose_source);
   v.field("pose_sampler", pose_sampler);
   v.field("pose_npz", pose_npz);
@@ -166,15 +170,10 @@ void SynthOptions::visit(OptionsVisitor& v) {
 }
 
 void SynthOptions::check() const {
-  MSHAPE_CHECK(resolution >= 16 && resolution <= 4096,
-               "resolution: must be in [16,4096], got ", resolution);
-  MSHAPE_CHECK(supersample >= 1 && supersample <= 8, "supersample: must be in [1,8], got ",
-               supersample);
+  encoding.check();
   MSHAPE_CHECK(num_betas > 0, "num_betas: must be > 0, got ", num_betas);
   MSHAPE_CHECK(shape_var >= 0, "shape_var: must be >= 0, got ", shape_var);
   MSHAPE_CHECK(vertex_noise >= 0, "vertex_noise: must be >= 0, got ", vertex_noise);
-  MSHAPE_CHECK(heatmap_sigma > 0, "heatmap_sigma: must be > 0, got ", heatmap_sigma);
-  MSHAPE_CHECK(heatmap_truncate > 0, "heatmap_truncate: must be > 0, got ", heatmap_truncate);
   pose_sampler.check();
   pose_npz.check();
   camera.check();
@@ -238,7 +237,7 @@ void SynthGenerator::run(int64_t first, int64_t count, int num_threads, SynthBat
                          std::vector<SampleRecord>* records) const {
   MSHAPE_CHECK(count > 0 && first >= 0, "synth::generate: need first >= 0 and count > 0, got ",
                first, ", ", count);
-  const int R = opt_.resolution;
+  const int R = opt_.encoding.resolution;
   const int NB = opt_.num_betas;
   const int64_t V = num_vertices_;
   const double scale = R / 256.0;
@@ -296,11 +295,11 @@ void SynthGenerator::run(int64_t first, int64_t count, int num_threads, SynthBat
   // synth.framing (step 4, before the paper's crops): the camera draw's R x R
   // image, extended to hold the whole mesh, is rendered once; the box of its
   // silhouette and in-image COCO joints x (bbox_scale + jitter) is the crop
-  // (synth::person_crop, the front end's step 5), which becomes the framed
+  // (encoding::person_crop, the front end's step 5), which becomes the framed
   // camera; the paper's crops then act on it (crop_camera's framed overload).
   // The extra render costs about one more rasterisation per sample.
   auto framed_camera = [&](const CameraDraw& d, const float* vcam_p, const float* joints_cam,
-                           const double* jit, CropTransform* framing) {
+                           const double* jit, encoding::CropTransform* framing) {
     const render::Camera base = render::Camera::centred(co.focal_length * scale, R, R);
     // Canvas: the base image, grown by whole pixels where the mesh leaves it
     // (so the box is not clipped), at most 2R beyond each side.
@@ -338,11 +337,12 @@ void SynthGenerator::run(int64_t first, int64_t count, int num_threads, SynthBat
       kp[3 * k + 1] = float(v);
       kp[3 * k + 2] = 1.f;
     }
-    PersonBox box;
-    if (!person_box(mask.data(), canvas.width, canvas.height, size_t(canvas.width), kp, 0.5, &box))
+    encoding::PersonBox box;
+    if (!encoding::person_box(mask.data(), canvas.width, canvas.height, size_t(canvas.width), kp,
+                              0.5, &box))
       return crop_camera(d, co, R, joints_cam);              // nothing in front of the camera
     box.x0 += ox, box.x1 += ox, box.y0 += oy, box.y1 += oy;  // canvas -> base pixels
-    *framing = person_crop(box, fr.bbox_scale, R, jit[0], jit[1], jit[2]);
+    *framing = encoding::person_crop(box, fr.bbox_scale, R, jit[0], jit[1], jit[2]);
     render::Camera framed = base;
     framed.fx = framing->scale * base.fx;
     framed.fy = framing->scale * base.fy;
@@ -382,10 +382,10 @@ void SynthGenerator::run(int64_t first, int64_t count, int num_threads, SynthBat
     render::cam_from_body(vcam.data(), V, t, vcam.data());
     // synth.framing: frame by the person's box as the front end does; off
     // (default) changes nothing here and draws nothing from the stream.
-    CropTransform framing;
+    encoding::CropTransform framing;
     framing.resolution = R;
     if (framing_on) cam = framed_camera(draw, vcam.data(), joints_cam, jitter, &framing);
-    const int ss = opt_.supersample;
+    const int ss = opt_.encoding.supersample;
     render::Camera cam_r = cam;
     if (ss > 1) {
       // The same camera on a grid ss times finer: pixel (c, r) of the proxy
@@ -467,7 +467,8 @@ void SynthGenerator::run(int64_t first, int64_t count, int num_threads, SynthBat
       rec.proxy.resize(size_t(1 + kNumCoco) * R * R);
       proxy_out = rec.proxy.data();
     }
-    draw_proxy(s, opt_.heatmap_sigma * scale, opt_.heatmap_truncate, proxy_out);
+    encoding::draw_proxy(proxy_planes(s), opt_.encoding.heatmap_sigma * scale,
+                         opt_.encoding.heatmap_truncate, proxy_out);
 
     if (batch) {
       float* j2 = batch->joints2d.data_ptr<float>() + i * kNumCoco * 2;

@@ -18,7 +18,7 @@
 //      leave the frame), or with probability extreme_crop_prob a strong zoom
 //      centred on a random COCO joint (extreme crops);
 //      (with synth.framing, step 4 first frames the image by the person's
-//      box x bbox_scale, the front end's rule, synth/framing.h);
+//      box x bbox_scale, the front end's rule, encoding/framing.h);
 //   5. render silhouette and part labels (24 parts, the model's part_labels
 //      or argmax of its skinning weights); project the COCO-17 joints;
 //   6. augmentations and visibility ω (synth/augment.h);
@@ -44,8 +44,9 @@
 #include "body/body_model.h"
 #include "core/options.h"
 #include "render/camera.h"
+#include "encoding/encoding.h"
+#include "encoding/framing.h"
 #include "synth/augment.h"
-#include "synth/framing.h"
 #include "synth/pose.h"
 
 namespace mshape::synth {
@@ -81,7 +82,7 @@ struct CropOptions {
 // rendered once; its silhouette and the projected COCO joints give the
 // person's box, and the proxy is the square of side max(w, h) x (bbox_scale
 // + U(±scale_jitter)) around it, centre shifted by U(±centre_jitter) crop
-// pixels (at 256², scaled), by synth::person_crop, the front end's own rule
+// pixels (at 256², scaled), by encoding::person_crop, the front end's own rule
 // (proxy/front_end.cpp build_proxy, step 5). The paper's crops (CropOptions:
 // zoom/shift about the image centre, extreme crops) and the occlusion
 // augmentations then act on this framed camera. Off (default): the camera
@@ -101,18 +102,17 @@ MSHAPE_ENUM_NAMES(PoseSourceKind, {PoseSourceKind::kSampler, "sampler"}, {PoseSo
 
 struct SynthOptions {
   uint64_t seed = 0;
-  int resolution = 256;  // proxy H = W, pixels (paper: 256)
-  // Silhouette rendered at supersample² samples per pixel: channel 0 of the
-  // proxy becomes the covered fraction (0..1) instead of 0/1, which keeps the
-  // sub-pixel outline at low resolution (at 64² a pixel is ~3.5 cm of body,
-  // more than most shape differences). Matches a high-resolution 0/1 mask
-  // downscaled by area averaging (data/proxy.h does so). 1 = paper (0/1).
-  int supersample = 1;
+  // The proxies' encoding (encoding/encoding.h), keys flattened into synth.:
+  // synth.resolution (paper: 256), synth.heatmap_sigma (px at 256²),
+  // synth.heatmap_truncate, synth.supersample. With supersample > 1 the
+  // silhouette is rendered at supersample² samples per pixel and channel 0
+  // is the covered fraction, which keeps the sub-pixel outline at low
+  // resolution (at 64² a pixel is ~3.5 cm of body, more than most shape
+  // differences). A trained network's model file stores this struct.
+  encoding::ProxyEncoding encoding;
   int num_betas = 10;
   double shape_var = 2.25;              // β ~ N(0, shape_var I) (paper's table)
   double vertex_noise = 0.01;           // metres, uniform ± per coordinate (paper: ±10 mm)
-  double heatmap_sigma = 4.0;           // pixels at 256²
-  double heatmap_truncate = 4.0;        // heatmaps are zero beyond this many σ
   PoseSourceKind pose_source = PoseSourceKind::kSampler;  // sampler (built-in) or npz
   PoseSamplerOptions pose_sampler;
   NpzPoseOptions pose_npz;
@@ -160,7 +160,7 @@ struct SampleRecord {
   // synth.framing: the person-box crop from the camera draw's R x R image
   // (pixels) to the framed one, before the paper's crops; identity (scale 1,
   // offset 0) when framing is off or the body is not in front of the camera.
-  CropTransform framing;
+  encoding::CropTransform framing;
 };
 
 class ProxyPool;  // generator.cpp

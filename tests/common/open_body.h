@@ -16,7 +16,7 @@
 #include "body/model_data.h"
 #include "bodybuild/open_model.h"
 #include "common/test_support.h"
-#include "data/proxy.h"
+#include "encoding/proxy.h"
 #include "demo/figures.h"
 
 namespace mshape::test {
@@ -35,9 +35,9 @@ inline body::BodyModel& open_body_model() {
 // and whose joints are the COCO joints through the overlay's view (all kept,
 // confidence 0.9): what demo::fit_measure scores 0 and IoU 1.
 // b: a body output of batch 1 with coco_joints; faces: [F,3] int32.
-inline data::Proxy exact_proxy(const body::BodyOutput& b, const float cam[3], int R,
+inline encoding::Proxy exact_proxy(const body::BodyOutput& b, const float cam[3], int R,
                                const at::Tensor& faces) {
-  data::CropTransform id;
+  encoding::CropTransform id;
   id.resolution = R;
   const auto view = demo::weak_perspective_view(cam, id, 1.0, R, R);
   const auto v = b.vertices[0].contiguous();
@@ -45,7 +45,7 @@ inline data::Proxy exact_proxy(const body::BodyOutput& b, const float cam[3], in
   const auto f = faces.contiguous();
   const cv::Mat cover =
       demo::render_coverage(view, vc.data(), v.size(0), f.data_ptr<int32_t>(), f.size(0));
-  data::Proxy p;
+  encoding::Proxy p;
   p.resolution = R;
   p.data.assign(size_t(18) * R * R, 0.f);
   for (int i = 0; i < R * R; ++i) p.data[size_t(i)] = cover.data[i] ? 1.f : 0.f;

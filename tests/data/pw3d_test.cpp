@@ -60,9 +60,8 @@ TEST_CASE("pw3d: fixture round trip (SPIN npz layout)", "[data][pw3d]") {
 
     // COCO joints from `part` are the projections of the posed joints:
     // they sit inside the crop box.
-    ProxyOptions po;
     for (int64_t i = 0; i < d.size(); ++i) {
-      const CropTransform c = pw3d_crop(d, i, po);
+      const encoding::CropTransform c = pw3d_crop(d, i, 256);
       for (int k = 0; k < 17; ++k) {
         double u, v;
         c.apply(d.joints2d_coco[i][k][0].item<float>(), d.joints2d_coco[i][k][1].item<float>(), &u,

@@ -21,7 +21,7 @@
 #include "common/open_body.h"
 #include "common/test_support.h"
 #include "core/fs.h"
-#include "data/proxy.h"
+#include "encoding/proxy.h"
 #include "demo/demo.h"
 #include "demo/figures.h"
 #include "demo/samples.h"
@@ -69,11 +69,11 @@ mshape::demo::PredictFn predictor() {
 }
 
 // Test front end: the render's own mask and keypoints (looked up by file
-// stem), a square crop of 1.2 x the mask's bounding box, data::make_proxy.
+// stem), a square crop of 1.2 x the mask's bounding box, encoding::make_proxy.
 // Images whose size differs from the render get mask and joints resampled.
 mshape::demo::ProxyFn mask_front_end(
     std::map<std::string, const mshape::demo::SampleRender*> by_stem) {
-  return [by_stem](const cv::Mat& rgb, const std::string& path, mshape::data::Proxy* out,
+  return [by_stem](const cv::Mat& rgb, const std::string& path, mshape::encoding::Proxy* out,
                    std::string* why) {
     const auto it = by_stem.find(fs::path(path).stem().string());
     if (it == by_stem.end()) {
@@ -91,12 +91,12 @@ mshape::demo::ProxyFn mask_front_end(
       j[3 * k + 2] = j[3 * k + 2] > 0 ? 0.9f : 0.f;
     }
     const cv::Rect box = cv::boundingRect(mask);
-    mshape::data::ProxyOptions po;
+    mshape::encoding::ProxyEncoding po;
     po.resolution = 64;
     const auto crop =
-        mshape::data::square_crop(box.x + 0.5 * box.width, box.y + 0.5 * box.height,
+        mshape::encoding::square_crop(box.x + 0.5 * box.width, box.y + 0.5 * box.height,
                                   1.2 * std::max(box.width, box.height), po.resolution);
-    *out = mshape::data::make_proxy(mask, j.data(), crop, po);
+    *out = mshape::encoding::make_proxy(mask, j.data(), crop, po);
     return true;
   };
 }
@@ -146,7 +146,7 @@ TEST_CASE("weak-perspective overlay lands on the projected joints", "[demo]") {
   // A camera (s, tx, ty) and crop: a body-frame point p projects to crop
   // normalised s·(diag(1,-1)p_xy + t); the photo view maps it to photo pixels.
   const float cam[3] = {0.8f, 0.1f, -0.2f};
-  const auto crop = mshape::data::square_crop(300, 200, 250, 64);
+  const auto crop = mshape::encoding::square_crop(300, 200, 250, 64);
   const auto view = mshape::demo::weak_perspective_view(cam, crop, 0.5, 320, 240);
   const float p[3] = {0.3f, 0.5f, 0.1f};
   const auto pc = mshape::demo::camera_from_body(p, 1);
@@ -425,7 +425,7 @@ TEST_CASE("an image whose shape disagrees with the group is flagged and left out
   stems["zz_odd"] = &samples()[0];
   const auto base = mask_front_end(stems);
   const mshape::demo::ProxyFn front = [base](const cv::Mat& rgb, const std::string& path,
-                                             mshape::data::Proxy* out, std::string* why) {
+                                             mshape::encoding::Proxy* out, std::string* why) {
     if (!base(rgb, path, out, why)) return false;
     if (fs::path(path).stem() == "zz_odd") out->data[0] = 0.5f;
     return true;

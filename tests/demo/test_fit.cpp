@@ -1,6 +1,6 @@
 // The demo's fit measure (demo/fit.h): known answers on an exact
 // weak-perspective render, on a pinhole render through the front end's crop
-// (data::make_proxy, the samples' camera), and for a shifted camera.
+// (encoding::make_proxy, the samples' camera), and for a shifted camera.
 
 #include <catch2/catch.hpp>
 
@@ -17,7 +17,7 @@
 #include "body/model_data.h"
 #include "bodybuild/open_model.h"
 #include "common/open_body.h"
-#include "data/proxy.h"
+#include "encoding/proxy.h"
 #include "demo/figures.h"
 #include "demo/fit.h"
 #include "render/camera.h"
@@ -45,12 +45,12 @@ at::Tensor faces() { return body_model()->faces().to(torch::kInt32).contiguous()
 
 // The crop-frame view of cam: crop pixels of an R x R proxy.
 mshape::demo::OrthoView crop_view(const float cam[3], int R) {
-  mshape::data::CropTransform id;
+  mshape::encoding::CropTransform id;
   id.resolution = R;
   return mshape::demo::weak_perspective_view(cam, id, 1.0, R, R);
 }
 
-mshape::data::Proxy exact_proxy(const mshape::body::BodyOutput& b, const float cam[3], int R) {
+mshape::encoding::Proxy exact_proxy(const mshape::body::BodyOutput& b, const float cam[3], int R) {
   return mshape::test::exact_proxy(b, cam, R, faces());
 }
 
@@ -110,7 +110,7 @@ TEST_CASE("fit measure: the true camera fits exactly, a shifted one by s·δ/2",
 TEST_CASE("fit measure: a pinhole render through the front end's crop fits its camera",
           "[demo][fit]") {
   // The samples' camera (demo/samples.cpp): focal 1.4·H, the body 3.3 m away,
-  // 0.28 m above the axis; exact mask and keypoints through data::make_proxy
+  // 0.28 m above the axis; exact mask and keypoints through encoding::make_proxy
   // with the test front end's crop (1.2 x the mask's box), as the files front
   // end does. Its weak-perspective equivalent at the body's depth:
   // n = 2·(scale·(f·X/Z0 + c) + offset)/R − 1, so s = 2·scale·f/(R·Z0) and
@@ -142,11 +142,11 @@ TEST_CASE("fit measure: a pinhole render through the front end's crop fits its c
     j3[3 * k + 2] = 0.9f;
   }
   const cv::Rect box = cv::boundingRect(mask);
-  mshape::data::ProxyOptions po;
+  mshape::encoding::ProxyEncoding po;
   po.resolution = R;
-  const auto crop = mshape::data::square_crop(box.x + 0.5 * box.width, box.y + 0.5 * box.height,
+  const auto crop = mshape::encoding::square_crop(box.x + 0.5 * box.width, box.y + 0.5 * box.height,
                                               1.2 * std::max(box.width, box.height), R);
-  const auto proxy = mshape::data::make_proxy(mask, j3, crop, po);
+  const auto proxy = mshape::encoding::make_proxy(mask, j3, crop, po);
   const double s = 2 * crop.scale * focal / (R * Z0);
   const double tx = (2 * (crop.scale * camera.cx + crop.offset_x) / R - 1) / s;
   const double ty = t_cam[1] + (2 * (crop.scale * camera.cy + crop.offset_y) / R - 1) / s;

@@ -118,14 +118,14 @@ namespace {
 // Proxies of renders as the files front end builds them (exact masks and
 // keypoints, COCO visibility -> confidence 1).
 at::Tensor proxies_of(const std::vector<mshape::demo::SampleRender>& rs,
-                      const mshape::data::ProxyOptions& po) {
-  std::vector<mshape::data::Proxy> ps;
+                      const mshape::encoding::ProxyEncoding& po) {
+  std::vector<mshape::encoding::Proxy> ps;
   for (const auto& r : rs) {
     std::array<float, 51> kp = r.joints;
     for (int k = 0; k < 17; ++k) kp[3 * k + 2] = kp[3 * k + 2] > 0 ? 1.f : 0.f;
-    ps.push_back(mshape::proxy::build_proxy(r.mask, 0.5, kp, 0.2, 4, po, r.name).proxy);
+    ps.push_back(mshape::proxy::build_proxy(r.mask, 0.5, kp, 0.2, 4, po, {}, r.name).proxy);
   }
-  return mshape::data::stack_proxies(ps);
+  return mshape::encoding::stack_proxies(ps);
 }
 
 double quantile(std::vector<double> v, double q) {
@@ -175,7 +175,7 @@ TEST_CASE("outlier statistics of the default checkpoint (measurement, docs/demo.
           "[.outlier_stats]") {
   torch::set_num_threads(2);
   auto model = mshape::pipeline::load_model_file(default_checkpoint(), torch::kCPU);
-  const auto po = model.info.proxy_encoding();
+  const auto po = model.info.encoding;
   mshape::pipeline::Predictor predictor(std::move(model), body_model(), torch::kCPU);
   // 1. Renders as data/samples (four views and poses) of M bodies, β ~ N(0, 1).
   {
@@ -228,11 +228,6 @@ TEST_CASE("outlier statistics of the default checkpoint (measurement, docs/demo.
     const auto dir = temp_dir("synthetic");
     mshape::pipeline::write_synthetic_set(dir.string(), so, body_model());
     const auto set = mshape::pipeline::load_synthetic_set(dir.string());
-    mshape::pipeline::SyntheticProxyOptions spo;
-    spo.resolution = po.resolution;
-    spo.heatmap_sigma = po.heatmap_sigma;
-    spo.heatmap_truncate = po.heatmap_truncate;
-    spo.supersample = po.supersample;
     for (int variant = 0; variant < 2; ++variant) {
       const auto d = predictor.predict_distributions(
           mshape::pipeline::make_synthetic_proxies(set, variant, 0, set.num_images(), spo));

@@ -50,7 +50,7 @@ struct Fixture {
     net_opt.encoder.width = 8;
     mshape::model::DistributionNetwork net(net_opt);
     mshape::pipeline::ModelInfo info;
-    info.resolution = 64;
+    info.encoding.resolution = 64;
     info.body_model = body_path;
     model_path = (dir / "random.pt").string();
     mshape::pipeline::save_model_file(model_path, net, net_opt, info);
@@ -84,8 +84,9 @@ TEST_CASE("demo session: model file + files front end on a sample group", "[demo
               "front_end.files.masks=" + (dir / "group/masks").string(), "demo.height_cm=170"});
   mshape::demo::DemoSession session(cfg);
   CHECK(session.describe().find("random.pt") != std::string::npos);
-  // The proxies follow the model file (64²), not the config's default 256.
-  CHECK(session.config().front_end.proxy.resolution == 64);
+  // The proxies follow the model file (64²); the encoding is not a front-end key.
+  CHECK_THROWS_WITH(config({"front_end.proxy.resolution=256"}),
+                    Catch::Contains("front_end.proxy.resolution"));
   const auto res = session.run({(dir / "group").string()}, (dir / "out").string());
   CHECK(res.usable == 4);
   CHECK(res.skipped.empty());

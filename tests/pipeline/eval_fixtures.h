@@ -52,7 +52,7 @@ inline model::NetworkOptions tiny_network() {
 
 inline ModelInfo tiny_info() {
   ModelInfo info;
-  info.resolution = 32;
+  info.encoding.resolution = 32;
   info.body_model = body_file();
   return info;
 }

@@ -38,7 +38,7 @@ TEST_CASE("one training step on CUDA equals the CPU step", "[pipeline][cuda]") {
   const torch::Device cuda(torch::kCUDA, 0);
   auto body = t::load_body();
   mshape::synth::SynthOptions so;
-  so.resolution = 32;
+  so.encoding.resolution = 32;
   mshape::synth::SynthGenerator gen(so, body);
   const auto batch = gen.generate(0, 4, 1);
   mshape::model::LossOptions lo;
@@ -82,7 +82,8 @@ TEST_CASE("the Predictor on CUDA equals the CPU one", "[pipeline][cuda]") {
   auto on_gpu = p::Predictor::from_checkpoint(t::model_file(), t::body_file(),
                                               torch::Device(torch::kCUDA, 0));
   torch::manual_seed(2);
-  const auto proxies = torch::rand({3, 18, t::tiny_info().resolution, t::tiny_info().resolution});
+  const auto proxies = torch::rand({3, 18, t::tiny_info().encoding.resolution,
+                                      t::tiny_info().encoding.resolution});
   const auto a = on_cpu->predict(proxies), b = on_gpu->predict(proxies);
   CHECK(rel_diff(b.shape_mean, a.shape_mean) < 1e-4);
   CHECK(rel_diff(b.pose_mean, a.pose_mean) < 1e-4);

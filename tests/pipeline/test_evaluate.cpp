@@ -39,7 +39,7 @@ p::EvalOptions base_options(const std::string& dataset, const std::string& root)
   o.body_model = t::body_file();
   o.synthetic.num_bodies = 3;
   o.synthetic.threads = 1;
-  o.synthetic.synth.resolution = 64;
+  o.synthetic.synth.encoding.resolution = 64;
   // The capsule figure is no SMPL model, and these tests score the dataset's
   // own proxies; the guard and the detector protocol have their own tests.
   o.allow_body_model_mismatch = true;
@@ -439,7 +439,7 @@ TEST_CASE("the eval and export_model binaries", "[pipeline][evaluate][app]") {
   to.runtime.threads = 1;
   to.runtime.device = "cpu";
   to.network.encoder.width = 8;
-  to.synth.resolution = 32;
+  to.synth.encoding.resolution = 32;
   to.batch_size = 2;
   to.steps = 1;
   to.val_every = 0;

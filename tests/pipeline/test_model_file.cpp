@@ -38,7 +38,7 @@ const std::string& train_run() {
     o.runtime.threads = 1;
     o.runtime.device = "cpu";
     o.network.encoder.width = 8;
-    o.synth.resolution = 32;
+    o.synth.encoding.resolution = 32;
     o.batch_size = 2;
     o.steps = 2;
     o.checkpoint_every = 2;
@@ -68,6 +68,10 @@ TEST_CASE("model file round trip (float32 exact, float16 close and half the size
   }
   auto info = t::tiny_info();
   info.step = 1234;
+  // A non-default encoding, so every field's round trip is seen.
+  info.encoding.heatmap_sigma = 3.25;
+  info.encoding.heatmap_truncate = 2.5;
+  info.encoding.supersample = 2;
   info.source = "somewhere/step_00001234.pt";
   const auto x = torch::rand({3, 18, 32, 32});
   const auto want = forward_all(net, x);
@@ -77,7 +81,8 @@ TEST_CASE("model file round trip (float32 exact, float16 close and half the size
   auto m = p::load_model_file(dir.sub("m32.pt"), torch::kCPU);
   CHECK(m.kind == "model_file");
   CHECK(m.info.step == 1234);
-  CHECK(m.info.resolution == 32);
+  CHECK(m.info.encoding.resolution == 32);
+  CHECK(m.info.encoding == info.encoding);
   CHECK(m.info.source == info.source);
   CHECK(m.network.encoder.width == 8);
   CHECK(!m.net->is_training());
@@ -99,7 +104,7 @@ TEST_CASE("a trainer checkpoint and a run folder load with the run's config.yaml
   CHECK(a.kind == "checkpoint");
   CHECK(b.path == step);
   CHECK(a.info.step == 2);
-  CHECK(a.info.resolution == 32);
+  CHECK(a.info.encoding.resolution == 32);
   CHECK(a.info.body_model == t::body_file());
   CHECK(!a.info.config_hash.empty());
   // The weights are the checkpoint's.

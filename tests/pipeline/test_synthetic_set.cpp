@@ -18,7 +18,7 @@ p::SyntheticSetOptions tiny_set(uint64_t seed = 0) {
   o.num_bodies = 3;
   o.threads = 1;
   o.synth.seed = seed;
-  o.synth.resolution = 64;
+  o.synth.encoding.resolution = 64;
   return o;
 }
 }  // namespace
@@ -76,7 +76,7 @@ TEST_CASE("synthetic set: proxies at the stored and at other resolutions",
   auto body = t::load_body();
   p::write_synthetic_set(dir.path, tiny_set(), body);
   const auto s = p::load_synthetic_set(dir.path);
-  p::SyntheticProxyOptions po;
+  mshape::encoding::ProxyEncoding po;
   po.resolution = 64;
   for (int variant = 0; variant < 2; ++variant) {
     const auto x = p::make_synthetic_proxies(s, variant, 2, 5, po);

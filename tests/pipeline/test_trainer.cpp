@@ -188,7 +188,7 @@ TEST_CASE("init_weights: a run starts from another run's weights, at another res
   const auto src = temp_dir("init_src"), dst = temp_dir("init_dst");
   p::train(tiny(2), src, false);
   auto o = tiny(2);
-  o.synth.resolution = 48;  // the encoder ends in global pooling
+  o.synth.encoding.resolution = 48;  // the encoder ends in global pooling
   o.init_weights = src;     // a run folder: its latest checkpoint
   o.optim.lr = 1e-12;       // the weights barely move in one step
   o.steps = 1;

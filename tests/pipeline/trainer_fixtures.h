@@ -45,7 +45,7 @@ inline pipeline::TrainOptions tiny(int64_t steps) {
   o.runtime.device = "cpu";
   o.runtime.seed = 3;
   o.network.encoder.width = 8;
-  o.synth.resolution = 32;
+  o.synth.encoding.resolution = 32;
   o.batch_size = 2;
   o.steps = steps;
   o.log_every = 1;

@@ -51,7 +51,7 @@ TEST_CASE("framing: generator and files front end make the same crop of one body
   model->to(torch::kFloat);
 
   synth::SynthOptions o = synth::clean_options(synth::SynthOptions{});
-  o.resolution = R;
+  o.encoding.resolution = R;
   o.camera.t_mean = {0.05, -0.28, 2.4};  // the box (x 1.2) about the photo's size
   o.camera.t_var = {0, 0, 0};
   o.framing.enabled = true;
@@ -111,18 +111,17 @@ TEST_CASE("framing: generator and files front end make the same crop of one body
 
   proxy::FrontEndOptions fe_opt;
   fe_opt.type = mshape::proxy::FrontEndType::kFiles;
-  fe_opt.proxy.resolution = R;
   fe_opt.proxy.bbox_scale = o.framing.bbox_scale;
   fe_opt.files.keypoints = dir + "/coco.json";
   fe_opt.files.masks = dir + "/masks";
-  const auto fe = proxy::make_front_end(fe_opt);
+  const auto fe = proxy::make_front_end(fe_opt, o.encoding);
   const proxy::FrontEndResult res =
       fe->process(cv::Mat(R, R, CV_8UC3, cv::Scalar(0, 0, 0)), "body.png");
   fs::remove_all(dir);
 
   // The same crop transform (photo pixels -> crop pixels).
-  const data::CropTransform& a = res.proxy.crop;
-  const data::CropTransform& b = rec.framing;
+  const encoding::CropTransform& a = res.proxy.crop;
+  const encoding::CropTransform& b = rec.framing;
   CHECK(a.resolution == b.resolution);
   CHECK(std::abs(a.scale - b.scale) < 1e-6);
   CHECK(std::abs(a.offset_x - b.offset_x) < 1e-6);
@@ -132,7 +131,7 @@ TEST_CASE("framing: generator and files front end make the same crop of one body
   for (int k = 0; k < 34; ++k) CHECK(std::abs(res.proxy.joints[k] - rec.frame.joints[k]) < 1e-3);
   // The same silhouette channel, up to the outline: the generator renders the
   // framed camera directly, the front end resamples the photo's mask
-  // (bilinear, 0.5 threshold, data/proxy.h), so pixels within 2 px of the
+  // (bilinear, 0.5 threshold, encoding/proxy.h), so pixels within 2 px of the
   // outline can differ (thin parts such as hands by up to 2 px after
   // resampling), and so can a sub-pixel gap of the photo (between the legs)
   // that resampling keeps open; a handful of pixels at most.

@@ -44,7 +44,7 @@ std::array<float, 51> body_keypoints(float score) {
   return kp;
 }
 
-double silhouette_fraction(const data::Proxy& p) {
+double silhouette_fraction(const encoding::Proxy& p) {
   double s = 0;
   for (int i = 0; i < p.resolution * p.resolution; ++i) s += p.data[i];
   return s / (p.resolution * p.resolution);
@@ -58,9 +58,9 @@ std::string tmp_dir(const std::string& name) {
 }  // namespace
 
 TEST_CASE("build_proxy keeps the component with the keypoints and crops around it", "[proxy]") {
-  data::ProxyOptions o;
+  encoding::ProxyEncoding o;
   o.resolution = 64;
-  const auto res = build_proxy(two_blobs(), 0.5, body_keypoints(0.9f), 0.2, 4, o, "a.png");
+  const auto res = build_proxy(two_blobs(), 0.5, body_keypoints(0.9f), 0.2, 4, o, {}, "a.png");
   CHECK(res.mask.at<uint8_t>(20, 20) == 0);  // the small blob is dropped
   CHECK(res.mask.at<uint8_t>(90, 100) == 255);
   CHECK(res.width == 200);
@@ -79,14 +79,14 @@ TEST_CASE("build_proxy keeps the component with the keypoints and crops around i
   // Joint threshold: joints below it get no heatmap.
   auto kp = body_keypoints(0.9f);
   kp[3 * 5 + 2] = 0.01f;
-  const auto r2 = build_proxy(two_blobs(), 0.5, kp, 0.2, 4, o, "a.png");
+  const auto r2 = build_proxy(two_blobs(), 0.5, kp, 0.2, 4, o, {}, "a.png");
   CHECK(r2.proxy.visible[5] == 0);
   CHECK(r2.proxy.visible[6] == 1);
 
-  CHECK_THROWS_AS(build_proxy(two_blobs(), 0.5, body_keypoints(0.1f), 0.2, 4, o, "dark.png"),
+  CHECK_THROWS_AS(build_proxy(two_blobs(), 0.5, body_keypoints(0.1f), 0.2, 4, o, {}, "dark.png"),
                   NoPersonError);
   CHECK_THROWS_WITH(build_proxy(cv::Mat::zeros(160, 200, CV_8UC1), 0.5, body_keypoints(0.9f), 0.2,
-                                4, o, "empty.png"),
+                                4, o, {}, "empty.png"),
                     Contains("empty.png") && Contains("no person found"));
 }
 
@@ -130,12 +130,13 @@ TEST_CASE("files front end: COCO JSON and OpenPose folders with mask PNGs", "[pr
 
   FrontEndOptions o;
   o.type = mshape::proxy::FrontEndType::kFiles;
-  o.proxy.resolution = 64;
+  encoding::ProxyEncoding enc;
+  enc.resolution = 64;
   o.files.keypoints = dir + "/coco.json";
   o.files.masks = dir + "/masks";
   const cv::Mat photo(160, 200, CV_8UC3, cv::Scalar(90, 90, 90));
   {
-    const auto fe = make_front_end(o);
+    const auto fe = make_front_end(o, enc);
     const auto r = fe->process(photo, "/photos/img1.jpg");
     CHECK(r.keypoints[3 * 3 + 2] == 0.0f);
     CHECK(r.keypoints[3 * 4 + 2] == 1.0f);
@@ -157,13 +158,13 @@ TEST_CASE("files front end: COCO JSON and OpenPose folders with mask PNGs", "[pr
     op["people"] = Json::Array{Json(Json::Object{{"pose_keypoints_2d", b25}})};
     io::save_json(dir + "/openpose/img1_keypoints.json", op);
     o.files.keypoints = dir + "/openpose";
-    const auto fe = make_front_end(o);
+    const auto fe = make_front_end(o, enc);
     const auto r = fe->process(photo, "img1.png");
     for (int k = 0; k < 51; ++k) CHECK(r.keypoints[k] == Approx(kp[k]));
     CHECK(silhouette_fraction(r.proxy) > 0.15);
   }
   o.files.masks = dir + "/absent";
-  CHECK_THROWS_WITH(make_front_end(o), Contains("absent"));
+  CHECK_THROWS_WITH(make_front_end(o, enc), Contains("absent"));
   fs::remove_all(dir);
 }
 
@@ -172,8 +173,9 @@ TEST_CASE("embedded front end finds the rendered person in a non-square picture"
   if (dir.empty()) return;
   FrontEndOptions o;
   o.embedded.models_dir = dir;
-  o.proxy.resolution = 64;
-  const auto fe = make_front_end(o);
+  encoding::ProxyEncoding enc;
+  enc.resolution = 64;
+  const auto fe = make_front_end(o, enc);
   // input_2: T-pose on a colour gradient; widen to 320x256 (non-square).
   const cv::Mat tile =
       io::load_image_rgb(std::string(MSHAPE_SOURCE_DIR) + "/tests/fixtures/tfjs/input_2.png");

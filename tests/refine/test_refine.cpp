@@ -18,7 +18,7 @@
 #include "body/model_data.h"
 #include "bodybuild/open_model.h"
 #include "common/open_body.h"
-#include "data/proxy.h"
+#include "encoding/proxy.h"
 #include "demo/figures.h"
 #include "demo/fit.h"
 #include "refine/refine.h"
@@ -53,7 +53,7 @@ Truth truth() {
 
 // The exact evidence of `t` through its weak-perspective camera (the fit
 // measure's convention): all 17 joints and the mesh's coverage.
-mshape::data::Proxy exact_proxy(const Truth& t, int R) {
+mshape::encoding::Proxy exact_proxy(const Truth& t, int R) {
   torch::NoGradGuard ng;
   const auto b = body_model()->forward(t.betas, t.pose, t.orient);
   const float cam[3] = {t.cam[0][0].item<float>(), t.cam[0][1].item<float>(),
@@ -78,7 +78,7 @@ mshape::model::Distributions perturbed_prior(const Truth& t) {
 }
 
 mshape::demo::FitMeasure fit_of(const mshape::model::Distributions& d, int64_t i,
-                                const mshape::data::Proxy& p) {
+                                const mshape::encoding::Proxy& p) {
   torch::NoGradGuard ng;
   const auto b = body_model()->forward(d.shape_mean.slice(0, i, i + 1),
                                        d.pose_mean.slice(0, i, i + 1),
@@ -86,10 +86,10 @@ mshape::demo::FitMeasure fit_of(const mshape::model::Distributions& d, int64_t i
   return mshape::demo::fit_measure(b.coco_joints[0], b.vertices[0], faces(), d.cam[i], p);
 }
 double fit_distance(const mshape::model::Distributions& d, int64_t i,
-                    const mshape::data::Proxy& p) {
+                    const mshape::encoding::Proxy& p) {
   return fit_of(d, i, p).joint_distance;
 }
-double fit_iou(const mshape::model::Distributions& d, int64_t i, const mshape::data::Proxy& p) {
+double fit_iou(const mshape::model::Distributions& d, int64_t i, const mshape::encoding::Proxy& p) {
   return fit_of(d, i, p).silhouette_iou;
 }
 
@@ -264,7 +264,7 @@ TEST_CASE("refinement options and inputs are checked", "[refine]") {
 TEST_CASE("heatmap targets: joints at the drawn peaks, dropped joints unused", "[refine]") {
   const auto t = truth();
   const int R = 64;
-  // A proxy drawn by the same function as the training's (data::make_proxy).
+  // A proxy drawn by the same function as the training's (encoding::make_proxy).
   cv::Mat sil(R, R, CV_8UC1, cv::Scalar(0));
   cv::rectangle(sil, cv::Rect(20, 10, 24, 44), cv::Scalar(255), cv::FILLED);
   float j[17 * 3];
@@ -273,11 +273,11 @@ TEST_CASE("heatmap targets: joints at the drawn peaks, dropped joints unused", "
     j[3 * k + 1] = 8.7f + 2.6f * k;
     j[3 * k + 2] = k == 5 ? 0.0f : 0.9f;  // joint 5 below the threshold
   }
-  mshape::data::CropTransform id;
+  mshape::encoding::CropTransform id;
   id.resolution = R;
-  mshape::data::ProxyOptions po;
+  mshape::encoding::ProxyEncoding po;
   po.resolution = R;
-  const auto p = mshape::data::make_proxy(sil, j, id, po);
+  const auto p = mshape::encoding::make_proxy(sil, j, id, po);
   const auto tensor = torch::from_blob(const_cast<float*>(p.data.data()), {18, R, R}).clone();
   const auto tg = rf::target_from_tensor(tensor);
   CHECK(tg.resolution == R);

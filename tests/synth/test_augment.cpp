@@ -234,7 +234,7 @@ TEST_CASE("synth: heatmaps peak on the joints, invisible ones are zero", "[synth
     f.input_visible[3] = 0;
     const double sigma = 4.0 * W / 256;
     std::vector<float> proxy(size_t(18) * W * W);
-    s::draw_proxy(f, sigma, 4.0, proxy.data());
+    mshape::encoding::draw_proxy(s::proxy_planes(f), sigma, 4.0, proxy.data());
     for (size_t i = 0; i < size_t(W) * W; ++i) CHECK(proxy[i] == float(f.silhouette[i]));
     for (int k = 0; k < s::kNumCoco; ++k) {
       const float* hm = proxy.data() + size_t(1 + k) * W * W;

@@ -107,14 +107,14 @@ TEST_CASE("synth: default options reproduce the generator's output from before f
   // defaults must leave the proxies, targets and cameras unchanged (the
   // committed checkpoint and the synthetic evaluation set depend on them).
   s::SynthOptions o;
-  o.resolution = 64;
+  o.encoding.resolution = 64;
   o.seed = 11;
   auto poses = std::make_shared<FixedFamilyPoses>();
   s::SynthGenerator gen(o, figure_model(), poses);
   check_sums(sums_of(gen.generate(0, 16, 2)),
              BatchSums{12341.658160412371, 11840.02554044618, 11338, -7.5856051445007324,
                        4405.89630651474, 34.027630573138595, 163});
-  o.supersample = 2;
+  o.encoding.supersample = 2;
   o.crop.extreme_crop_prob = 0.4;
   s::SynthGenerator gen2(o, figure_model(), poses);
   check_sums(sums_of(gen2.generate(5, 16, 2)),
@@ -142,40 +142,6 @@ TEST_CASE("synth: framing options are range-checked with their key paths", "[syn
   bad([](s::SynthOptions& b) { b.framing.centre_jitter = 100; }, "centre_jitter: must be");
 }
 
-TEST_CASE("synth: person_box and person_crop follow the front end's rule", "[synth]") {
-  // A 20 x 10 image, person pixels columns 4..7, rows 2..5; one confident
-  // keypoint beyond the mask at (9.5, 1.25), one below the score, one outside.
-  std::vector<uint8_t> mask(200, 0);
-  for (int y = 2; y <= 5; ++y)
-    for (int x = 4; x <= 7; ++x) mask[y * 20 + x] = 1;
-  float kp[51];
-  for (int j = 0; j < 17; ++j) kp[3 * j] = 5.f, kp[3 * j + 1] = 3.f, kp[3 * j + 2] = 1.f;
-  kp[0] = 9.5f, kp[1] = 1.25f;
-  kp[3] = 15.f, kp[4] = 9.f, kp[5] = 0.1f;  // below the score: ignored
-  kp[6] = 25.f, kp[7] = 3.f, kp[8] = 1.f;   // outside the image: ignored
-  s::PersonBox b;
-  REQUIRE(s::person_box(mask.data(), 20, 10, 20, kp, 0.2, &b));
-  CHECK(b.x0 == 4.0);
-  CHECK(b.x1 == 9.5);  // the keypoint; the mask alone ends at 8 (pixel 7 covers [7,8))
-  CHECK(b.y0 == 1.25);
-  CHECK(b.y1 == 6.0);
-  const s::CropTransform c = s::person_crop(b, 1.2, 64);
-  const double side = 5.5 * 1.2;
-  CHECK(c.scale == Approx(64 / side));
-  double u, v;
-  c.apply(0.5 * (4 + 9.5), 0.5 * (1.25 + 6), &u, &v);  // the box centre -> the crop centre
-  CHECK(u == Approx(32));
-  CHECK(v == Approx(32));
-  // Jitter: side x (bbox_scale + js); the centre moves by the shift in crop pixels.
-  const s::CropTransform j = s::person_crop(b, 1.2, 64, 0.2, 3.0, -2.0);
-  CHECK(j.scale == Approx(64 / (5.5 * 1.4)));
-  j.apply(0.5 * (4 + 9.5), 0.5 * (1.25 + 6), &u, &v);
-  CHECK(u == Approx(32 - 3.0));
-  CHECK(v == Approx(32 + 2.0));
-  std::vector<uint8_t> empty(200, 0);
-  CHECK_FALSE(s::person_box(empty.data(), 20, 10, 20, nullptr, 0.2, &b));
-}
-
 namespace {
 
 // Side of the person's box (silhouette pixels and in-image joints) relative
@@ -185,8 +151,8 @@ double box_fraction(const s::SampleRecord& r) {
   float kp[51];
   for (int k = 0; k < 17; ++k)
     kp[3 * k] = r.frame.joints[2 * k], kp[3 * k + 1] = r.frame.joints[2 * k + 1], kp[3 * k + 2] = 1;
-  s::PersonBox b;
-  if (!s::person_box(r.clean_silhouette.data(), R, R, size_t(R), kp, 0.5, &b)) return 0;
+  mshape::encoding::PersonBox b;
+  if (!mshape::encoding::person_box(r.clean_silhouette.data(), R, R, size_t(R), kp, 0.5, &b)) return 0;
   return std::max(b.x1 - b.x0, b.y1 - b.y0) / R;
 }
 
@@ -194,7 +160,7 @@ double box_fraction(const s::SampleRecord& r) {
 
 TEST_CASE("synth: framing puts the person's box x bbox_scale in the crop", "[synth]") {
   s::SynthOptions o = s::clean_options(s::SynthOptions{});
-  o.resolution = 64;
+  o.encoding.resolution = 64;
   o.seed = 3;
   o.framing.enabled = true;
   o.framing.scale_jitter = 0;
@@ -237,8 +203,8 @@ TEST_CASE("synth: framing puts the person's box x bbox_scale in the crop", "[syn
 TEST_CASE("synth: framed samples with every augmentation do not depend on the thread count",
           "[synth]") {
   s::SynthOptions o;
-  o.resolution = 64;
-  o.supersample = 2;
+  o.encoding.resolution = 64;
+  o.encoding.supersample = 2;
   o.crop.crop_prob = 0.4;
   o.crop.extreme_crop_prob = 0.3;
   o.framing.enabled = true;
@@ -264,7 +230,7 @@ TEST_CASE("synth: self-occlusion visibility hides the far arm in a side view", "
   // elbow and wrist visible (there is silhouette around them: torso and near
   // arm); the own-part rule does not.
   s::SynthOptions o = s::clean_options(s::SynthOptions{});
-  o.resolution = 128;
+  o.encoding.resolution = 128;
   o.camera.t_var = {0, 0, 0};
   for (float yaw : {float(M_PI / 2), float(-M_PI / 2)}) {
     INFO("yaw " << yaw);
@@ -303,8 +269,8 @@ TEST_CASE("synth: measure framing and self-occlusion visibility", "[.measure]") 
   const b::BodyModel model = s::load_generator_body_model(have_open ? open : "figure");
   const int n = 512;
   auto stats = [&](s::SynthOptions o, const char* what) {
-    o.resolution = 64;
-    o.supersample = 4;
+    o.encoding.resolution = 64;
+    o.encoding.supersample = 4;
     s::SynthGenerator old_rule(o, model);
     o.augment.visibility_own_part = true;
     s::SynthGenerator new_rule(o, model);

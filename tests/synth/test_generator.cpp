@@ -28,7 +28,7 @@ using mshape::synth::test::figure_model;
 
 s::SynthOptions small_options(int res = 64) {
   s::SynthOptions o;
-  o.resolution = res;
+  o.encoding.resolution = res;
   o.seed = 11;
   return o;
 }
@@ -393,7 +393,7 @@ TEST_CASE("synth: a supersampled silhouette is the covered fraction of each pixe
   auto model = figure_model();
   auto o1 = clean(small_options(32));
   auto o4 = o1;
-  o4.supersample = 4;
+  o4.encoding.supersample = 4;
   s::SynthBatch hard = s::SynthGenerator(o1, model).generate(0, 3);
   s::SynthBatch soft = s::SynthGenerator(o4, model).generate(0, 3);
   // Same bodies, poses, cameras and targets; only channel 0 differs.

@@ -163,7 +163,7 @@ TEST_CASE("synth: bodies from a camera-frame npz come out upright", "[synth]") {
   mshape::body::BodyModel model(s::make_figure_model(fo), mshape::body::BodyModelOptions{});
   model->to(torch::kFloat);
   s::SynthOptions so;
-  so.resolution = 64;
+  so.encoding.resolution = 64;
   so.pose_source = s::PoseSourceKind::kNpz;
   so.pose_npz.path = dir.sub("poses.npz");
   so.pose_npz.keep_global_orient = true;
