@@ -1,0 +1,514 @@
+#include "pipeline/eval_synthetic.h"
+
+#include <spdlog/spdlog.h>
+#include <torch/torch.h>
+
+#include <algorithm>
+#include <cmath>
+#include <filesystem>
+
+#include "core/error.h"
+#include "eval/calibration.h"
+#include "eval/metrics.h"
+#include "geometry/rotation.h"
+#include "model/combine.h"
+#include "pipeline/paper_figures.h"
+#include "refine/refine.h"
+
+namespace mshape::pipeline {
+
+namespace fs = std::filesystem;
+
+namespace {
+
+const char* const kVariantKey[2] = {"clean", "corrupted"};
+
+struct GroupSpec {
+  const char* key;
+  std::vector<std::vector<int>> groups;  // view indices per group
+};
+
+const std::vector<GroupSpec>& synthetic_groups() {
+  static const std::vector<GroupSpec> g = {
+      {"single", {{0}, {1}, {2}, {3}}},
+      {"quadruplets", {{0, 1, 2, 3}}},
+      {"pairs_front_left_back_right", {{0, 2}, {1, 3}}},
+      {"pairs_front_back_left_right", {{0, 1}, {2, 3}}},
+  };
+  return g;
+}
+
+Distributions concat(const std::vector<Distributions>& parts) {
+  auto cat = [&](at::Tensor Distributions::*f) {
+    std::vector<torch::Tensor> ts;
+    for (auto& p : parts) ts.push_back(p.*f);
+    return torch::cat(ts, 0);
+  };
+  Distributions d;
+  d.shape_mean = cat(&Distributions::shape_mean);
+  d.shape_var = cat(&Distributions::shape_var);
+  d.pose_mean = cat(&Distributions::pose_mean);
+  d.pose_var = cat(&Distributions::pose_var);
+  d.global_orient = cat(&Distributions::global_orient);
+  return d;
+}
+
+std::string f2(double x) { return fmt::format("{:.2f}", x); }
+std::string f2_or_dash(double x) { return std::isfinite(x) ? f2(x) : std::string("–"); }
+
+// Table 1's rows in the paper's layout.
+struct Table1Row {
+  const char* groups;
+  const char* method;
+  const char* key;
+};
+const std::vector<Table1Row>& table1_rows() {
+  static const std::vector<Table1Row> rows = {
+      {"Single-Input", "Ours", "single/pc"},
+      {"Quadruplets: front + L/R side + back", "Ours + Mean", "quadruplets/mean"},
+      {"Quadruplets: front + L/R side + back", "Ours + PC", "quadruplets/pc"},
+      {"Pairs: front + L side or back + R side", "Ours + PC", "pairs_front_left_back_right/pc"},
+      {"Pairs: front + L side or back + R side", "Ours + Mean", "pairs_front_left_back_right/mean"},
+      {"Pairs: front + back or L + R side", "Ours + PC", "pairs_front_back_left_right/pc"},
+      {"Pairs: front + back or L + R side", "Ours + Mean", "pairs_front_back_left_right/mean"},
+      {"Any (for scale)", "Always the mean shape (β = 0)", "mean_shape/-"},
+  };
+  return rows;
+}
+
+}  // namespace
+
+struct SyntheticEvaluator::Scores {
+  // PVE-T-SC (mm) per group, by "<group kind>/<method>", in group order.
+  std::map<std::string, std::vector<double>> err;
+  at::Tensor pc_quad_mean, pc_quad_var;  // [M,NB] PC of each body's four views
+  // Per image: MPJPE-SC, PA-MPJPE (mm), global orientation error (degrees).
+  std::vector<double> mpjpe_sc, pa_mpjpe, orient_deg;
+  io::Json pose_row;
+  std::vector<io::Json> coverage_rows, component_rows;
+  std::vector<io::PlotSeries> reliability;
+};
+
+SyntheticEvaluator::SyntheticEvaluator(const EvalContext& context) : c_(context) {
+  const EvalOptions& o = c_.options;
+  root_ = o.data_root.empty() ? kDefaultSyntheticRoot : o.data_root;
+  NB_ = c_.predictor.info().num_betas;
+  if (!fs::exists(root_ + "/meta.json")) {
+    spdlog::info("synthetic set: {} not found, generating it ({} bodies)", root_,
+                 o.synthetic.num_bodies);
+    SyntheticSetOptions so = o.synthetic;
+    so.synth.num_betas = NB_;
+    auto body = load_body(c_.predictor.body_model_path(), NB_, "body_model");
+    write_synthetic_set(root_, so, body, c_.predictor.body_model_path());
+  }
+  set_ = load_synthetic_set(root_);
+  auto& body = c_.predictor.body();
+  MSHAPE_CHECK(set_.num_vertices == 0 || set_.num_vertices == body->num_vertices(), root_,
+               "/meta.json: the set was made with a ", set_.num_vertices,
+               "-vertex body model but body_model has ", body->num_vertices(),
+               " vertices; regenerate it (delete the folder) or pass its body model");
+  MSHAPE_CHECK(set_.betas.size(1) == NB_, root_, "/labels.npz: betas have ", set_.betas.size(1),
+               " components but the network predicts ", NB_);
+  M_ = o.max_samples > 0 ? std::min<int64_t>(o.max_samples, set_.num_bodies) : set_.num_bodies;
+  N_ = M_ * kNumViews;
+  encoding_ = c_.predictor.info().encoding;
+}
+
+SyntheticEvaluator::~SyntheticEvaluator() = default;
+
+void SyntheticEvaluator::reset() {
+  variant_ = 0;
+  next_ = 0;
+  bar_.reset();
+  for (int v = 0; v < 2; ++v) {
+    parts_[v].clear();
+    status_counts_[v].clear();
+    refine_seconds_[v] = 0;
+  }
+}
+
+std::optional<EvalInputs> SyntheticEvaluator::next_inputs() {
+  if (next_ >= N_) {
+    if (bar_) bar_->finish();
+    bar_.reset();
+    if (variant_ == 1) return std::nullopt;
+    variant_ = 1;
+    next_ = 0;
+  }
+  if (!bar_)
+    bar_ = std::make_unique<ProgressBar>(
+        N_, std::string(c_.options.refine ? "predict + refine " : "predict ") +
+                kVariantKey[variant_]);
+  const int64_t n = std::min(proxy_chunk(encoding_.resolution), N_ - next_);
+  EvalInputs in;
+  in.variant = variant_;
+  in.begin = next_;
+  in.proxies = make_synthetic_proxies(set_, variant_, next_, n, encoding_);
+  next_ += n;
+  return in;
+}
+
+void SyntheticEvaluator::process(const EvalInputs& in, const Distributions& outputs) {
+  Distributions dist = outputs;
+  if (c_.options.refine) {
+    // Each image its own group; the proxy's heatmap maxima and silhouette
+    // are the evidence (what the front end would give).
+    std::vector<refine::Target> targets;
+    std::vector<int64_t> group_of;
+    for (int64_t k = 0; k < in.size(); ++k) {
+      targets.push_back(refine::target_from_tensor(in.proxies[k].contiguous()));
+      group_of.push_back(k);
+    }
+    auto rr = refine::refine_group(*c_.predictor.body(), dist, targets, group_of,
+                                   c_.options.refinement);
+    for (const auto& rep : rr.images) ++status_counts_[in.variant][refine::status_name(rep.status)];
+    refine_seconds_[in.variant] += rr.seconds;
+    dist = std::move(rr.refined);
+  }
+  parts_[in.variant].push_back(std::move(dist));
+  if (bar_) bar_->tick(in.size());
+}
+
+// The trivial baseline for scale: always predicting the mean shape (β = 0),
+// PVE-T-SC per body; it does not depend on the input (same for both variants).
+std::vector<double> SyntheticEvaluator::mean_shape_errors() {
+  std::vector<double> out;
+  const auto beta_true = set_.betas.slice(0, 0, M_);
+  for (int64_t i = 0; i < M_; i += kErrorChunk) {
+    const int64_t n = std::min<int64_t>(kErrorChunk, M_ - i);
+    const auto tt = c_.predictor.tpose_vertices(beta_true.slice(0, i, i + n));
+    const auto tz = c_.predictor.tpose_vertices(torch::zeros({n, NB_}, torch::kFloat));
+    const auto ei = to_doubles(eval::error_sc(tz, tt) * 1000.0);
+    out.insert(out.end(), ei.begin(), ei.end());
+  }
+  return out;
+}
+
+namespace {
+
+// PVE-T-SC of every group kind and method (combined shapes of each body's
+// groups, in chunks), and the PC quadruplet Gaussians.
+void score_groups(DistributionPredictor& predictor, const Distributions& d,
+                  const at::Tensor& beta_true, int64_t M, int NB,
+                  std::map<std::string, std::vector<double>>& err, at::Tensor& pc_mean,
+                  at::Tensor& pc_var) {
+  const auto mu = d.shape_mean.view({M, kNumViews, NB});
+  const auto var = d.shape_var.view({M, kNumViews, NB});
+  pc_mean = torch::empty({M, NB}, torch::kFloat);
+  pc_var = torch::empty({M, NB}, torch::kFloat);
+  for (const GroupSpec& spec : synthetic_groups()) {
+    for (const char* method : {"pc", "mean"}) {
+      if (std::string(spec.key) == "single" && std::string(method) == "mean") continue;
+      std::vector<torch::Tensor> shapes;
+      std::vector<int64_t> body_of;
+      for (int64_t b = 0; b < M; ++b) {
+        for (const auto& g : spec.groups) {
+          const auto idx = torch::tensor(std::vector<int64_t>(g.begin(), g.end()), torch::kInt64);
+          const auto m = mu[b].index_select(0, idx), v = var[b].index_select(0, idx);
+          const auto comb = std::string(method) == "pc" ? model::combine_product_of_gaussians(m, v)
+                                                        : model::combine_mean(m, v);
+          shapes.push_back(comb.mean.to(torch::kFloat));
+          body_of.push_back(b);
+          if (std::string(spec.key) == "quadruplets" && std::string(method) == "pc") {
+            pc_mean[b].copy_(comb.mean);
+            pc_var[b].copy_(comb.var);
+          }
+        }
+      }
+      const auto pred = torch::stack(shapes);
+      const auto bodies = torch::tensor(body_of, torch::kInt64);
+      std::vector<double> e;
+      for (int64_t i = 0; i < pred.size(0); i += kErrorChunk) {
+        const int64_t n = std::min<int64_t>(kErrorChunk, pred.size(0) - i);
+        const auto tp = predictor.tpose_vertices(pred.slice(0, i, i + n));
+        const auto tt =
+            predictor.tpose_vertices(beta_true.index_select(0, bodies.slice(0, i, i + n)));
+        const auto ei = to_doubles(eval::error_sc(tp, tt) * 1000.0);
+        e.insert(e.end(), ei.begin(), ei.end());
+      }
+      err[std::string(spec.key) + "/" + method] = e;
+    }
+  }
+}
+
+// Pose of single images (as the field measures it; trainer.h "Validation"):
+// MPJPE-SC and PA-MPJPE over the body model's 24 posed joints (predicted
+// β, θ, γ against the true ones), and the geodesic angle between the
+// predicted and true global rotation (body frame; the camera flip cancels).
+void score_pose(body::BodyModelImpl& body, const c10::Device& device, const Distributions& d,
+                const at::Tensor& beta_true, const at::Tensor& pose_true, int64_t N,
+                std::vector<double>& mpjpe_sc, std::vector<double>& pa_mpjpe,
+                std::vector<double>& orient_deg) {
+  torch::NoGradGuard no_grad;
+  const auto beta_img = beta_true.repeat_interleave(kNumViews, 0);
+  for (int64_t i = 0; i < N; i += kErrorChunk) {
+    const int64_t n = std::min<int64_t>(kErrorChunk, N - i);
+    const auto dev = [&](const torch::Tensor& x) {
+      return x.slice(0, i, i + n).to(device, torch::kFloat).contiguous();
+    };
+    const auto pt = pose_true.slice(0, i, i + n);
+    const auto jp =
+        body.forward_joints(dev(d.shape_mean), dev(d.pose_mean), dev(d.global_orient)).joints;
+    const auto jt = body.forward_joints(dev(beta_img),
+                                        pt.slice(1, 3).to(device, torch::kFloat).contiguous(),
+                                        pt.slice(1, 0, 3).to(device, torch::kFloat).contiguous())
+                        .joints;
+    const auto e_sc = to_doubles(eval::error_sc(jp, jt).cpu() * 1000.0);
+    const auto e_pa = to_doubles(eval::error_pa(jp, jt).cpu() * 1000.0);
+    const auto r_pred =
+        geometry::axis_angle_to_matrix(d.global_orient.slice(0, i, i + n).to(torch::kFloat64));
+    const auto r_true = geometry::axis_angle_to_matrix(pt.slice(1, 0, 3).to(torch::kFloat64));
+    const auto e_or = to_doubles(eval::rotation_geodesic_error(r_pred, r_true) * (180.0 / M_PI));
+    mpjpe_sc.insert(mpjpe_sc.end(), e_sc.begin(), e_sc.end());
+    pa_mpjpe.insert(pa_mpjpe.end(), e_pa.begin(), e_pa.end());
+    orient_deg.insert(orient_deg.end(), e_or.begin(), e_or.end());
+  }
+}
+
+// Per component of β (beyond the paper): which shape directions the proxies
+// reveal. R² = 1 − MSE / variance of the true β over the set (0: no better
+// than predicting the set's mean β, 1: exact).
+std::vector<io::Json> component_rows(const Distributions& d, const at::Tensor& beta_true,
+                                     const at::Tensor& pc_quad_mean, int NB, const char* variant) {
+  std::vector<io::Json> rows;
+  const auto bt = beta_true.to(torch::kDouble);
+  const auto var_true = bt.var(0, /*unbiased=*/false);
+  const auto mse1 =
+      (d.shape_mean.to(torch::kDouble) - bt.repeat_interleave(kNumViews, 0)).pow(2).mean(0);
+  const auto mse4 = (pc_quad_mean.to(torch::kDouble) - bt).pow(2).mean(0);
+  const auto sig = d.shape_var.to(torch::kDouble).sqrt().mean(0);
+  for (int k = 0; k < NB; ++k) {
+    // One body (or identical ones) has no spread: R² is undefined, written as null.
+    const double vt = var_true[k].item<double>();
+    const auto r2 = [&](const torch::Tensor& mse) {
+      return num_or_null(vt > 0 ? 1.0 - mse[k].item<double>() / vt : NAN);
+    };
+    io::Json r;
+    r["variant"] = variant;
+    r["component"] = int64_t(k + 1);
+    r["true_std"] = std::sqrt(vt);
+    r["rmse_single"] = std::sqrt(mse1[k].item<double>());
+    r["r2_single"] = r2(mse1);
+    r["mean_sigma_single"] = sig[k].item<double>();
+    r["rmse_pc_quadruplets"] = std::sqrt(mse4[k].item<double>());
+    r["r2_pc_quadruplets"] = r2(mse4);
+    rows.push_back(r);
+  }
+  return rows;
+}
+
+}  // namespace
+
+SyntheticEvaluator::Scores SyntheticEvaluator::score_variant(
+    int variant, const Distributions& d, const std::vector<double>& mean_shape) {
+  const char* vk = kVariantKey[variant];
+  const auto beta_true = set_.betas.slice(0, 0, M_);
+  Scores s;
+  score_groups(c_.predictor, d, beta_true, M_, NB_, s.err, s.pc_quad_mean, s.pc_quad_var);
+  s.err["mean_shape/-"] = mean_shape;
+
+  const auto pose_true = set_.poses.slice(0, 0, M_).reshape({N_, 72});
+  score_pose(*c_.predictor.body(), c_.device, d, beta_true, pose_true, N_, s.mpjpe_sc,
+             s.pa_mpjpe, s.orient_deg);
+  s.pose_row["variant"] = vk;
+  s.pose_row["num_images"] = N_;
+  s.pose_row["mpjpe_sc_mm"] = num_or_null(mean_of(s.mpjpe_sc));
+  s.pose_row["pa_mpjpe_mm"] = num_or_null(mean_of(s.pa_mpjpe));
+  s.pose_row["orient_median_deg"] = num_or_null(median_of(s.orient_deg));
+  s.pose_row["orient_mean_deg"] = num_or_null(mean_of(s.orient_deg));
+
+  // Calibration (beyond the paper).
+  const auto levels = c_.options.calibration_levels.empty() ? eval::default_levels()
+                                                             : c_.options.calibration_levels;
+  const auto z_beta =
+      eval::abs_z_scores(beta_true.repeat_interleave(kNumViews, 0), d.shape_mean, d.shape_var);
+  const auto z_theta = eval::abs_z_scores(pose_true.slice(1, 3), d.pose_mean, d.pose_var);
+  const auto z_pc = eval::abs_z_scores(beta_true, s.pc_quad_mean, s.pc_quad_var);
+  struct Item {
+    const char* key;
+    const char* label;
+    const char* plot_label;  // ASCII: the plot's Hershey font has no Greek letters
+    torch::Tensor z;
+  };
+  for (const Item& it : {Item{"shape", "shape β (single)", "beta", z_beta},
+                         Item{"pose", "body pose θ (single)", "theta", z_theta},
+                         Item{"shape_pc_quadruplets", "shape β (PC, quadruplets)", "beta PC x4",
+                              z_pc}}) {
+    const auto curve = eval::reliability_curve(it.z, levels);
+    io::Json r;
+    r["group"] = it.key;
+    r["label"] = it.label;
+    r["variant"] = vk;
+    r["within_1sigma"] = eval::coverage(it.z, 1.0);
+    r["within_2sigma"] = eval::coverage(it.z, 2.0);
+    r["mean_abs_gap"] = curve.mean_abs_gap();
+    r["expected"] = io::Json::Array(curve.expected.begin(), curve.expected.end());
+    r["observed"] = io::Json::Array(curve.observed.begin(), curve.observed.end());
+    s.coverage_rows.push_back(r);
+    s.reliability.push_back(
+        {std::string(it.plot_label) + ", " + vk, curve.expected, curve.observed});
+  }
+  s.component_rows = component_rows(d, beta_true, s.pc_quad_mean, NB_, vk);
+  return s;
+}
+
+EvalResult SyntheticEvaluator::summarize(EvalReport& report) {
+  const EvalOptions& o = c_.options;
+  const std::vector<double> mean_shape = mean_shape_errors();
+  CsvTable csv({"image", "body", "view", "variant", "pve_t_sc_mm", "quadruplet_pc_pve_t_sc_mm",
+                "quadruplet_mean_pve_t_sc_mm", "shape_std_mean", "pose_std_mean", "mpjpe_sc_mm",
+                "pa_mpjpe_mm", "orient_err_deg"});
+  std::vector<Scores> scores;
+  std::vector<std::pair<std::string, std::vector<double>>> sorted;
+  for (int variant = 0; variant < 2; ++variant) {
+    const Distributions d = concat(parts_[variant]);
+    scores.push_back(score_variant(variant, d, mean_shape));
+    const Scores& s = scores.back();
+    const char* vk = kVariantKey[variant];
+    const auto& single = s.err.at("single/pc");
+    const auto& qpc = s.err.at("quadruplets/pc");
+    const auto& qmean = s.err.at("quadruplets/mean");
+    const auto sstd = to_doubles(d.shape_var.sqrt().mean(1));
+    const auto pstd = to_doubles(d.pose_var.sqrt().mean(1));
+    for (int64_t i = 0; i < N_; ++i) {
+      const int64_t b = i / kNumViews;
+      csv.row({std::to_string(i), std::to_string(b), kViewNames[i % kNumViews], vk,
+               f3(single[size_t(i)]), f3(qpc[size_t(b)]), f3(qmean[size_t(b)]),
+               fmt::format("{:.5f}", sstd[size_t(i)]), fmt::format("{:.5f}", pstd[size_t(i)]),
+               f3(s.mpjpe_sc[size_t(i)]), f3(s.pa_mpjpe[size_t(i)]), f3(s.orient_deg[size_t(i)])});
+    }
+    sorted.push_back({std::string("single, ") + vk, single});
+    sorted.push_back({std::string("Mean x4, ") + vk, qmean});
+    sorted.push_back({std::string("PC x4, ") + vk, qpc});
+  }
+
+  // Table 1 in the paper's layout.
+  io::Json table = io::Json::Array{};
+  std::string& md = report.md();
+  md += "# Synthetic evaluation set (paper Table 1)\n\n" + model_md(c_);
+  md += fmt::format(
+      "Set: `{}`, {} bodies x 4 views (front, back, left, right), {}² stored, "
+      "proxies rebuilt at {}².\n\n",
+      root_, M_, set_.resolution, encoding_.resolution);
+  if (o.refine)
+    md += "Every prediction **refined** at test time (`refine=true`, refine/refine.h) against "
+          "its proxy's heatmap maxima and silhouette before scoring.\n\n";
+  md += "PVE-T-SC (mm), lower is better; paper figures beside ours.\n\n";
+  MarkdownTable t1({"Input groups", "Method", "Clean (ours)", "Clean (paper)", "Corrupted (ours)",
+                    "Corrupted (paper)"});
+  for (const Table1Row& r : table1_rows()) {
+    const double cl = mean_of(scores[0].err.at(r.key)), co = mean_of(scores[1].err.at(r.key));
+    const double pcl = published_figure("synthetic", r.key, "clean");
+    const double pco = published_figure("synthetic", r.key, "corrupted");
+    io::Json j;
+    j["input_groups"] = r.groups;
+    j["method"] = r.method;
+    j["key"] = r.key;
+    j["clean"] = num_or_null(cl);
+    j["corrupted"] = num_or_null(co);
+    j["paper_clean"] = num_or_null(pcl);
+    j["paper_corrupted"] = num_or_null(pco);
+    j["num_groups"] = int64_t(scores[0].err.at(r.key).size());
+    table.push_back(j);
+    t1.row({r.groups, r.method, mm(cl), mm(pcl), mm(co), mm(pco)});
+  }
+  md += t1.str();
+  md +=
+      "\n## Pose, single images\n\n"
+      "Mean prediction against the truth: MPJPE-SC and PA-MPJPE over the body model's 24 posed "
+      "joints (mm), and the geodesic angle between the predicted and true global rotation "
+      "(degrees).\n\n";
+  MarkdownTable tp({"Input", "MPJPE-SC (mm)", "PA-MPJPE (mm)", "orientation median (°)",
+                    "orientation mean (°)"});
+  io::Json pose_rows = io::Json::Array{};
+  for (int v = 0; v < 2; ++v) {
+    const Scores& s = scores[size_t(v)];
+    pose_rows.push_back(s.pose_row);
+    tp.row({kVariantKey[v], mm(mean_of(s.mpjpe_sc)), mm(mean_of(s.pa_mpjpe)),
+            mm(median_of(s.orient_deg)), mm(mean_of(s.orient_deg))});
+  }
+  md += tp.str();
+  md +=
+      "\n## Calibration of the predicted Gaussians (beyond the paper)\n\n"
+      "Fraction of true parameters inside the predicted central intervals μ ± σ and μ ± 2σ "
+      "(ideal 68.3 % and 95.4 %); gap = mean |observed − nominal| over the reliability "
+      "diagram's levels (reliability.png).\n\n";
+  MarkdownTable tc({"Parameters", "Input", "within 1σ", "within 2σ", "mean gap"});
+  io::Json coverage_rows = io::Json::Array{};
+  std::vector<io::PlotSeries> rel_series = {{"ideal", {0.0, 1.0}, {0.0, 1.0}}};
+  for (const Scores& s : scores) {
+    for (const io::Json& r : s.coverage_rows) {
+      coverage_rows.push_back(r);
+      tc.row({r.at("label").as_string(), r.at("variant").as_string(),
+              pct(r.at("within_1sigma").as_number()), pct(r.at("within_2sigma").as_number()),
+              fmt::format("{:.3f}", r.at("mean_abs_gap").as_number())});
+    }
+    rel_series.insert(rel_series.end(), s.reliability.begin(), s.reliability.end());
+  }
+  md += tc.str();
+  md +=
+      "\n## Shape components (beyond the paper)\n\n"
+      "Per component of β: spread of the true values over the set, error of the single-image "
+      "mean and of the PC quadruplet mean, R² = 1 − MSE / variance (0: no better than the "
+      "set's mean β), and the mean predicted σ.\n\n";
+  MarkdownTable tk({"Input", "β", "true σ", "RMSE single", "R² single", "mean σ single",
+                    "RMSE PC x4", "R² PC x4"});
+  io::Json component_rows = io::Json::Array{};
+  const auto num = [](const io::Json& x) { return x.is_null() ? std::nan("") : x.as_number(); };
+  for (const Scores& s : scores)
+    for (const io::Json& r : s.component_rows) {
+      component_rows.push_back(r);
+      tk.row({r.at("variant").as_string(), std::to_string(r.at("component").as_int()),
+              f2_or_dash(num(r.at("true_std"))), f2_or_dash(num(r.at("rmse_single"))),
+              f2_or_dash(num(r.at("r2_single"))), f2_or_dash(num(r.at("mean_sigma_single"))),
+              f2_or_dash(num(r.at("rmse_pc_quadruplets"))),
+              f2_or_dash(num(r.at("r2_pc_quadruplets")))});
+    }
+  md += tk.str();
+  md +=
+      "\nFiles: per_sample.csv (per image), groups.csv (per group), sorted_errors.png, "
+      "reliability.png, config.yaml.\n";
+
+  CsvTable gcsv({"variant", "groups", "method", "group", "pve_t_sc_mm"});
+  for (int variant = 0; variant < 2; ++variant)
+    for (const auto& kv : scores[size_t(variant)].err) {
+      const auto slash = kv.first.find('/');
+      for (size_t g = 0; g < kv.second.size(); ++g)
+        gcsv.row({kVariantKey[variant], kv.first.substr(0, slash), kv.first.substr(slash + 1),
+                  std::to_string(g), f3(kv.second[g])});
+    }
+  report.write_csv("groups.csv", gcsv);
+  report.write_csv("per_sample.csv", csv);
+  report.sorted_errors_plot("sorted_errors.png", "synthetic set: sorted per-sample PVE-T-SC",
+                            "PVE-T-SC (mm)", sorted);
+  io::PlotOptions rp;
+  rp.title = "reliability of the predicted Gaussians (synthetic set)";
+  rp.x_label = "nominal coverage of mu +- k sigma";
+  rp.y_label = "observed coverage";
+  report.line_plot("reliability.png", rel_series, rp);
+
+  EvalResult res;
+  res.results["dataset"] = "synthetic";
+  res.results["data_root"] = root_;
+  res.results["num_bodies"] = M_;
+  res.results["model"] = model_json(c_);
+  res.results["table1_pve_t_sc_mm"] = table;
+  res.results["calibration"] = coverage_rows;
+  res.results["shape_components"] = component_rows;
+  res.results["pose_single"] = pose_rows;
+  if (o.refine) {
+    io::Json refine_json;
+    for (int v = 0; v < 2; ++v) {
+      io::Json rj;
+      for (const auto& [k, n] : status_counts_[v]) rj["status_counts"][k] = n;
+      rj["seconds"] = refine_seconds_[v];
+      rj["seconds_per_image"] = refine_seconds_[v] / double(N_);
+      refine_json[kVariantKey[v]] = rj;
+    }
+    res.results["refinement"] = refine_json;
+  }
+  res.markdown = md;
+  return res;
+}
+
+}  // namespace mshape::pipeline
