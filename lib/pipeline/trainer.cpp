@@ -328,370 +328,472 @@ void install_stop_handlers() {
 }
 void request_stop() { g_stop.store(true); }
 
+namespace {
+
+// Reads the numeric cells of one CSV row (non-numbers read as 0).
+std::vector<double> csv_columns(const std::string& row) {
+  std::vector<double> v;
+  std::stringstream ss(row);
+  std::string cell;
+  while (std::getline(ss, cell, ',')) v.push_back(std::strtod(cell.c_str(), nullptr));
+  return v;
+}
+
+// On resume, the curves continue from the rows kept in the CSV files.
+void curves_from_csv(const CsvLog& metrics, const CsvLog& val_log, Curves& curves) {
+  for (const auto& row : metrics.kept()) {
+    const auto c = csv_columns(row);
+    if (c.size() < 5) continue;
+    curves.step.push_back(c[0]);
+    curves.total.push_back(c[1]);
+    curves.nll.push_back(c[2]);
+    curves.glob.push_back(c[3]);
+    curves.j2d.push_back(c[4]);
+  }
+  // Columns of kValCsvHeader per curve (set, figure); rows of older runs
+  // end after column 3.
+  static const int kCol[2][4] = {{1, 2, 4, 5}, {7, 8, 9, 10}};
+  for (const auto& row : val_log.kept()) {
+    const auto c = csv_columns(row);
+    if (c.size() < 3) continue;
+    curves.val_step.push_back(c[0]);
+    for (int set = 0; set < 2; ++set)
+      for (int k = 0; k < 4; ++k)
+        curves.val[set][k].push_back(size_t(kCol[set][k]) < c.size() ? c[kCol[set][k]] : NAN);
+  }
+}
+
+// [total, nll, glob, 2D, vertex] of one step, summed over micro-batches
+// (then averaged), and whether every micro-batch's loss was finite.
+constexpr int kTerms = 5;
+struct StepTerms {
+  double sum[kTerms] = {0, 0, 0, 0, 0};
+  bool finite = true;
+  std::string bad_terms;   // the non-finite terms, for the error
+  bool exhausted = false;  // a producer ran out of batches
+};
+
+// One training run: train() calls its phases in order. The members are the
+// state the phases share (what was one 344-line function's locals).
+class TrainRun {
+ public:
+  TrainRun(const TrainOptions& options, const std::string& out_dir, const DistributedOptions& dist)
+      : o_(options),
+        out_dir_(out_dir),
+        ckpt_dir_(out_dir + "/checkpoints"),
+        latest_path_(ckpt_dir_ + "/latest"),
+        rank_(dist.rank),
+        world_(dist.world_size),
+        micro_(options.micro_batches),
+        lead_(dist.rank == 0) {
+    make_dirs(out_dir_);
+    if (lead_) make_dirs(ckpt_dir_);
+    add_log_file(lead_ ? out_dir_ + "/log.txt" : str_cat(out_dir_, "/log_rank", rank_, ".txt"));
+    hash_ = trajectory_hash(o_);
+    device_ = apply_runtime(o_.runtime);
+    if (dist.enabled()) group_ = std::make_unique<ProcessGroup>(dist);
+  }
+
+  void build_model(bool resume);
+  void sync_ranks_at_start();
+  void open_data();
+  void open_logs();
+  void run_steps();
+  void finish();
+  TrainResult result() const { return result_; }
+
+ private:
+  void checkpoint(int64_t s);
+  void run_validation(int64_t s);
+  void forward_micro_batches(StepTerms& t, synth::SynthBatch& batch);
+  void all_reduce_step(StepTerms& t);
+  void update_weights();
+  void log_step(const StepTerms& t);
+  void check_ranks_agree();
+
+  const TrainOptions& o_;
+  const std::string out_dir_, ckpt_dir_, latest_path_;
+  const int rank_, world_, micro_;
+  const bool lead_;  // the rank that writes outputs and validates
+  std::string hash_;
+  torch::Device device_{torch::kCPU};
+  std::unique_ptr<ProcessGroup> group_;
+
+  body::BodyModel body_{nullptr}, body_dev_{nullptr};
+  model::DistributionNetwork net_{nullptr};
+  std::unique_ptr<torch::optim::Adam> opt_;
+  std::vector<torch::Tensor> params_, float_buffers_, other_buffers_;
+
+  std::vector<std::unique_ptr<synth::SynthProducer>> producers_;
+  ValSet val_, val_clean_;
+  std::unique_ptr<CsvLog> metrics_, val_log_;
+  Curves curves_;
+  std::unique_ptr<ProgressBar> bar_;
+
+  TrainResult result_;
+  int64_t step_ = 0;
+  // The log window: time, data wait and steps since the last metrics row.
+  Clock::time_point window_start_;
+  double data_wait_ = 0;
+  int64_t window_steps_ = 0;
+  bool stop_all_ = false;  // distributed: some rank asked to stop during the last step
+};
+
+// Body model, network and optimiser; the step and weights of a resumed run
+// (or the init weights); then the resolved config.
+void TrainRun::build_model(bool resume) {
+  body::BodyModelOptions bo;
+  bo.model_path = o_.body_model;
+  bo.num_betas = o_.synth.num_betas;
+  body_ = body::BodyModel(bo);  // CPU float32 copy for the generator
+  body_dev_ = body::BodyModel(body_->data(), bo);
+  body_dev_->to(device_);
+
+  torch::manual_seed(static_cast<uint64_t>(o_.runtime.seed));
+  net_ = model::DistributionNetwork(o_.network);
+  net_->to(device_);
+  net_->train();
+  net_->set_autocast(o_.runtime.autocast);
+  opt_ = std::make_unique<torch::optim::Adam>(
+      net_->parameters(), torch::optim::AdamOptions(o_.optim.lr).weight_decay(o_.optim.weight_decay));
+
+  if (resume) {
+    MSHAPE_CHECK(fs::exists(latest_path_), latest_path_,
+                 ": nothing to resume (no checkpoint pointer in this output folder)");
+    const std::string name = read_text_file(latest_path_);
+    const std::string path = ckpt_dir_ + "/" + name.substr(0, name.find_first_of("\r\n"));
+    step_ = load_checkpoint(path, net_, *opt_, hash_, device_);
+    result_.last_checkpoint = path;
+    spdlog::info("resumed from {} at step {}", path, step_);
+  } else if (!o_.init_weights.empty()) {
+    init_from_weights(o_, net_);
+  }
+  // Written only now: a --resume refused for a changed config must leave the
+  // run's own config.yaml as it was.
+  if (lead_) {
+    TrainOptions resolved = o_;
+    io::write_resolved_config(out_dir_, resolved);
+  }
+  params_ = net_->parameters();
+  for (auto& b : net_->buffers()) {
+    (b.is_floating_point() ? float_buffers_ : other_buffers_).push_back(b);
+  }
+}
+
+// Every rank starts from rank 0's weights (and, on resume, checks that all
+// ranks read the same step).
+void TrainRun::sync_ranks_at_start() {
+  if (!group_) return;
+  torch::NoGradGuard no_grad;
+  std::vector<torch::Tensor> state = params_;
+  state.insert(state.end(), float_buffers_.begin(), float_buffers_.end());
+  auto buf = flatten_to_buffer(state);
+  group_->broadcast(buf, 0);
+  unflatten_from_buffer(buf, state);
+  auto s = torch::tensor({double(step_)}, torch::kFloat64);
+  auto s_max = s.clone(), s_min = -s;
+  group_->all_reduce_max(s_max);
+  group_->all_reduce_max(s_min);
+  MSHAPE_CHECK(s_max.item<double>() == -s_min.item<double>(),
+               "distributed resume: ranks loaded different checkpoints (steps ",
+               -s_min.item<double>(), " .. ", s_max.item<double>(),
+               "); every rank must see the same output folder");
+}
+
+// Stream of micro-batch m of this rank (header: "Streams").
+uint64_t stream_of(int rank, int micro, int m) { return static_cast<uint64_t>(rank) * micro + m; }
+
+// One synthetic stream per micro-batch of this rank; the validation sets.
+void TrainRun::open_data() {
+  for (int m = 0; m < micro_; ++m) {
+    synth::SynthOptions so = o_.synth;
+    const uint64_t g = stream_of(rank_, micro_, m);
+    if (g > 0) so.seed = derive_seed(o_.synth.seed, stream_id("data-stream"), g);
+    auto gen = std::make_shared<synth::SynthGenerator>(so, body_);
+    synth::ProducerOptions po;
+    po.batch_size = o_.batch_size;
+    po.num_workers = o_.data_workers;
+    po.prefetch = o_.prefetch;
+    po.pin_memory = device_.is_cuda();  // page-locked batches: asynchronous uploads
+    po.first_batch = step_;
+    po.num_batches = std::max<int64_t>(0, o_.steps - step_);
+    producers_.push_back(std::make_unique<synth::SynthProducer>(gen, po));
+  }
+  if (lead_) {
+    val_ = make_val_set(o_, body_, false);
+    val_clean_ = make_val_set(o_, body_, true);
+  }
+}
+
+void TrainRun::open_logs() {
+  if (!lead_) return;
+  metrics_ = std::make_unique<CsvLog>(
+      out_dir_ + "/metrics.csv", "step,loss,nll,glob,j2d,vert,lr,samples_per_s,data_wait_ms", step_);
+  val_log_ = std::make_unique<CsvLog>(out_dir_ + "/val.csv", kValCsvHeader, step_);
+  curves_from_csv(*metrics_, *val_log_, curves_);
+}
+
+void TrainRun::checkpoint(int64_t s) {
+  const std::string name = checkpoint_name(s);
+  result_.last_checkpoint = ckpt_dir_ + "/" + name;
+  if (!lead_) return;
+  save_checkpoint(ckpt_dir_ + "/" + name, net_, *opt_, s, hash_);
+  write_file_atomic(latest_path_, name + "\n");
+  prune_checkpoints(ckpt_dir_, o_.keep_checkpoints);
+}
+
+void TrainRun::run_validation(int64_t s) {
+  if (!lead_) return;
+  const ValidationFigures f = validate(net_, *body_dev_, val_, device_, o_.batch_size);
+  const ValidationFigures k = validate(net_, *body_dev_, val_clean_, device_, o_.batch_size);
+  const double pve = f.pve_t_sc_mm, mpjpe = f.mpjpe_sc_mm;
+  // Column order: kValCsvHeader.
+  val_log_->row(str_cat(s, ",", pve, ",", mpjpe, ",", f.mean_shape_pve_t_sc_mm, ",", f.pa_mpjpe_mm,
+                        ",", f.orient_median_deg, ",", f.orient_mean_deg, ",", k.pve_t_sc_mm, ",",
+                        k.mpjpe_sc_mm, ",", k.pa_mpjpe_mm, ",", k.orient_median_deg, ",",
+                        k.orient_mean_deg));
+  curves_.val_step.push_back(double(s));
+  for (int set = 0; set < 2; ++set) {
+    const ValidationFigures& v = set ? k : f;
+    const double figs[4] = {v.pve_t_sc_mm, v.mpjpe_sc_mm, v.pa_mpjpe_mm, v.orient_median_deg};
+    for (int j = 0; j < 4; ++j) curves_.val[set][j].push_back(figs[j]);
+  }
+  result_.final_pve_t_sc_mm = pve;
+  result_.final_mpjpe_sc_mm = mpjpe;
+  result_.mean_shape_pve_t_sc_mm = f.mean_shape_pve_t_sc_mm;
+  result_.final_corrupted = f;
+  result_.final_clean = k;
+  spdlog::info(
+      "step {}: validation PVE-T-SC {:.1f} mm (mean-shape baseline {:.1f} mm, {:+.0f} %), "
+      "MPJPE-SC {:.1f} mm, PA-MPJPE {:.1f} mm, orientation {:.1f}° median ({} samples); "
+      "clean: PVE-T-SC {:.1f}, MPJPE-SC {:.1f}, PA-MPJPE {:.1f} mm, orientation {:.1f}°",
+      s, pve, f.mean_shape_pve_t_sc_mm, 100.0 * (pve / f.mean_shape_pve_t_sc_mm - 1.0), mpjpe,
+      f.pa_mpjpe_mm, f.orient_median_deg, o_.val_samples, k.pve_t_sc_mm, k.mpjpe_sc_mm,
+      k.pa_mpjpe_mm, k.orient_median_deg);
+}
+
+// Forward and backward over this rank's micro-batches: gradients of loss/M
+// accumulate; BatchNorm statistics are averaged over the micro-batches (each
+// starts from the same state), as they are over ranks in all_reduce_step.
+void TrainRun::forward_micro_batches(StepTerms& t, synth::SynthBatch& batch) {
+  std::vector<torch::Tensor> bn_start, bn_sum;
+  if (micro_ > 1) {
+    for (auto& b : float_buffers_) bn_start.push_back(b.detach().clone());
+    for (auto& b : other_buffers_) bn_start.push_back(b.detach().clone());
+  }
+  const uint64_t seed = static_cast<uint64_t>(o_.runtime.seed);
+  for (int m = 0; m < micro_ && t.finite; ++m) {
+    if (m > 0) {
+      torch::NoGradGuard no_grad;
+      size_t k = 0;
+      for (auto& b : float_buffers_) b.copy_(bn_start[k++]);
+      for (auto& b : other_buffers_) b.copy_(bn_start[k++]);
+    }
+    auto t0 = Clock::now();
+    if (!producers_[m]->next(batch)) {
+      t.exhausted = true;
+      return;
+    }
+    data_wait_ += since(t0);
+    const bool async = device_.is_cuda();  // the producer pinned the batch
+    Targets targets{batch.pose.to(device_, async), batch.betas.to(device_, async),
+                    batch.global_orient.to(device_, async), batch.joints2d.to(device_, async),
+                    batch.visibility.to(device_, async)};
+    auto pred = net_->forward(batch.proxy.to(device_, async));
+    const uint64_t g = stream_of(rank_, micro_, m);
+    const uint64_t sd = g == 0 ? seed : derive_seed(seed, stream_id("loss-stream"), g);
+    auto loss_gen = make_cpu_generator(sd, stream_id("loss"), static_cast<uint64_t>(step_));
+    auto terms = compute_objective(pred, targets, *body_dev_, o_.loss, loss_gen);
+    // One device-to-host copy for the five scalars (one sync on CUDA, not five).
+    const auto host = [&] {
+      torch::NoGradGuard no_grad;
+      return torch::stack({terms.total, terms.nll, terms.glob, terms.j2d, terms.vert})
+          .to(torch::kCPU, torch::kFloat64);
+    }();
+    const double* v = host.data_ptr<double>();
+    if (!std::isfinite(v[0])) {
+      t.finite = false;
+      t.bad_terms = str_cat("total ", v[0], ", nll ", v[1], ", glob ", v[2], ", 2D ", v[3],
+                            ", vertex ", v[4], world_ > 1 ? str_cat(", rank ", rank_) : std::string());
+      break;
+    }
+    for (int i = 0; i < kTerms; ++i) t.sum[i] += v[i];
+    (micro_ > 1 ? terms.total / double(micro_) : terms.total).backward();
+    if (micro_ > 1) {
+      torch::NoGradGuard no_grad;
+      for (size_t i = 0; i < float_buffers_.size(); ++i) {
+        if (m == 0) {
+          bn_sum.push_back(float_buffers_[i].detach().clone());
+        } else {
+          bn_sum[i].add_(float_buffers_[i]);
+        }
+      }
+    }
+  }
+  if (micro_ > 1 && t.finite) {
+    torch::NoGradGuard no_grad;
+    for (size_t i = 0; i < float_buffers_.size(); ++i) float_buffers_[i].copy_(bn_sum[i] / micro_);
+  }
+}
+
+// Averages gradients, BatchNorm statistics and loss terms over the ranks and
+// shares the stop and non-finite flags; alone, averages the terms over the
+// micro-batches.
+void TrainRun::all_reduce_step(StepTerms& t) {
+  if (!group_) {
+    for (double& x : t.sum) x /= micro_;
+    return;
+  }
+  // One all-reduce per step: [grads | BN statistics | 5 loss terms |
+  // stop flag | non-finite flag].
+  torch::NoGradGuard no_grad;
+  std::vector<torch::Tensor> grads;
+  for (auto& p : params_) {
+    if (!p.grad().defined()) p.mutable_grad() = torch::zeros_like(p);
+    if (!t.finite) p.mutable_grad().zero_();
+    grads.push_back(p.mutable_grad());
+  }
+  auto buf = torch::cat({flatten_to_buffer(grads), flatten_to_buffer(float_buffers_),
+                         torch::tensor({float(t.sum[0]), float(t.sum[1]), float(t.sum[2]),
+                                        float(t.sum[3]), float(t.sum[4]),
+                                        g_stop.load() ? 1.0f : 0.0f, t.finite ? 0.0f : 1.0f})
+                             .to(device_)});
+  group_->all_reduce_sum(buf);
+  const int64_t ng = buf.numel() - (kTerms + 2);
+  auto tail = buf.slice(0, ng).cpu();
+  stop_all_ = tail[kTerms].item<float>() > 0;
+  if (tail[kTerms + 1].item<float>() > 0 && t.finite) {
+    t.finite = false;
+    t.bad_terms = "on another rank";
+  }
+  if (t.finite) {
+    buf.slice(0, 0, ng).div_(double(world_));
+    auto body_part = buf.slice(0, 0, ng);
+    std::vector<torch::Tensor> state = grads;
+    state.insert(state.end(), float_buffers_.begin(), float_buffers_.end());
+    unflatten_from_buffer(body_part, state);
+    for (int i = 0; i < kTerms; ++i) t.sum[i] = tail[i].item<float>() / world_;
+  }
+}
+
+// Gradient clipping, the step's learning rate, the Adam step.
+void TrainRun::update_weights() {
+  if (o_.optim.grad_clip > 0) {
+    torch::nn::utils::clip_grad_norm_(net_->parameters(), o_.optim.grad_clip);
+  }
+  const double lr = o_.optim.lr_at(step_, o_.steps);
+  for (auto& g : opt_->param_groups()) static_cast<torch::optim::AdamOptions&>(g.options()).lr(lr);
+  opt_->step();
+}
+
+// A metrics.csv row, the loss curves and the progress bar (lead rank).
+void TrainRun::log_step(const StepTerms& t) {
+  const double elapsed = since(window_start_);
+  const int64_t samples_per_step = int64_t(o_.batch_size) * micro_ * world_;
+  const double sps = window_steps_ * samples_per_step / std::max(elapsed, 1e-9);
+  const double total = t.sum[0];
+  metrics_->row(str_cat(step_, ",", total, ",", t.sum[1], ",", t.sum[2], ",", t.sum[3], ",",
+                        t.sum[4], ",", o_.optim.lr_at(step_ - 1, o_.steps), ",", sps, ",",
+                        1000.0 * data_wait_ / window_steps_));
+  curves_.step.push_back(double(step_));
+  curves_.total.push_back(total);
+  curves_.nll.push_back(t.sum[1]);
+  curves_.glob.push_back(t.sum[2]);
+  curves_.j2d.push_back(t.sum[3]);
+  bar_->set_postfix(fmt::format("loss {:.3f} | {:.1f} samples/s", total, sps));
+  window_start_ = Clock::now();
+  window_steps_ = 0;
+  data_wait_ = 0;
+}
+
+// The step loop: until the last step, a stop request or the data run out;
+// logs, validates, plots and checkpoints on their schedules.
+void TrainRun::run_steps() {
+  if (lead_) {
+    bar_ = std::make_unique<ProgressBar>(o_.steps, "train");
+    bar_->skip(step_);  // a resumed run's rate and ETA count only this process's steps
+  }
+  window_start_ = Clock::now();
+  synth::SynthBatch batch;
+  while (step_ < o_.steps) {
+    if (group_ ? stop_all_ : g_stop.load()) {
+      spdlog::warn("stop requested at step {}: saving a checkpoint", step_);
+      checkpoint(step_);
+      result_.interrupted = true;
+      break;
+    }
+    opt_->zero_grad();
+    StepTerms t;
+    forward_micro_batches(t, batch);
+    if (t.exhausted) break;
+    all_reduce_step(t);
+    if (!t.finite) {
+      const std::string msg = str_cat(
+          "step ", step_, ": loss is not finite (", t.bad_terms,
+          "); stopping. Last good checkpoint: ",
+          result_.last_checkpoint.empty() ? std::string("none") : result_.last_checkpoint);
+      spdlog::error("{}", msg);
+      if (bar_) bar_->finish();
+      fail(msg);
+    }
+    update_weights();
+    ++step_;
+    ++window_steps_;
+    if (bar_) bar_->tick();
+    result_.last_step = step_;
+
+    if (lead_ && (step_ % o_.log_every == 0 || step_ == o_.steps)) log_step(t);
+    if (o_.val_every > 0 && step_ % o_.val_every == 0) run_validation(step_);
+    if (lead_ && step_ % o_.plot_every == 0) plot_curves(out_dir_, curves_);
+    if (step_ % o_.checkpoint_every == 0 || step_ == o_.steps) checkpoint(step_);
+  }
+  if (bar_) bar_->finish();
+}
+
+// The ranks must end with identical weights: compare with rank 0's.
+void TrainRun::check_ranks_agree() {
+  torch::NoGradGuard no_grad;
+  std::vector<torch::Tensor> state = params_;
+  state.insert(state.end(), float_buffers_.begin(), float_buffers_.end());
+  auto mine = flatten_to_buffer(state);
+  auto lead_copy = mine.clone();
+  group_->broadcast(lead_copy, 0);
+  auto diff = (mine - lead_copy).abs().max().to(torch::kFloat64).reshape({1});
+  group_->all_reduce_max(diff);
+  result_.rank_divergence = diff.item<double>();
+  spdlog::info("distributed: ranks end with a max parameter difference of {:.3g}",
+               result_.rank_divergence);
+  MSHAPE_CHECK(result_.rank_divergence == 0.0,
+               "distributed: ranks diverged (max parameter difference ", result_.rank_divergence,
+               ")");
+}
+
+// A last validation (unless the last step had one), the plots, the ranks'
+// agreement check.
+void TrainRun::finish() {
+  if (!result_.interrupted && (o_.val_every == 0 || step_ % o_.val_every != 0)) {
+    run_validation(step_);
+  }
+  if (lead_) plot_curves(out_dir_, curves_);
+  if (group_) check_ranks_agree();
+  spdlog::info("{} at step {}; checkpoint {}", result_.interrupted ? "stopped" : "finished", step_,
+               result_.last_checkpoint.empty() ? std::string("none") : result_.last_checkpoint);
+}
+
+}  // namespace
+
 TrainResult train(const TrainOptions& options, const std::string& out_dir, bool resume,
                   const DistributedOptions& dist) {
   options.check();
   dist.check();
   g_stop.store(false);
-  const int rank = dist.rank, world = dist.world_size, micro = options.micro_batches;
-  const bool lead = rank == 0;  // the rank that writes outputs and validates
-  make_dirs(out_dir);
-  const std::string ckpt_dir = out_dir + "/checkpoints";
-  if (lead) make_dirs(ckpt_dir);
-  add_log_file(lead ? out_dir + "/log.txt" : str_cat(out_dir, "/log_rank", rank, ".txt"));
-  const std::string hash = trajectory_hash(options);
-  const torch::Device device = apply_runtime(options.runtime);
-  std::unique_ptr<ProcessGroup> group;
-  if (dist.enabled()) group = std::make_unique<ProcessGroup>(dist);
-
-  body::BodyModelOptions bo;
-  bo.model_path = options.body_model;
-  bo.num_betas = options.synth.num_betas;
-  body::BodyModel body(bo);  // CPU float32 copy for the generator
-  body::BodyModel body_dev(body->data(), bo);
-  body_dev->to(device);
-
-  torch::manual_seed(static_cast<uint64_t>(options.runtime.seed));
-  model::DistributionNetwork net(options.network);
-  net->to(device);
-  net->train();
-  net->set_autocast(options.runtime.autocast);
-  torch::optim::Adam opt(
-      net->parameters(),
-      torch::optim::AdamOptions(options.optim.lr).weight_decay(options.optim.weight_decay));
-
-  TrainResult result;
-  int64_t step = 0;
-  const std::string latest_path = ckpt_dir + "/latest";
-  if (resume) {
-    MSHAPE_CHECK(fs::exists(latest_path), latest_path,
-                 ": nothing to resume (no checkpoint pointer in this output folder)");
-    const std::string name = read_text_file(latest_path);
-    const std::string path = ckpt_dir + "/" + name.substr(0, name.find_first_of("\r\n"));
-    step = load_checkpoint(path, net, opt, hash, device);
-    result.last_checkpoint = path;
-    spdlog::info("resumed from {} at step {}", path, step);
-  } else if (!options.init_weights.empty()) {
-    init_from_weights(options, net);
-  }
-  // Written only now: a --resume refused for a changed config must leave the
-  // run's own config.yaml as it was.
-  if (lead) {
-    TrainOptions resolved = options;
-    io::write_resolved_config(out_dir, resolved);
-  }
-
-  // Every rank starts from rank 0's weights (and, on resume, checks that all
-  // ranks read the same step).
-  std::vector<torch::Tensor> params = net->parameters();
-  std::vector<torch::Tensor> float_buffers, other_buffers;
-  for (auto& b : net->buffers()) {
-    (b.is_floating_point() ? float_buffers : other_buffers).push_back(b);
-  }
-  if (group) {
-    torch::NoGradGuard no_grad;
-    std::vector<torch::Tensor> state = params;
-    state.insert(state.end(), float_buffers.begin(), float_buffers.end());
-    auto buf = flatten_to_buffer(state);
-    group->broadcast(buf, 0);
-    unflatten_from_buffer(buf, state);
-    auto s = torch::tensor({double(step)}, torch::kFloat64);
-    auto s_max = s.clone(), s_min = -s;
-    group->all_reduce_max(s_max);
-    group->all_reduce_max(s_min);
-    MSHAPE_CHECK(s_max.item<double>() == -s_min.item<double>(),
-                 "distributed resume: ranks loaded different checkpoints (steps ",
-                 -s_min.item<double>(), " .. ", s_max.item<double>(),
-                 "); every rank must see the same output folder");
-  }
-
-  // One synthetic stream per micro-batch of this rank (header: "Streams").
-  const uint64_t seed = static_cast<uint64_t>(options.runtime.seed);
-  auto stream_of = [&](int m) { return static_cast<uint64_t>(rank) * micro + m; };
-  std::vector<std::unique_ptr<synth::SynthProducer>> producers;
-  for (int m = 0; m < micro; ++m) {
-    synth::SynthOptions so = options.synth;
-    const uint64_t g = stream_of(m);
-    if (g > 0) so.seed = derive_seed(options.synth.seed, stream_id("data-stream"), g);
-    auto gen = std::make_shared<synth::SynthGenerator>(so, body);
-    synth::ProducerOptions po;
-    po.batch_size = options.batch_size;
-    po.num_workers = options.data_workers;
-    po.prefetch = options.prefetch;
-    po.pin_memory = device.is_cuda();  // page-locked batches: asynchronous uploads
-    po.first_batch = step;
-    po.num_batches = std::max<int64_t>(0, options.steps - step);
-    producers.push_back(std::make_unique<synth::SynthProducer>(gen, po));
-  }
-  auto loss_generator = [&](int m, int64_t s) {
-    const uint64_t g = stream_of(m);
-    const uint64_t sd = g == 0 ? seed : derive_seed(seed, stream_id("loss-stream"), g);
-    return make_cpu_generator(sd, stream_id("loss"), static_cast<uint64_t>(s));
-  };
-  const ValSet val = lead ? make_val_set(options, body, false) : ValSet{};
-  const ValSet val_clean = lead ? make_val_set(options, body, true) : ValSet{};
-
-  std::unique_ptr<CsvLog> metrics, val_log;
-  Curves curves;
-  if (lead) {
-    metrics =
-        std::make_unique<CsvLog>(out_dir + "/metrics.csv",
-                                 "step,loss,nll,glob,j2d,vert,lr,samples_per_s,data_wait_ms", step);
-    val_log = std::make_unique<CsvLog>(out_dir + "/val.csv", kValCsvHeader, step);
-    // On resume, the curves continue from the rows kept in the CSV files.
-    auto columns = [](const std::string& row) {
-      std::vector<double> v;
-      std::stringstream ss(row);
-      std::string cell;
-      while (std::getline(ss, cell, ',')) v.push_back(std::strtod(cell.c_str(), nullptr));
-      return v;
-    };
-    for (const auto& row : metrics->kept()) {
-      const auto c = columns(row);
-      if (c.size() < 5) continue;
-      curves.step.push_back(c[0]);
-      curves.total.push_back(c[1]);
-      curves.nll.push_back(c[2]);
-      curves.glob.push_back(c[3]);
-      curves.j2d.push_back(c[4]);
-    }
-    // Columns of kValCsvHeader per curve (set, figure); rows of older runs
-    // end after column 3.
-    static const int kCol[2][4] = {{1, 2, 4, 5}, {7, 8, 9, 10}};
-    for (const auto& row : val_log->kept()) {
-      const auto c = columns(row);
-      if (c.size() < 3) continue;
-      curves.val_step.push_back(c[0]);
-      for (int set = 0; set < 2; ++set)
-        for (int k = 0; k < 4; ++k)
-          curves.val[set][k].push_back(size_t(kCol[set][k]) < c.size() ? c[kCol[set][k]] : NAN);
-    }
-  }
-
-  auto checkpoint = [&](int64_t s) {
-    const std::string name = checkpoint_name(s);
-    result.last_checkpoint = ckpt_dir + "/" + name;
-    if (!lead) return;
-    save_checkpoint(ckpt_dir + "/" + name, net, opt, s, hash);
-    write_file_atomic(latest_path, name + "\n");
-    prune_checkpoints(ckpt_dir, options.keep_checkpoints);
-  };
-  auto run_validation = [&](int64_t s) {
-    if (!lead) return;
-    const ValidationFigures f = validate(net, *body_dev, val, device, options.batch_size);
-    const ValidationFigures k = validate(net, *body_dev, val_clean, device, options.batch_size);
-    const double pve = f.pve_t_sc_mm, mpjpe = f.mpjpe_sc_mm;
-    // Column order: kValCsvHeader.
-    val_log->row(str_cat(s, ",", pve, ",", mpjpe, ",", f.mean_shape_pve_t_sc_mm, ",", f.pa_mpjpe_mm,
-                         ",", f.orient_median_deg, ",", f.orient_mean_deg, ",", k.pve_t_sc_mm, ",",
-                         k.mpjpe_sc_mm, ",", k.pa_mpjpe_mm, ",", k.orient_median_deg, ",",
-                         k.orient_mean_deg));
-    curves.val_step.push_back(double(s));
-    for (int set = 0; set < 2; ++set) {
-      const ValidationFigures& v = set ? k : f;
-      const double figs[4] = {v.pve_t_sc_mm, v.mpjpe_sc_mm, v.pa_mpjpe_mm, v.orient_median_deg};
-      for (int j = 0; j < 4; ++j) curves.val[set][j].push_back(figs[j]);
-    }
-    result.final_pve_t_sc_mm = pve;
-    result.final_mpjpe_sc_mm = mpjpe;
-    result.mean_shape_pve_t_sc_mm = f.mean_shape_pve_t_sc_mm;
-    result.final_corrupted = f;
-    result.final_clean = k;
-    spdlog::info(
-        "step {}: validation PVE-T-SC {:.1f} mm (mean-shape baseline {:.1f} mm, {:+.0f} %), "
-        "MPJPE-SC {:.1f} mm, PA-MPJPE {:.1f} mm, orientation {:.1f}° median ({} samples); "
-        "clean: PVE-T-SC {:.1f}, MPJPE-SC {:.1f}, PA-MPJPE {:.1f} mm, orientation {:.1f}°",
-        s, pve, f.mean_shape_pve_t_sc_mm, 100.0 * (pve / f.mean_shape_pve_t_sc_mm - 1.0), mpjpe,
-        f.pa_mpjpe_mm, f.orient_median_deg, options.val_samples, k.pve_t_sc_mm, k.mpjpe_sc_mm,
-        k.pa_mpjpe_mm, k.orient_median_deg);
-  };
-
-  std::unique_ptr<ProgressBar> bar;
-  if (lead) {
-    bar = std::make_unique<ProgressBar>(options.steps, "train");
-    bar->skip(step);  // a resumed run's rate and ETA count only this process's steps
-  }
-  const int64_t samples_per_step = int64_t(options.batch_size) * micro * world;
-  auto window_start = Clock::now();
-  double data_wait = 0;
-  int64_t window_steps = 0;
-  bool stop_all = false;  // distributed: some rank asked to stop during the last step
-  synth::SynthBatch batch;
-  while (step < options.steps) {
-    if (group ? stop_all : g_stop.load()) {
-      spdlog::warn("stop requested at step {}: saving a checkpoint", step);
-      checkpoint(step);
-      result.interrupted = true;
-      break;
-    }
-    opt.zero_grad();
-    // Micro-batches: gradients of loss/M accumulate; BatchNorm statistics are
-    // averaged over the micro-batches (each starts from the same state), as
-    // they are over ranks below.
-    std::vector<torch::Tensor> bn_start, bn_sum;
-    if (micro > 1) {
-      for (auto& b : float_buffers) bn_start.push_back(b.detach().clone());
-      for (auto& b : other_buffers) bn_start.push_back(b.detach().clone());
-    }
-    // [total, nll, glob, 2D, vertex] summed over micro-batches.
-    constexpr int kTerms = 5;
-    double terms_sum[kTerms] = {0, 0, 0, 0, 0};
-    bool finite = true;
-    std::string bad_terms;
-    bool exhausted = false;
-    for (int m = 0; m < micro && finite; ++m) {
-      if (m > 0) {
-        torch::NoGradGuard no_grad;
-        size_t k = 0;
-        for (auto& b : float_buffers) b.copy_(bn_start[k++]);
-        for (auto& b : other_buffers) b.copy_(bn_start[k++]);
-      }
-      auto t0 = Clock::now();
-      if (!producers[m]->next(batch)) {
-        exhausted = true;
-        break;
-      }
-      data_wait += since(t0);
-      const bool async = device.is_cuda();  // the producer pinned the batch
-      Targets t{batch.pose.to(device, async), batch.betas.to(device, async),
-                batch.global_orient.to(device, async), batch.joints2d.to(device, async),
-                batch.visibility.to(device, async)};
-      auto pred = net->forward(batch.proxy.to(device, async));
-      auto loss_gen = loss_generator(m, step);
-      auto terms = compute_objective(pred, t, *body_dev, options.loss, loss_gen);
-      // One device-to-host copy for the five scalars (one sync on CUDA, not five).
-      const auto host = [&] {
-        torch::NoGradGuard no_grad;
-        return torch::stack({terms.total, terms.nll, terms.glob, terms.j2d, terms.vert})
-            .to(torch::kCPU, torch::kFloat64);
-      }();
-      const double* v = host.data_ptr<double>();
-      if (!std::isfinite(v[0])) {
-        finite = false;
-        bad_terms =
-            str_cat("total ", v[0], ", nll ", v[1], ", glob ", v[2], ", 2D ", v[3], ", vertex ",
-                    v[4], world > 1 ? str_cat(", rank ", rank) : std::string());
-        break;
-      }
-      for (int i = 0; i < kTerms; ++i) terms_sum[i] += v[i];
-      (micro > 1 ? terms.total / double(micro) : terms.total).backward();
-      if (micro > 1) {
-        torch::NoGradGuard no_grad;
-        for (size_t i = 0; i < float_buffers.size(); ++i) {
-          if (m == 0) {
-            bn_sum.push_back(float_buffers[i].detach().clone());
-          } else {
-            bn_sum[i].add_(float_buffers[i]);
-          }
-        }
-      }
-    }
-    if (exhausted) break;
-    if (micro > 1 && finite) {
-      torch::NoGradGuard no_grad;
-      for (size_t i = 0; i < float_buffers.size(); ++i) float_buffers[i].copy_(bn_sum[i] / micro);
-    }
-    if (group) {
-      // One all-reduce per step: [grads | BN statistics | 4 loss terms |
-      // stop flag | non-finite flag].
-      torch::NoGradGuard no_grad;
-      std::vector<torch::Tensor> grads;
-      for (auto& p : params) {
-        if (!p.grad().defined()) p.mutable_grad() = torch::zeros_like(p);
-        if (!finite) p.mutable_grad().zero_();
-        grads.push_back(p.mutable_grad());
-      }
-      auto buf =
-          torch::cat({flatten_to_buffer(grads), flatten_to_buffer(float_buffers),
-                      torch::tensor({float(terms_sum[0]), float(terms_sum[1]), float(terms_sum[2]),
-                                     float(terms_sum[3]), float(terms_sum[4]),
-                                     g_stop.load() ? 1.0f : 0.0f, finite ? 0.0f : 1.0f})
-                          .to(device)});
-      group->all_reduce_sum(buf);
-      const int64_t ng = buf.numel() - (kTerms + 2);
-      auto tail = buf.slice(0, ng).cpu();
-      stop_all = tail[kTerms].item<float>() > 0;
-      if (tail[kTerms + 1].item<float>() > 0 && finite) {
-        finite = false;
-        bad_terms = "on another rank";
-      }
-      if (finite) {
-        buf.slice(0, 0, ng).div_(double(world));
-        auto body_part = buf.slice(0, 0, ng);
-        std::vector<torch::Tensor> state = grads;
-        state.insert(state.end(), float_buffers.begin(), float_buffers.end());
-        unflatten_from_buffer(body_part, state);
-        for (int i = 0; i < kTerms; ++i) terms_sum[i] = tail[i].item<float>() / world;
-      }
-    } else {
-      for (double& x : terms_sum) x /= micro;
-    }
-    if (!finite) {
-      const std::string msg = str_cat(
-          "step ", step, ": loss is not finite (", bad_terms, "); stopping. Last good checkpoint: ",
-          result.last_checkpoint.empty() ? std::string("none") : result.last_checkpoint);
-      spdlog::error("{}", msg);
-      if (bar) bar->finish();
-      fail(msg);
-    }
-    if (options.optim.grad_clip > 0) {
-      torch::nn::utils::clip_grad_norm_(net->parameters(), options.optim.grad_clip);
-    }
-    const double lr = options.optim.lr_at(step, options.steps);
-    for (auto& g : opt.param_groups()) static_cast<torch::optim::AdamOptions&>(g.options()).lr(lr);
-    opt.step();
-    ++step;
-    ++window_steps;
-    if (bar) bar->tick();
-    result.last_step = step;
-
-    if (lead && (step % options.log_every == 0 || step == options.steps)) {
-      const double elapsed = since(window_start);
-      const double sps = window_steps * samples_per_step / std::max(elapsed, 1e-9);
-      const double total = terms_sum[0];
-      metrics->row(str_cat(step, ",", total, ",", terms_sum[1], ",", terms_sum[2], ",",
-                           terms_sum[3], ",", terms_sum[4], ",",
-                           options.optim.lr_at(step - 1, options.steps), ",", sps, ",",
-                           1000.0 * data_wait / window_steps));
-      curves.step.push_back(double(step));
-      curves.total.push_back(total);
-      curves.nll.push_back(terms_sum[1]);
-      curves.glob.push_back(terms_sum[2]);
-      curves.j2d.push_back(terms_sum[3]);
-      bar->set_postfix(fmt::format("loss {:.3f} | {:.1f} samples/s", total, sps));
-      window_start = Clock::now();
-      window_steps = 0;
-      data_wait = 0;
-    }
-    if (options.val_every > 0 && step % options.val_every == 0) run_validation(step);
-    if (lead && step % options.plot_every == 0) plot_curves(out_dir, curves);
-    if (step % options.checkpoint_every == 0 || step == options.steps) checkpoint(step);
-  }
-  if (bar) bar->finish();
-  if (!result.interrupted && (options.val_every == 0 || step % options.val_every != 0)) {
-    run_validation(step);
-  }
-  if (lead) plot_curves(out_dir, curves);
-  if (group) {
-    // The ranks must end with identical weights: compare with rank 0's.
-    torch::NoGradGuard no_grad;
-    std::vector<torch::Tensor> state = params;
-    state.insert(state.end(), float_buffers.begin(), float_buffers.end());
-    auto mine = flatten_to_buffer(state);
-    auto lead_copy = mine.clone();
-    group->broadcast(lead_copy, 0);
-    auto diff = (mine - lead_copy).abs().max().to(torch::kFloat64).reshape({1});
-    group->all_reduce_max(diff);
-    result.rank_divergence = diff.item<double>();
-    spdlog::info("distributed: ranks end with a max parameter difference of {:.3g}",
-                 result.rank_divergence);
-    MSHAPE_CHECK(result.rank_divergence == 0.0,
-                 "distributed: ranks diverged (max parameter difference ", result.rank_divergence,
-                 ")");
-  }
-  spdlog::info("{} at step {}; checkpoint {}", result.interrupted ? "stopped" : "finished", step,
-               result.last_checkpoint.empty() ? std::string("none") : result.last_checkpoint);
-  return result;
+  TrainRun run(options, out_dir, dist);
+  run.build_model(resume);
+  run.sync_ranks_at_start();
+  run.open_data();
+  run.open_logs();
+  run.run_steps();
+  run.finish();
+  return run.result();
 }
-
 }  // namespace mshape::pipeline
