@@ -5,7 +5,6 @@
 #include <spdlog/spdlog.h>
 
 #include <algorithm>
-#include <chrono>
 #include <cmath>
 #include <limits>
 #include <map>
@@ -13,6 +12,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "core/error.h"
+#include "core/timer.h"
 
 namespace mshape::refine {
 
@@ -104,8 +104,6 @@ Target target_from_tensor(const at::Tensor& proxy) {
 
 namespace {
 
-using Clock = std::chrono::steady_clock;
-
 // ρ as a function of the squared scaled residual s = e²: s / (1 + s/τ²).
 torch::Tensor robust(const torch::Tensor& s, double tau) { return s / (1 + s / (tau * tau)); }
 // dρ/ds, the Gauss–Newton weight of a residual.
@@ -160,7 +158,7 @@ RefineResult refine_group(body::BodyModelImpl& body, const model::Distributions&
   opt.check();
   // The fit needs autograd even where the caller runs under a NoGradGuard.
   torch::AutoGradMode grad_mode(true);
-  const auto t0 = Clock::now();
+  const Timer timer;
   const int64_t N = prior.size();
   const int64_t NB = body.num_betas();
   TORCH_CHECK(N >= 1, "refine_group: no image");
@@ -220,7 +218,7 @@ RefineResult refine_group(body::BodyModelImpl& body, const model::Distributions&
     }
   }
   if (active.empty() || opt.steps == 0) {
-    res.seconds = std::chrono::duration<double>(Clock::now() - t0).count();
+    res.seconds = timer.seconds();
     return res;
   }
 
@@ -533,7 +531,7 @@ RefineResult refine_group(body::BodyModelImpl& body, const model::Distributions&
     res.refined.cam[i][0] = s[a][0];
     res.refined.cam[i].slice(0, 1, 3).copy_(t[a]);
   }
-  res.seconds = std::chrono::duration<double>(Clock::now() - t0).count();
+  res.seconds = timer.seconds();
   return res;
 }
 
