@@ -1,7 +1,7 @@
 #pragma once
 // Throughput of the body layer (bodies per second), forward without grad and
 // forward+backward, full mesh and joints-only, over batch sizes and thread
-// counts. Used by `bench body` (apps/bench_body.cpp); docs/performance.md.
+// counts. Run by `bench body` (apps/bench_body.cpp); docs/performance.md.
 
 #include <functional>
 #include <string>
