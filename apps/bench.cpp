@@ -16,6 +16,7 @@
 #include "bench_body.h"
 #include "bench_proxy.h"
 #include "bench_demo.h"
+#include "bench_keypoints.h"
 #include "bench_synth.h"
 #include "bench_train.h"
 #include "core/error.h"
@@ -35,6 +36,8 @@ const Subcommand kSubcommands[] = {
     {"train", "training step: samples/s with a per-stage breakdown", bench_train_main},
     {"proxy", "embedded detectors: ms per image (models, front end)", bench_proxy_main},
     {"demo", "demo end to end: images/s with a per-stage breakdown", bench_demo_main},
+    {"keypoints", "front end's keypoint scores against true visibility (renders)",
+     bench_keypoints_main},
 };
 
 void print_usage(FILE* to) {

@@ -124,9 +124,12 @@ cv::Mat background(int w, int h) {
 
 }  // namespace
 
-std::vector<SampleRender> render_sample_group(body::BodyModelImpl& body, const SampleOptions& opt) {
+SampleRender render_photo(body::BodyModelImpl& body, const PhotoShot& shot,
+                          const SampleOptions& opt) {
   MSHAPE_CHECK(opt.width >= 64 && opt.height >= 64, "samples: image size must be >= 64 pixels");
   MSHAPE_CHECK(body.num_betas() <= 10, "samples: at most 10 betas");
+  MSHAPE_CHECK(shot.pose.size() == 72, "samples: ", shot.name, ": pose must have 72 values, got ",
+               shot.pose.size());
   torch::NoGradGuard no_grad;
   const auto parts_t = body::resolve_part_labels(body.data());
   const auto parts = parts_t.accessor<int64_t, 1>();
@@ -141,7 +144,7 @@ std::vector<SampleRender> render_sample_group(body::BodyModelImpl& body, const S
     eye_ids = {ids[1].item<int64_t>(), ids[2].item<int64_t>()};
   }
   auto betas = torch::zeros({1, body.num_betas()}, torch::kFloat32);
-  for (int64_t k = 0; k < body.num_betas(); ++k) betas[0][k] = opt.betas[size_t(k)];
+  for (int64_t k = 0; k < body.num_betas(); ++k) betas[0][k] = shot.betas[size_t(k)];
   // Rendered at twice the size and area-downsampled (anti-aliasing, as a camera).
   const int ss = 2, W = opt.width * ss, H = opt.height * ss;
   // About 205 px per metre at 480 px: the body (~1.75 m) and raised hands fit.
@@ -150,73 +153,85 @@ std::vector<SampleRender> render_sample_group(body::BodyModelImpl& body, const S
   const double t_cam[3] = {0.0, -0.28, depth};
   const cv::Mat bg = background(W, H);
 
-  std::vector<SampleRender> out;
-  for (const auto& shot : shots()) {
-    auto pose =
-        torch::from_blob(const_cast<float*>(shot.pose.data()), {1, 72}, torch::kFloat32).clone();
-    const auto o = body.forward(betas, pose.slice(1, 3), pose.slice(1, 0, 3));
-    const auto vb = o.vertices[0].contiguous();
-    const float* v = vb.data_ptr<float>();
-    // Colours per vertex.
-    const auto head = o.joints[0][15];
-    const float hy = head[1].item<float>(), hz = head[2].item<float>();
-    const float hx = head[0].item<float>();
-    std::vector<float> rgb(3 * nv);
-    for (int64_t i = 0; i < nv; ++i) {
-      auto c = part_colour(int(parts[i]));
-      if (parts[i] == 15 || parts[i] == 12) {
-        // Hair: the top and back of the head in the head's own frame would be
-        // exact; above the head joint and behind the face is close enough for
-        // the small head rotations used here.
-        const float dy = v[3 * i + 1] - hy;
-        const float back =
-            (v[3 * i] - hx) * std::sin(shot.pose[1]) + (v[3 * i + 2] - hz) * std::cos(shot.pose[1]);
-        if (dy > 0.055f || (dy > -0.04f && back < -0.035f)) c = {0.20f, 0.13f, 0.08f};
-      }
-      for (int64_t e : eye_ids) {
-        const float dx = v[3 * i] - v[3 * e], dy = v[3 * i + 1] - v[3 * e + 1],
-                    dz = v[3 * i + 2] - v[3 * e + 2];
-        if (dx * dx + dy * dy + dz * dz < 0.011f * 0.011f) c = {0.1f, 0.08f, 0.07f};
-      }
-      std::copy(c.begin(), c.end(), rgb.begin() + 3 * i);
+  auto pose =
+      torch::from_blob(const_cast<float*>(shot.pose.data()), {1, 72}, torch::kFloat32).clone();
+  const auto o = body.forward(betas, pose.slice(1, 3), pose.slice(1, 0, 3));
+  const auto vb = o.vertices[0].contiguous();
+  const float* v = vb.data_ptr<float>();
+  // Colours per vertex.
+  const auto head = o.joints[0][15];
+  const float hy = head[1].item<float>(), hz = head[2].item<float>();
+  const float hx = head[0].item<float>();
+  std::vector<float> rgb(3 * nv);
+  for (int64_t i = 0; i < nv; ++i) {
+    auto c = part_colour(int(parts[i]));
+    if (parts[i] == 15 || parts[i] == 12) {
+      // Hair: the top and back of the head in the head's own frame would be
+      // exact; above the head joint and behind the face is close enough for
+      // the small head rotations used here.
+      const float dy = v[3 * i + 1] - hy;
+      const float back =
+          (v[3 * i] - hx) * std::sin(shot.pose[1]) + (v[3 * i + 2] - hz) * std::cos(shot.pose[1]);
+      if (dy > 0.055f || (dy > -0.04f && back < -0.035f)) c = {0.20f, 0.13f, 0.08f};
     }
-    std::vector<float> vc(3 * nv);
-    render::cam_from_body(v, nv, t_cam, vc.data());
-    render::Fragments frags;
-    render::rasterize(camera, vc.data(), nv, faces, nf, {}, frags);
-    render::ShadeOptions sh;
-    sh.ambient = 0.38f;
-    sh.diffuse = 0.62f;
-    sh.light_dir = {0.45f, 0.55f, 1.f};
-    const auto px =
-        render::shade_lambert(frags, vc.data(), nv, faces, nf, sh, bg.ptr<uint8_t>(), rgb.data());
-    cv::Mat big(H, W, CV_8UC3);
-    std::copy(px.begin(), px.end(), big.ptr<uint8_t>());
-    const auto sil = render::silhouette(frags);
-    cv::Mat mbig(H, W, CV_8UC1);
-    for (int64_t i = 0; i < frags.num_pixels(); ++i) mbig.ptr<uint8_t>()[i] = sil[i] ? 255 : 0;
-    SampleRender r;
-    r.name = shot.name;
-    cv::resize(big, r.rgb, cv::Size(opt.width, opt.height), 0, 0, cv::INTER_AREA);
-    cv::Mat msmall;
-    cv::resize(mbig, msmall, cv::Size(opt.width, opt.height), 0, 0, cv::INTER_AREA);
-    cv::threshold(msmall, r.mask, 127, 255, cv::THRESH_BINARY);
-    // COCO joints in output pixels (continuous frame: divide by the supersampling).
-    const auto cj = o.coco_joints[0].contiguous();
-    std::vector<float> cjc(17 * 3);
-    render::cam_from_body(cj.data_ptr<float>(), 17, t_cam, cjc.data());
-    for (int j = 0; j < 17; ++j) {
-      double u, w;
-      camera.project(cjc[3 * j], cjc[3 * j + 1], cjc[3 * j + 2], &u, &w);
-      u /= ss;
-      w /= ss;
-      const bool in = u >= 0 && u < opt.width && w >= 0 && w < opt.height;
-      r.joints[3 * j] = float(u);
-      r.joints[3 * j + 1] = float(w);
-      r.joints[3 * j + 2] = in ? 2.f : 0.f;
+    for (int64_t e : eye_ids) {
+      const float dx = v[3 * i] - v[3 * e], dy = v[3 * i + 1] - v[3 * e + 1],
+                  dz = v[3 * i + 2] - v[3 * e + 2];
+      if (dx * dx + dy * dy + dz * dz < 0.011f * 0.011f) c = {0.1f, 0.08f, 0.07f};
     }
-    out.push_back(std::move(r));
+    std::copy(c.begin(), c.end(), rgb.begin() + 3 * i);
   }
+  std::vector<float> vc(3 * nv);
+  render::cam_from_body(v, nv, t_cam, vc.data());
+  render::Fragments frags;
+  render::rasterize(camera, vc.data(), nv, faces, nf, {}, frags);
+  render::ShadeOptions sh;
+  sh.ambient = 0.38f;
+  sh.diffuse = 0.62f;
+  sh.light_dir = {0.45f, 0.55f, 1.f};
+  const auto px =
+      render::shade_lambert(frags, vc.data(), nv, faces, nf, sh, bg.ptr<uint8_t>(), rgb.data());
+  cv::Mat big(H, W, CV_8UC3);
+  std::copy(px.begin(), px.end(), big.ptr<uint8_t>());
+  const auto sil = render::silhouette(frags);
+  cv::Mat mbig(H, W, CV_8UC1);
+  for (int64_t i = 0; i < frags.num_pixels(); ++i) mbig.ptr<uint8_t>()[i] = sil[i] ? 255 : 0;
+  SampleRender r;
+  r.name = shot.name;
+  cv::resize(big, r.rgb, cv::Size(opt.width, opt.height), 0, 0, cv::INTER_AREA);
+  cv::Mat msmall;
+  cv::resize(mbig, msmall, cv::Size(opt.width, opt.height), 0, 0, cv::INTER_AREA);
+  cv::threshold(msmall, r.mask, 127, 255, cv::THRESH_BINARY);
+  // Part labels at the output size: the label of the face seen through the
+  // top-left of each output pixel's ss x ss samples (the first vertex of the
+  // face names its part; faces of SMPL-format models do not straddle parts by
+  // more than a vertex ring, which a label map for visibility tolerates).
+  r.parts = cv::Mat(opt.height, opt.width, CV_32SC1, cv::Scalar(-1));
+  for (int row = 0; row < opt.height; ++row)
+    for (int col = 0; col < opt.width; ++col) {
+      const int32_t f = frags.face_id[size_t(row * ss) * W + size_t(col * ss)];
+      if (f >= 0) r.parts.at<int32_t>(row, col) = int32_t(parts[faces[3 * f]]);
+    }
+  // COCO joints in output pixels (continuous frame: divide by the supersampling).
+  const auto cj = o.coco_joints[0].contiguous();
+  std::vector<float> cjc(17 * 3);
+  render::cam_from_body(cj.data_ptr<float>(), 17, t_cam, cjc.data());
+  for (int j = 0; j < 17; ++j) {
+    double u, w;
+    camera.project(cjc[3 * j], cjc[3 * j + 1], cjc[3 * j + 2], &u, &w);
+    u /= ss;
+    w /= ss;
+    const bool in = u >= 0 && u < opt.width && w >= 0 && w < opt.height;
+    r.joints[3 * j] = float(u);
+    r.joints[3 * j + 1] = float(w);
+    r.joints[3 * j + 2] = in ? 2.f : 0.f;
+  }
+  return r;
+}
+
+std::vector<SampleRender> render_sample_group(body::BodyModelImpl& body, const SampleOptions& opt) {
+  std::vector<SampleRender> out;
+  for (const auto& shot : shots()) out.push_back(render_photo(body, {shot.name, shot.pose, opt.betas}, opt));
   return out;
 }
 

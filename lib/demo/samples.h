@@ -33,12 +33,24 @@ struct SampleRender {
   cv::Mat rgb;                       // CV_8UC3 RGB
   cv::Mat mask;                      // CV_8UC1, 255 = person
   std::array<float, 17 * 3> joints;  // COCO-17 (x, y, visibility 2 = in frame / 0), pixels
+  cv::Mat parts;                     // CV_32SC1 SMPL part label 0..23 of the surface seen, -1 = none
 };
 
 struct SampleOptions {
   int width = 360, height = 480;  // pixels (portrait, like a phone photo)
   std::array<float, 10> betas = {0.6f, -0.4f, 0.8f, 0.5f, 0, 0, 0, 0, 0, 0};  // the subject
 };
+
+// One photo-like render of `shot` (pose [72] axis-angle, root first, body
+// frame; betas of the subject) with the sample group's camera (focal 1.4 x
+// height, body 3.3 m away), clothes, lighting and background. Deterministic.
+struct PhotoShot {
+  std::string name;
+  std::vector<float> pose;     // [72] radians
+  std::array<float, 10> betas{};
+};
+SampleRender render_photo(body::BodyModelImpl& body, const PhotoShot& shot,
+                          const SampleOptions& options = {});
 
 // The four renders (front, walking three-quarter view, side with arms up, back
 // three-quarter). `body` is the open body model (or any SMPL-format model with

@@ -1,0 +1,302 @@
+// `bench keypoints`: what the embedded front end's keypoint scores say about
+// each joint, measured on photo-like renders whose truth is known (issue #14
+// point 6: the paper's joint threshold t = 0.025 was set for Keypoint R-CNN's
+// heatmap maxima; MoveNet's scores are on another scale).
+//
+//   bench keypoints [--images 200] [--seed 0] [--truncate 0.5] [--models DIR]
+//                   [--body PATH] [--threads 2] [--out DIR]
+//
+// Each image: a body of random shape (β ~ N(0, 1), clipped to ±2) in a pose
+// of the synthetic pose sampler (every family), turned to a random heading,
+// rendered as the embedded sample group is (demo/samples.h: clothes, wall and
+// floor, Lambert shading). With probability --truncate the photo is cut
+// through the body, as in a half-length portrait: the rows below 40-85 % of
+// the person's height are dropped (and, for a quarter of those, one side
+// beyond 60-90 % of the width), so some joints lie outside the photo. The
+// truth of each of the 17 COCO joints:
+//   out_of_frame  its projection is outside the photo;
+//   hidden        in the photo, but its own body part (synth::kCocoJointParts,
+//                 the rule of training's visibility_own_part) covers under 17 %
+//                 of a window of radius 3.75 % of the person's height around
+//                 it: the joint is behind another part of the body;
+//   visible       otherwise.
+// The window is the training rule's (radius 8 px, 50 pixels at 256² with the
+// person ~213 px tall) in units of the person's height.
+//
+// Output (key=value lines, as the other benches):
+//   keypoints images=... persons=... joints=... visible=... hidden=... out_of_frame=...
+//   score truth=<class> n=... p10=... median=... p90=...
+//   threshold t=... kept=... precision=... recall=... f1=... wrong=...
+//     precision/recall/F1 of "score >= t" against "visible"; wrong = kept
+//     joints out of frame or more than 10 % of the person's height from the
+//     truth (what would mislead the network and the refinement).
+//   border margin=... t=... near=... near_wrong=... f1=... wrong=...
+//     the same after also dropping kept joints whose detection lies within
+//     margin x max(W, H) of the photo's edge (MoveNet cannot place a joint
+//     outside its input, so an out-of-frame joint lands on the edge).
+// --out DIR writes the first 24 photos with the detections drawn (green:
+// kept at t = 0.025 and visible, red: kept and wrong, grey: dropped).
+
+#include "bench_keypoints.h"
+
+#include <torch/torch.h>
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <cstdio>
+#include <exception>
+#include <filesystem>
+#include <string>
+#include <vector>
+
+#include <opencv2/imgproc.hpp>
+
+#include "body/body_model.h"
+#include "body/default_model.h"
+#include "core/cli.h"
+#include "core/error.h"
+#include "core/random.h"
+#include "core/threads.h"
+#include "demo/samples.h"
+#include "encoding/encoding.h"
+#include "io/image.h"
+#include "proxy/front_end.h"
+#include "synth/augment.h"
+#include "synth/pose.h"
+
+namespace {
+
+enum Truth { kVisible = 0, kHidden = 1, kOutOfFrame = 2 };
+constexpr const char* kTruthNames[3] = {"visible", "hidden", "out_of_frame"};
+
+struct Joint {
+  float score = 0;
+  Truth truth = kVisible;
+  float error = 0;   // detection to truth, fraction of the person's height
+  float border = 0;  // detection to the nearest photo edge, fraction of max(W, H)
+};
+
+struct Shot {
+  cv::Mat rgb;
+  std::array<float, 17 * 3> joints{};  // (x, y, -) in the cut photo's pixels
+  std::array<Truth, 17> truth{};
+  double person_height = 0;  // pixels, the whole (uncut) body
+};
+
+// The render, cut as described in the header, with the truth of every joint.
+Shot make_shot(mshape::body::BodyModelImpl& body, const mshape::synth::PoseSampler& sampler,
+               double truncate_prob, mshape::Rng& rng) {
+  mshape::demo::PhotoShot ps;
+  ps.name = "shot";
+  ps.pose.assign(72, 0.f);
+  sampler.sample(rng, ps.pose.data());
+  // Upright, any heading, a little lean: a person standing in front of a
+  // camera, as the photos users bring.
+  mshape::synth::yaw_pitch_roll_to_axis_angle(rng.uniform(-M_PI, M_PI), rng.uniform(-0.15, 0.15),
+                                              rng.uniform(-0.1, 0.1), ps.pose.data());
+  for (auto& b : ps.betas) b = float(std::clamp(rng.normal(), -2.0, 2.0));
+  const auto r = mshape::demo::render_photo(body, ps);
+  const cv::Rect box = cv::boundingRect(r.mask);
+  cv::Rect keep(0, 0, r.rgb.cols, r.rgb.rows);
+  if (box.area() > 0 && rng.bernoulli(truncate_prob)) {
+    keep.height = std::max(64, int(box.y + rng.uniform(0.40, 0.85) * box.height));
+    if (rng.bernoulli(0.25)) {
+      const int w = std::max(64, int(rng.uniform(0.6, 0.9) * r.rgb.cols));
+      keep.x = rng.bernoulli(0.5) ? 0 : r.rgb.cols - w;
+      keep.width = w;
+    }
+    keep &= cv::Rect(0, 0, r.rgb.cols, r.rgb.rows);
+  }
+  Shot s;
+  s.rgb = r.rgb(keep).clone();
+  s.person_height = std::max(1, box.height);
+  const int radius = std::max(2, int(std::lround(0.0375 * s.person_height)));
+  const double min_pixels = 0.17 * (2 * radius + 1) * (2 * radius + 1);
+  for (int j = 0; j < 17; ++j) {
+    const float u = r.joints[3 * j] - float(keep.x), v = r.joints[3 * j + 1] - float(keep.y);
+    s.joints[3 * j] = u;
+    s.joints[3 * j + 1] = v;
+    if (!(u >= 0 && v >= 0 && u < keep.width && v < keep.height)) {
+      s.truth[j] = kOutOfFrame;
+      continue;
+    }
+    int own = 0;
+    const int cu = int(u) + keep.x, cv0 = int(v) + keep.y;
+    for (int y = std::max(keep.y, cv0 - radius); y <= std::min(keep.br().y - 1, cv0 + radius); ++y)
+      for (int x = std::max(keep.x, cu - radius); x <= std::min(keep.br().x - 1, cu + radius);
+           ++x) {
+        const int32_t p = r.parts.at<int32_t>(y, x);
+        for (int q : mshape::synth::kCocoJointParts[size_t(j)]) own += q >= 0 && p == q;
+      }
+    s.truth[j] = own >= min_pixels ? kVisible : kHidden;
+  }
+  return s;
+}
+
+struct Quantiles {
+  double p10 = NAN, median = NAN, p90 = NAN;
+};
+Quantiles quantiles(std::vector<float> v) {
+  Quantiles q;
+  if (v.empty()) return q;
+  std::sort(v.begin(), v.end());
+  auto at = [&](double f) { return double(v[size_t(f * double(v.size() - 1) + 0.5)]); };
+  q.p10 = at(0.1);
+  q.median = at(0.5);
+  q.p90 = at(0.9);
+  return q;
+}
+
+bool wrong(const Joint& j) { return j.truth == kOutOfFrame || j.error > 0.10f; }
+
+struct Score {
+  int64_t kept = 0, near = 0, near_wrong = 0, wrong = 0;
+  double precision = 0, recall = 0, f1 = 0;
+};
+
+// Kept = score >= t and, when margin >= 0, not within margin of the edge.
+Score score(const std::vector<Joint>& joints, double t, double margin) {
+  Score s;
+  int64_t tp = 0, visible = 0;
+  for (const auto& j : joints) {
+    visible += j.truth == kVisible;
+    if (j.score < t) continue;
+    if (margin >= 0 && j.border < margin) {
+      ++s.near;
+      s.near_wrong += wrong(j);
+      continue;
+    }
+    ++s.kept;
+    tp += j.truth == kVisible;
+    s.wrong += wrong(j);
+  }
+  s.precision = s.kept ? double(tp) / double(s.kept) : 0;
+  s.recall = visible ? double(tp) / double(visible) : 0;
+  s.f1 = s.precision + s.recall > 0 ? 2 * s.precision * s.recall / (s.precision + s.recall) : 0;
+  return s;
+}
+
+void draw(const Shot& shot, const mshape::proxy::FrontEndResult& fe, const std::string& path) {
+  cv::Mat img = shot.rgb.clone();
+  for (int j = 0; j < 17; ++j) {
+    const float x = fe.keypoints[3 * j], y = fe.keypoints[3 * j + 1], sc = fe.keypoints[3 * j + 2];
+    const float dx = x - shot.joints[3 * j], dy = y - shot.joints[3 * j + 1];
+    const bool bad = shot.truth[j] == kOutOfFrame ||
+                     std::sqrt(dx * dx + dy * dy) > 0.1 * shot.person_height;
+    const cv::Scalar c = sc < 0.025 ? cv::Scalar(150, 150, 150)
+                         : bad      ? cv::Scalar(230, 30, 30)
+                                    : cv::Scalar(30, 200, 30);
+    cv::circle(img, cv::Point(int(x), int(y)), 4, c, -1, cv::LINE_AA);
+  }
+  mshape::io::save_png(path, img);
+}
+
+}  // namespace
+
+int bench_keypoints_main(const std::vector<std::string>& args) {
+  mshape::Cli cli("bench keypoints",
+                  "Embedded front end: keypoint scores against the true visibility of each joint "
+                  "on renders (joint threshold and edge rule).");
+  int images = 200, threads = 2;
+  int64_t seed = 0;
+  double truncate = 0.5;
+  std::string models = "data/models/detectors", body_path = mshape::body::kDefaultBodyModelPath,
+              out_dir;
+  cli.add_option("--images", images, "renders (default 200)");
+  cli.add_option("--seed", seed, "seed of bodies, poses, headings and cuts");
+  cli.add_option("--truncate", truncate, "probability of cutting the photo through the body");
+  cli.add_option("--models", models, "detector model folder")->type_name("DIR");
+  cli.add_option("--body", body_path, "SMPL-format body model npz")->type_name("PATH");
+  cli.add_option("--threads", threads, "torch threads (default 2)");
+  cli.add_option("--out", out_dir, "write the first 24 photos with detections")->type_name("DIR");
+  std::string err;
+  const auto r = cli.try_parse(args, &err);
+  if (r == mshape::Cli::Result::kHelp) {
+    std::printf("%s", cli.help().c_str());
+    return 0;
+  }
+  if (r == mshape::Cli::Result::kError) {
+    std::fprintf(stderr, "bench keypoints: %s\n", err.c_str());
+    return 2;
+  }
+  try {
+    MSHAPE_CHECK(images >= 1, "bench keypoints: --images must be >= 1, got ", images);
+    MSHAPE_CHECK(truncate >= 0 && truncate <= 1, "bench keypoints: --truncate must be in [0,1]");
+    threads = mshape::set_num_threads(threads);
+    mshape::body::BodyModelOptions bo;
+    bo.model_path = body_path;
+    mshape::body::BodyModel body(bo);
+    mshape::proxy::FrontEndOptions fo;
+    fo.embedded.models_dir = models;
+    // The keypoints do not depend on the proxy's encoding; the default one.
+    const auto fe = mshape::proxy::make_front_end(fo, mshape::encoding::ProxyEncoding{});
+    const mshape::synth::PoseSampler sampler;
+    if (!out_dir.empty()) std::filesystem::create_directories(out_dir);
+
+    std::vector<Joint> joints;
+    int persons = 0, cut = 0;
+    for (int i = 0; i < images; ++i) {
+      mshape::Rng rng(uint64_t(seed), mshape::stream_id("bench_keypoints"), uint64_t(i));
+      const Shot shot = make_shot(*body, sampler, truncate, rng);
+      cut += shot.rgb.rows < 480 || shot.rgb.cols < 360;
+      mshape::proxy::FrontEndResult res;
+      try {
+        res = fe->process(shot.rgb, "render_" + std::to_string(i));
+      } catch (const mshape::proxy::NoPersonError&) {
+        continue;  // counted by persons < images
+      }
+      ++persons;
+      const double side = double(std::max(shot.rgb.cols, shot.rgb.rows));
+      for (int j = 0; j < 17; ++j) {
+        Joint jt;
+        const float x = res.keypoints[3 * j], y = res.keypoints[3 * j + 1];
+        jt.score = res.keypoints[3 * j + 2];
+        jt.truth = shot.truth[j];
+        jt.error = float(std::hypot(x - shot.joints[3 * j], y - shot.joints[3 * j + 1]) /
+                         shot.person_height);
+        jt.border = float(std::min({double(x), double(y), shot.rgb.cols - double(x),
+                                    shot.rgb.rows - double(y)}) /
+                          side);
+        joints.push_back(jt);
+      }
+      if (!out_dir.empty() && i < 24)
+        draw(shot, res, out_dir + "/render_" + std::to_string(i) + ".png");
+    }
+    int64_t counts[3] = {0, 0, 0};
+    std::vector<float> scores[3];
+    for (const auto& j : joints) {
+      ++counts[j.truth];
+      scores[j.truth].push_back(j.score);
+    }
+    std::printf("# machine: cores=%d threads=%d\n", mshape::hardware_threads(), threads);
+    std::printf(
+        "keypoints images=%d cut=%d persons=%d joints=%zu visible=%lld hidden=%lld "
+        "out_of_frame=%lld\n",
+        images, cut, persons, joints.size(), (long long)counts[0], (long long)counts[1],
+        (long long)counts[2]);
+    for (int c = 0; c < 3; ++c) {
+      const auto q = quantiles(scores[c]);
+      std::printf("score truth=%s n=%zu p10=%.3f median=%.3f p90=%.3f\n", kTruthNames[c],
+                  scores[c].size(), q.p10, q.median, q.p90);
+    }
+    for (double t : {0.025, 0.05, 0.1, 0.15, 0.2, 0.25, 0.3, 0.4, 0.5}) {
+      const auto s = score(joints, t, -1);
+      std::printf("threshold t=%.3f kept=%lld precision=%.3f recall=%.3f f1=%.3f wrong=%lld\n", t,
+                  (long long)s.kept, s.precision, s.recall, s.f1, (long long)s.wrong);
+    }
+    for (double t : {0.025, 0.1, 0.2, 0.3})
+      for (double m : {0.005, 0.01, 0.02, 0.03}) {
+        const auto s = score(joints, t, m);
+        std::printf(
+            "border margin=%.3f t=%.3f near=%lld near_wrong=%lld kept=%lld precision=%.3f "
+            "recall=%.3f f1=%.3f wrong=%lld\n",
+            m, t, (long long)s.near, (long long)s.near_wrong, (long long)s.kept, s.precision,
+            s.recall, s.f1, (long long)s.wrong);
+      }
+    return 0;
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "bench keypoints: %s\n", e.what());
+    return 1;
+  }
+}
