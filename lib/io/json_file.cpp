@@ -108,4 +108,40 @@ void json_error(const std::string& file, const nlohmann::json::exception& e) {
   fail(file, ": ", strip_prefix(e.what()));
 }
 
+namespace {
+[[noreturn]] void type_must_be(const char* want, const nlohmann::json& j) {
+  throw nlohmann::json::type_error::create(
+      302, std::string("type must be ") + want + ", but is " + j.type_name(), &j);
+}
+}  // namespace
+
+double json_number(const nlohmann::json& j) {
+  if (!j.is_number()) type_must_be("number", j);
+  return j.get<double>();
+}
+
+const nlohmann::json& json_array(const nlohmann::json& j) {
+  if (!j.is_array()) type_must_be("array", j);
+  return j;
+}
+
+const nlohmann::json& json_object(const nlohmann::json& j) {
+  if (!j.is_object()) type_must_be("object", j);
+  return j;
+}
+
+int64_t json_int(const nlohmann::json& j) {
+  if (j.is_number_integer()) {  // signed, or unsigned within int64
+    if (j.is_number_unsigned() && j.get<uint64_t>() > uint64_t(INT64_MAX))
+      throw nlohmann::json::type_error::create(302, "integer " + j.dump() + " is out of range", &j);
+    return j.get<int64_t>();
+  }
+  const double x = json_number(j);
+  // 2^63 is exactly representable; anything at or above it overflows int64.
+  if (x != std::floor(x) || !(x >= -9223372036854775808.0 && x < 9223372036854775808.0))
+    throw nlohmann::json::type_error::create(302, "type must be an integer, but is " + j.dump(),
+                                             &j);
+  return int64_t(x);
+}
+
 }  // namespace mshape::io

@@ -19,6 +19,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include <cstdint>
 #include <string>
 
 namespace mshape::io {
@@ -33,5 +34,18 @@ void save_json_file(const std::string& path, const nlohmann::json& j, int indent
 
 // "<file>: <nlohmann's message without its [json.exception...] prefix>".
 [[noreturn]] void json_error(const std::string& file, const nlohmann::json::exception& e);
+
+// Strict typed reads for user files, where nlohmann's get<>() converts
+// silently (true -> 1, 2.7 -> 2). They throw nlohmann::json::type_error, so
+// the json_error() boundary above reports them like any other type error:
+// json_number: a number (not a bool); json_int: a number with an integral
+// value within int64 (2.0 is fine, 2.5 and 1e300 are not).
+// json_array / json_object return `j` if it is one: a range-for over a
+// nlohmann number or string visits that one value, and over an object its
+// values, where a user file's wrong type must be an error.
+double json_number(const nlohmann::json& j);
+int64_t json_int(const nlohmann::json& j);
+const nlohmann::json& json_array(const nlohmann::json& j);
+const nlohmann::json& json_object(const nlohmann::json& j);
 
 }  // namespace mshape::io

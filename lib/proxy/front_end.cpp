@@ -6,14 +6,14 @@
 #include <opencv2/imgproc.hpp>
 
 #include <algorithm>
-#include <chrono>
 #include <cmath>
 #include <filesystem>
 #include <map>
 
+#include "core/timer.h"
 #include "encoding/framing.h"
 #include "io/image.h"
-#include "io/json.h"
+#include "io/json_file.h"
 #include "proxy/detectors.h"
 
 namespace mshape::proxy {
@@ -50,11 +50,6 @@ void FrontEndOptions::check() const {
 }
 
 namespace {
-
-using Clock = std::chrono::steady_clock;
-double ms_since(Clock::time_point t0) {
-  return std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
-}
 
 bool confident(const Keypoints17& kp, int j, double score, int w, int h) {
   const float x = kp[3 * j], y = kp[3 * j + 1], s = kp[3 * j + 2];
@@ -231,7 +226,7 @@ class EmbeddedFrontEnd : public ProxyFrontEnd {
   }
 
   FrontEndResult process(const cv::Mat& rgb, const std::string& name) const override {
-    const auto t0 = Clock::now();
+    const Timer t0;
     MSHAPE_CHECK(!rgb.empty() && rgb.type() == CV_8UC3, name, ": expected an 8-bit RGB picture");
     const auto& e = o_.embedded;
     const int W = rgb.cols, H = rgb.rows, S = std::max(W, H);
@@ -248,13 +243,13 @@ class EmbeddedFrontEnd : public ProxyFrontEnd {
           from_crop(movenet_.detect(sample_square(rgb, cx, cy, side, Rk, &c)), c);
       if (count_confident(kp2, e.person_score, W, H) >= e.min_keypoints) kp = kp2;
     }
-    const double keypoint_ms = ms_since(t0);
+    const double keypoint_ms = t0.ms();
     if (!keypoint_box(kp, e.person_score, W, H, e.min_keypoints, &x0, &y0, &x1, &y1))
       throw NoPersonError(
           str_cat(name, ": no person found (", count_confident(kp, e.person_score, W, H),
                   " keypoints with score >= ", e.person_score, ", need ", e.min_keypoints, ")"));
     // 3. Silhouette on a crop around the person, back in photo pixels.
-    const auto t1 = Clock::now();
+    const Timer t1;
     square_around(x0, y0, x1, y1, e.segment_margin, 0.1 * S, &cx, &cy, &side);
     const cv::Mat prob_crop =
         selfie_.segment(sample_square(rgb, cx, cy, side, selfie_.resolution(), &c));
@@ -263,7 +258,7 @@ class EmbeddedFrontEnd : public ProxyFrontEnd {
     cv::Mat prob;
     cv::warpAffine(prob_crop, prob, m, cv::Size(W, H), cv::INTER_LINEAR | cv::WARP_INVERSE_MAP,
                    cv::BORDER_CONSTANT, cv::Scalar::all(0));
-    const double segment_ms = ms_since(t1);
+    const double segment_ms = t1.ms();
     // 4-5. Person selection and the proxy.
     FrontEndResult res =
         build_proxy(prob, e.mask_threshold, kp, e.person_score, e.min_keypoints, enc_, o_.proxy,
@@ -271,7 +266,7 @@ class EmbeddedFrontEnd : public ProxyFrontEnd {
     res.probability = prob;
     res.keypoint_ms = keypoint_ms;
     res.segment_ms = segment_ms;
-    res.total_ms = ms_since(t0);
+    res.total_ms = t0.ms();
     return res;
   }
 
@@ -295,27 +290,13 @@ class FilesFrontEnd : public ProxyFrontEnd {
     MSHAPE_CHECK(fs::is_directory(f.masks), f.masks, ": mask folder not found");
     if (fs::is_directory(f.keypoints)) return;  // OpenPose: read per image
     MSHAPE_CHECK(fs::exists(f.keypoints), f.keypoints, ": keypoint file or folder not found");
-    const io::Json j = io::load_json(f.keypoints);
+    const nlohmann::json j = io::load_json_file(f.keypoints);
     MSHAPE_CHECK(j.is_object() && j.contains("images") && j.contains("annotations"), f.keypoints,
                  ": expected a COCO keypoint file with 'images' and 'annotations'");
-    std::map<int64_t, std::string> names;
-    for (const auto& im : j.at("images").as_array())
-      names[im.at("id").as_int()] = fs::path(im.at("file_name").as_string()).filename().string();
-    for (const auto& a : j.at("annotations").as_array()) {
-      if (!a.contains("keypoints")) continue;
-      const auto it = names.find(a.at("image_id").as_int());
-      MSHAPE_CHECK(it != names.end(), f.keypoints, ": annotation for unknown image_id ",
-                   a.at("image_id").as_int());
-      const auto& v = a.at("keypoints").as_array();
-      MSHAPE_CHECK(v.size() == 51, f.keypoints, ": annotation of ", it->second, " has ", v.size(),
-                   " keypoint values, expected 51 (COCO-17)");
-      Keypoints17 kp;
-      bool flags = true;
-      for (int k = 0; k < 51; ++k) {
-        kp[k] = float(v[k].as_number());
-        if (k % 3 == 2) flags = flags && (kp[k] == 0 || kp[k] == 1 || kp[k] == 2);
-      }
-      coco_[it->second].push_back({kp, flags});
+    try {
+      read_coco(j, f.keypoints);
+    } catch (const nlohmann::json::exception& e) {
+      io::json_error(f.keypoints, e);
     }
     spdlog::info("{}: keypoints of {} images", f.keypoints, coco_.size());
   }
@@ -324,8 +305,33 @@ class FilesFrontEnd : public ProxyFrontEnd {
     return str_cat("files front end: keypoints ", o_.files.keypoints, ", masks ", o_.files.masks);
   }
 
+  // COCO "images" (id, file_name) and "annotations" (image_id, 51 keypoint
+  // values) into coco_. Type and key errors throw nlohmann's exceptions.
+  void read_coco(const nlohmann::json& j, const std::string& file) {
+    std::map<int64_t, std::string> names;
+    for (const auto& im : io::json_array(j.at("images")))
+      names[io::json_int(im.at("id"))] =
+          fs::path(im.at("file_name").get<std::string>()).filename().string();
+    for (const auto& a : io::json_array(j.at("annotations"))) {
+      if (!a.contains("keypoints")) continue;
+      const int64_t id = io::json_int(a.at("image_id"));
+      const auto it = names.find(id);
+      MSHAPE_CHECK(it != names.end(), file, ": annotation for unknown image_id ", id);
+      const auto& v = io::json_array(a.at("keypoints"));
+      MSHAPE_CHECK(v.size() == 51, file, ": annotation of ", it->second, " has ", v.size(),
+                   " keypoint values, expected 51 (COCO-17)");
+      Keypoints17 kp;
+      bool flags = true;
+      for (int k = 0; k < 51; ++k) {
+        kp[k] = float(io::json_number(v[k]));
+        if (k % 3 == 2) flags = flags && (kp[k] == 0 || kp[k] == 1 || kp[k] == 2);
+      }
+      coco_[it->second].push_back({kp, flags});
+    }
+  }
+
   FrontEndResult process(const cv::Mat& rgb, const std::string& name) const override {
-    const auto t0 = Clock::now();
+    const Timer t0;
     MSHAPE_CHECK(!rgb.empty(), name, ": empty picture");
     const int W = rgb.cols, H = rgb.rows;
     const std::string base = fs::path(name).filename().string(), stem = stem_of(name);
@@ -337,11 +343,17 @@ class FilesFrontEnd : public ProxyFrontEnd {
           file = (fs::path(o_.files.keypoints) / cand).string();
       MSHAPE_CHECK(!file.empty(), name, ": no OpenPose file ", stem, "_keypoints.json in ",
                    o_.files.keypoints);
-      const io::Json j = io::load_json(file);
-      MSHAPE_CHECK(j.is_object() && j.contains("people"), file, ": expected OpenPose 'people'");
-      for (const auto& p : j.at("people").as_array()) {
+      const nlohmann::json j = io::load_json_file(file);
+      MSHAPE_CHECK(j.is_object() && j.contains("people") && j.at("people").is_array(), file,
+                   ": expected OpenPose 'people'");
+      for (const auto& p : j.at("people")) {
         std::vector<double> v;
-        for (const auto& x : p.at("pose_keypoints_2d").as_array()) v.push_back(x.as_number());
+        try {
+          for (const auto& x : io::json_array(p.at("pose_keypoints_2d")))
+            v.push_back(io::json_number(x));
+        } catch (const nlohmann::json::exception& e) {
+          io::json_error(file, e);
+        }
         people.push_back(openpose_to_coco17(v, file));
       }
     } else {
@@ -377,7 +389,7 @@ class FilesFrontEnd : public ProxyFrontEnd {
     MSHAPE_CHECK(mask.cols == W && mask.rows == H, name, ": mask ", mask_path, " is ", mask.cols,
                  "x", mask.rows, ", the picture ", W, "x", H);
     FrontEndResult res = build_proxy(mask, 0.5, people[best], score, 2, enc_, o_.proxy, name);
-    res.total_ms = ms_since(t0);
+    res.total_ms = t0.ms();
     return res;
   }
 

@@ -9,10 +9,10 @@
 #include <spdlog/spdlog.h>
 
 #include <algorithm>
-#include <chrono>
 #include <cstdlib>
 
 #include "core/error.h"
+#include "core/timer.h"
 #include "proxy/tfjs_internal.h"
 
 namespace mshape::proxy {
@@ -149,10 +149,9 @@ void execute(const TfjsGraph::Impl& m, const std::vector<int>& order,
     for (const auto& r : n.inputs)
       if (--uses[r.node] == 0) values[r.node].clear();
     if (profile) {
-      const auto t0 = std::chrono::steady_clock::now();
+      const Timer t;
       values[i] = m.eval_checked(n, in);
-      op_ms[n.op_name] +=
-          std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+      op_ms[n.op_name] += t.ms();
     } else {
       values[i] = m.eval_checked(n, in);
     }

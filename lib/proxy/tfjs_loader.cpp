@@ -14,14 +14,14 @@
 #include <memory>
 
 #include "core/error.h"
-#include "io/json.h"
+#include "io/json_file.h"
 #include "proxy/tfjs_internal.h"
 
 namespace mshape::proxy {
 
 namespace tfjs {
 
-using io::Json;
+using Json = nlohmann::json;
 
 namespace {
 
@@ -53,16 +53,18 @@ std::string base64_decode(const std::string& in, const std::string& where) {
   return out;
 }
 
+// TFJS writes int64 attributes as strings ("i": "3"), int32 ones as numbers.
 int64_t json_int(const Json& v, const std::string& where) {
-  if (v.is_number()) return v.as_int();
+  if (v.is_number()) return io::json_int(v);
   MSHAPE_CHECK(v.is_string(), where, ": expected an integer attribute");
+  const std::string& text = v.get_ref<const std::string&>();
   try {
     size_t used = 0;
-    const int64_t x = std::stoll(v.as_string(), &used);
-    MSHAPE_CHECK(used == v.as_string().size(), where, ": bad integer '", v.as_string(), "'");
+    const int64_t x = std::stoll(text, &used);
+    MSHAPE_CHECK(used == text.size(), where, ": bad integer '", text, "'");
     return x;
   } catch (const std::logic_error&) {
-    fail(where, ": bad integer '", v.as_string(), "'");
+    fail(where, ": bad integer '", text, "'");
   }
 }
 
@@ -82,33 +84,35 @@ struct Attrs {
   }
   double f(const std::string& key, double fallback) const {
     const Json* a = get(key);
-    return a && a->contains("f") ? a->at("f").as_number() : fallback;
+    return a && a->contains("f") ? io::json_number(a->at("f")) : fallback;
   }
   bool b(const std::string& key, bool fallback) const {
     const Json* a = get(key);
-    return a && a->contains("b") ? a->at("b").as_bool() : fallback;
+    return a && a->contains("b") ? a->at("b").get<bool>() : fallback;
   }
   std::string s(const std::string& key, const std::string& fallback) const {
     const Json* a = get(key);
-    return a && a->contains("s") ? base64_decode(a->at("s").as_string(), ctx(key)) : fallback;
+    return a && a->contains("s") ? base64_decode(a->at("s").get<std::string>(), ctx(key))
+                                 : fallback;
   }
   std::string type(const std::string& key, const std::string& fallback) const {
     const Json* a = get(key);
-    return a && a->contains("type") ? a->at("type").as_string() : fallback;
+    return a && a->contains("type") ? a->at("type").get<std::string>() : fallback;
   }
   std::vector<int64_t> ints(const std::string& key) const {
     std::vector<int64_t> out;
     const Json* a = get(key);
     if (a && a->contains("list") && a->at("list").contains("i"))
-      for (const auto& v : a->at("list").at("i").as_array()) out.push_back(json_int(v, ctx(key)));
+      for (const auto& v : io::json_array(a->at("list").at("i")))
+        out.push_back(json_int(v, ctx(key)));
     return out;
   }
   std::vector<std::string> strs(const std::string& key) const {
     std::vector<std::string> out;
     const Json* a = get(key);
     if (a && a->contains("list") && a->at("list").contains("s"))
-      for (const auto& v : a->at("list").at("s").as_array())
-        out.push_back(base64_decode(v.as_string(), ctx(key)));
+      for (const auto& v : io::json_array(a->at("list").at("s")))
+        out.push_back(base64_decode(v.get<std::string>(), ctx(key)));
     return out;
   }
 };
@@ -116,7 +120,7 @@ struct Attrs {
 std::vector<int64_t> json_shape(const Json& shape, const std::string& where) {
   std::vector<int64_t> out;
   if (shape.contains("dim"))
-    for (const auto& d : shape.at("dim").as_array())
+    for (const auto& d : io::json_array(shape.at("dim")))
       out.push_back(d.contains("size") ? json_int(d.at("size"), where) : -1);
   return out;
 }
@@ -241,26 +245,26 @@ std::unordered_map<std::string, at::Tensor> read_weights(const Json& model,
   const std::string& P = json_path;
   std::unordered_map<std::string, at::Tensor> weights;
   const std::filesystem::path dir = std::filesystem::path(json_path).parent_path();
-  for (const auto& group : model.at("weightsManifest").as_array()) {
+  for (const auto& group : io::json_array(model.at("weightsManifest"))) {
     std::vector<uint8_t> bytes;
-    for (const auto& p : group.at("paths").as_array()) {
-      const auto shard = read_file((dir / p.as_string()).string(), P);
+    for (const auto& p : io::json_array(group.at("paths"))) {
+      const auto shard = read_file((dir / p.get<std::string>()).string(), P);
       bytes.insert(bytes.end(), shard.begin(), shard.end());
     }
     size_t offset = 0;
-    for (const auto& w : group.at("weights").as_array()) {
-      const std::string name = w.at("name").as_string();
+    for (const auto& w : io::json_array(group.at("weights"))) {
+      const std::string name = w.at("name").get<std::string>();
       const std::string ctx = str_cat(P, ": weight '", name, "'");
       std::vector<int64_t> shape;
-      for (const auto& d : w.at("shape").as_array()) shape.push_back(d.as_int());
+      for (const auto& d : io::json_array(w.at("shape"))) shape.push_back(io::json_int(d));
       TfjsQuantization q;
       if (w.contains("quantization")) {
         const Json& qj = w.at("quantization");
-        q.dtype = qj.at("dtype").as_string();
-        if (qj.contains("scale")) q.scale = qj.at("scale").as_number();
-        if (qj.contains("min")) q.min = qj.at("min").as_number();
+        q.dtype = qj.at("dtype").get<std::string>();
+        if (qj.contains("scale")) q.scale = io::json_number(qj.at("scale"));
+        if (qj.contains("min")) q.min = io::json_number(qj.at("min"));
       }
-      const std::string dtype = w.at("dtype").as_string();
+      const std::string dtype = w.at("dtype").get<std::string>();
       const std::string stored = q.dtype.empty() ? dtype : q.dtype;
       const size_t elem = (stored == "bool" || stored == "uint8")       ? 1
                           : (stored == "float16" || stored == "uint16") ? 2
@@ -353,22 +357,23 @@ struct RawGraph {
 
 RawGraph read_nodes(const Json& topo, const std::unordered_map<std::string, at::Tensor>& weights,
                     c10::Device device, const std::string& P) {
-  const auto& jnodes = topo.at("node").as_array();
+  const auto& jnodes = io::json_array(topo.at("node"));
   RawGraph g;
   g.nodes.resize(jnodes.size());
   g.inputs.resize(jnodes.size());
   for (size_t i = 0; i < jnodes.size(); ++i) {
     const Json& j = jnodes[i];
     Node& n = g.nodes[i];
-    n.name = j.at("name").as_string();
-    n.op_name = j.at("op").as_string();
+    n.name = j.at("name").get<std::string>();
+    n.op_name = j.at("op").get<std::string>();
     const std::string W = str_cat(P, ": node '", n.name, "'");
     MSHAPE_CHECK(g.index.emplace(n.name, int(i)).second, W, ": duplicate node name");
     const auto it = op_table().find(n.op_name);
     MSHAPE_CHECK(it != op_table().end(), W, ": unsupported op '", n.op_name, "'");
     n.op = it->second;
     if (j.contains("input"))
-      for (const auto& s : j.at("input").as_array()) g.inputs[i].push_back(s.as_string());
+      for (const auto& s : io::json_array(j.at("input")))
+        g.inputs[i].push_back(s.get<std::string>());
     parse_attrs(Attrs{j.contains("attr") ? &j.at("attr") : nullptr, W}, W, n);
     if (n.op == Op::kConst) {
       const auto w = weights.find(n.name);
@@ -467,10 +472,10 @@ void read_signature(const Json& model, TfjsGraph::Impl& impl) {
   const std::string& P = impl.path;
   auto specs = [&](const char* key, std::vector<TfjsTensorSpec>* out) {
     if (!model.contains("signature") || !model.at("signature").contains(key)) return;
-    for (const auto& [k, v] : model.at("signature").at(key).as_object()) {
+    for (const auto& [k, v] : io::json_object(model.at("signature").at(key)).items()) {
       TfjsTensorSpec s;
-      s.name = v.contains("name") ? v.at("name").as_string() : k;
-      if (v.contains("dtype")) s.dtype = v.at("dtype").as_string();
+      s.name = v.contains("name") ? v.at("name").get<std::string>() : k;
+      if (v.contains("dtype")) s.dtype = v.at("dtype").get<std::string>();
       if (v.contains("tensorShape")) s.shape = json_shape(v.at("tensorShape"), P);
       out->push_back(s);
     }
@@ -490,22 +495,27 @@ TfjsGraph TfjsGraph::load(const std::string& json_path, c10::Device device) {
   auto impl = std::make_shared<Impl>();
   impl->path = json_path;
   impl->device = device;
-  const Json model = io::load_json(json_path);
+  const Json model = io::load_json_file(json_path);
   const std::string& P = json_path;
   MSHAPE_CHECK(
       model.is_object() && model.contains("modelTopology") && model.contains("weightsManifest"), P,
       ": not a TFJS graph model (needs modelTopology and weightsManifest)");
-  if (model.contains("format"))
-    MSHAPE_CHECK(model.at("format").as_string() == "graph-model", P, ": format '",
-                 model.at("format").as_string(), "' is not graph-model");
-  const Json& topo = model.at("modelTopology");
-  MSHAPE_CHECK(topo.contains("node"), P, ": modelTopology has no 'node' list");
+  // A key or type error anywhere below names the file (json_error).
+  try {
+    if (model.contains("format"))
+      MSHAPE_CHECK(model.at("format").get<std::string>() == "graph-model", P, ": format '",
+                   model.at("format").get<std::string>(), "' is not graph-model");
+    const Json& topo = model.at("modelTopology");
+    MSHAPE_CHECK(topo.contains("node"), P, ": modelTopology has no 'node' list");
 
-  const auto weights = read_weights(model, json_path);
-  RawGraph raw = read_nodes(topo, weights, device, P);
-  place_nodes(raw, topological_order(raw, P), *impl);
-  fold_constants(*impl);
-  read_signature(model, *impl);
+    const auto weights = read_weights(model, json_path);
+    RawGraph raw = read_nodes(topo, weights, device, P);
+    place_nodes(raw, topological_order(raw, P), *impl);
+    fold_constants(*impl);
+    read_signature(model, *impl);
+  } catch (const nlohmann::json::exception& e) {
+    io::json_error(P, e);
+  }
   spdlog::debug("{}: {} nodes, {} parameters", P, impl->nodes.size(), impl->num_parameters);
 
   TfjsGraph g;

@@ -13,12 +13,12 @@
 #include <unistd.h>
 
 #include "io/image.h"
-#include "io/json.h"
+#include "io/json_file.h"
 #include "proxy/front_end.h"
 #include "render/camera.h"
 #include "render/rasterizer.h"
-#include "testing/figure_model.h"
 #include "synth/generator.h"
+#include "testing/figure_model.h"
 
 using namespace mshape;
 namespace fs = std::filesystem;
@@ -96,18 +96,16 @@ TEST_CASE("framing: generator and files front end make the same crop of one body
       (fs::temp_directory_path() / ("mshape_framing_" + std::to_string(::getpid()))).string();
   fs::create_directories(dir + "/masks");
   io::save_png(dir + "/masks/body.png", mask);
-  io::Json::Array kp;
+  nlohmann::json kp = nlohmann::json::array();
   for (int k = 0; k < 17; ++k) {
     double u, v;
     base.project(jcam[3 * k], jcam[3 * k + 1], jcam[3 * k + 2], &u, &v);
     kp.push_back(u), kp.push_back(v), kp.push_back(2);
   }
-  io::Json coco;
-  coco["images"] =
-      io::Json::Array{io::Json(io::Json::Object{{"id", 1}, {"file_name", "body.png"}})};
-  coco["annotations"] =
-      io::Json::Array{io::Json(io::Json::Object{{"image_id", 1}, {"keypoints", kp}})};
-  io::save_json(dir + "/coco.json", coco);
+  nlohmann::json coco;
+  coco["images"] = nlohmann::json::array({{{"id", 1}, {"file_name", "body.png"}}});
+  coco["annotations"] = nlohmann::json::array({{{"image_id", 1}, {"keypoints", kp}}});
+  io::save_json_file(dir + "/coco.json", coco);
 
   proxy::FrontEndOptions fe_opt;
   fe_opt.type = mshape::proxy::FrontEndType::kFiles;

@@ -10,16 +10,16 @@
 
 #include <unistd.h>
 
+#include "common/detector_models.h"
 #include "io/image.h"
-#include "io/json.h"
+#include "io/json_file.h"
 #include "proxy/detectors.h"
 #include "proxy/front_end.h"
-#include "common/detector_models.h"
 
 using namespace mshape;
 using namespace mshape::proxy;
 using Catch::Matchers::Contains;
-using io::Json;
+using Json = nlohmann::json;
 namespace fs = std::filesystem;
 
 namespace {
@@ -118,15 +118,15 @@ TEST_CASE("files front end: COCO JSON and OpenPose folders with mask PNGs", "[pr
 
   // COCO: two annotations, the bigger one is the person; flags 2 -> confidence 1.
   Json coco;
-  coco["images"] = Json::Array{Json(Json::Object{{"id", 7}, {"file_name", "sub/img1.jpg"}})};
-  Json::Array big, small;
+  coco["images"] = Json::array({{{"id", 7}, {"file_name", "sub/img1.jpg"}}});
+  Json big = Json::array(), small = Json::array();
   for (int j = 0; j < 17; ++j) {
     big.push_back(kp[3 * j]), big.push_back(kp[3 * j + 1]), big.push_back(j == 3 ? 0 : 2);
     small.push_back(15 + j % 3), small.push_back(15 + j % 4), small.push_back(2);
   }
-  coco["annotations"] = Json::Array{Json(Json::Object{{"image_id", 7}, {"keypoints", small}}),
-                                    Json(Json::Object{{"image_id", 7}, {"keypoints", big}})};
-  io::save_json(dir + "/coco.json", coco);
+  coco["annotations"] =
+      Json::array({{{"image_id", 7}, {"keypoints", small}}, {{"image_id", 7}, {"keypoints", big}}});
+  io::save_json_file(dir + "/coco.json", coco);
 
   FrontEndOptions o;
   o.type = mshape::proxy::FrontEndType::kFiles;
@@ -150,18 +150,49 @@ TEST_CASE("files front end: COCO JSON and OpenPose folders with mask PNGs", "[pr
   }
   // OpenPose BODY_25 file for the same picture.
   {
-    Json::Array b25(75, Json(0.0));
+    Json b25 = std::vector<double>(75, 0.0);
     const int to25[17] = {0, 16, 15, 18, 17, 5, 2, 6, 3, 7, 4, 12, 9, 13, 10, 14, 11};
     for (int j = 0; j < 17; ++j)
       for (int k = 0; k < 3; ++k) b25[3 * to25[j] + k] = double(kp[3 * j + k]);
     Json op;
-    op["people"] = Json::Array{Json(Json::Object{{"pose_keypoints_2d", b25}})};
-    io::save_json(dir + "/openpose/img1_keypoints.json", op);
+    op["people"] = Json::array({{{"pose_keypoints_2d", b25}}});
+    io::save_json_file(dir + "/openpose/img1_keypoints.json", op);
     o.files.keypoints = dir + "/openpose";
     const auto fe = make_front_end(o, enc);
     const auto r = fe->process(photo, "img1.png");
     for (int k = 0; k < 51; ++k) CHECK(r.keypoints[k] == Approx(kp[k]));
     CHECK(silhouette_fraction(r.proxy) > 0.15);
+  }
+  // Key and type errors: one line naming the file (and a wrong type is not converted).
+  {
+    Json bad = coco;
+    bad["images"][0]["file_name"] = 3;
+    io::save_json_file(dir + "/bad.json", bad);
+    o.files.keypoints = dir + "/bad.json";
+    CHECK_THROWS_WITH(make_front_end(o, enc),
+                      Contains("bad.json: ") && Contains("type must be string, but is number"));
+    bad = coco;
+    bad["annotations"][0].erase("image_id");
+    io::save_json_file(dir + "/bad.json", bad);
+    CHECK_THROWS_WITH(make_front_end(o, enc),
+                      Contains("bad.json: ") && Contains("key 'image_id' not found"));
+    bad = coco;
+    bad["annotations"][1]["keypoints"][4] = true;
+    io::save_json_file(dir + "/bad.json", bad);
+    CHECK_THROWS_WITH(make_front_end(o, enc),
+                      Contains("bad.json: ") && Contains("must be number, but is boolean"));
+    bad = coco;
+    bad["images"][0]["id"] = 7.5;
+    io::save_json_file(dir + "/bad.json", bad);
+    CHECK_THROWS_WITH(make_front_end(o, enc),
+                      Contains("bad.json: ") && Contains("must be an integer, but is 7.5"));
+    Json op;
+    op["people"] = Json::array({{{"pose_keypoints_2d", "none"}}});
+    io::save_json_file(dir + "/openpose/img1_keypoints.json", op);
+    o.files.keypoints = dir + "/openpose";
+    const auto fe = make_front_end(o, enc);
+    CHECK_THROWS_WITH(fe->process(photo, "img1.png"), Contains("img1_keypoints.json: ") &&
+                                                          Contains("must be array, but is string"));
   }
   o.files.masks = dir + "/absent";
   CHECK_THROWS_WITH(make_front_end(o, enc), Contains("absent"));

@@ -8,10 +8,10 @@
 #include <torch/torch.h>
 #include <opencv2/imgcodecs.hpp>
 
-#include "io/image.h"
-#include "io/json.h"
-#include "proxy/tfjs_graph.h"
 #include "common/detector_models.h"
+#include "io/image.h"
+#include "io/json_file.h"
+#include "proxy/tfjs_graph.h"
 
 using namespace mshape;
 using namespace mshape::proxy;
@@ -26,13 +26,13 @@ at::Tensor nearest192(const at::Tensor& hwc) {
   return hwc.index_select(0, idx).index_select(1, idx).contiguous();
 }
 
-double max_keypoint_diff(const at::Tensor& out, const io::Json& ref) {
+double max_keypoint_diff(const at::Tensor& out, const nlohmann::json& ref) {
   REQUIRE(out.sizes() == torch::IntArrayRef({1, 1, 17, 3}));
   const auto a = out.reshape({17, 3});
   double worst = 0;
   for (int j = 0; j < 17; ++j)
     for (int k = 0; k < 3; ++k)
-      worst = std::max(worst, std::abs(a[j][k].item<double>() - ref.at(j).at(k).as_number()));
+      worst = std::max(worst, std::abs(a[j][k].item<double>() - ref.at(j).at(k).get<double>()));
   return worst;
 }
 
@@ -41,7 +41,7 @@ double max_keypoint_diff(const at::Tensor& out, const io::Json& ref) {
 TEST_CASE("TFJS executor matches the tfjs-wasm reference outputs", "[proxy][tfjs]") {
   const std::string dir = test::models_dir();
   if (dir.empty()) return;
-  const io::Json ref = io::load_json(kFixtures + "/reference.json");
+  const nlohmann::json ref = io::load_json_file(kFixtures + "/reference.json");
   const auto thunder = TfjsGraph::load(dir + "/movenet-thunder.json");
   const auto lightning = TfjsGraph::load(dir + "/movenet-lightning.json");
   const auto selfie = TfjsGraph::load(dir + "/selfie.json");
@@ -49,8 +49,8 @@ TEST_CASE("TFJS executor matches the tfjs-wasm reference outputs", "[proxy][tfjs
   CHECK(selfie.outputs().at(0).name == "activation_10:0");
   CHECK(selfie.num_parameters() > 100000);
 
-  for (const auto& entry : ref.at("inputs").as_array()) {
-    const std::string image = entry.at("image").as_string();
+  for (const auto& entry : ref.at("inputs")) {
+    const std::string image = entry.at("image").get<std::string>();
     INFO(image);
     const at::Tensor rgb = io::image_to_tensor(io::load_image_rgb(kFixtures + "/" + image));
     REQUIRE(rgb.sizes() == torch::IntArrayRef({256, 256, 3}));
@@ -68,7 +68,7 @@ TEST_CASE("TFJS executor matches the tfjs-wasm reference outputs", "[proxy][tfjs
     const auto s = selfie.run({{"input_1:0", (rgb.to(torch::kFloat) / 255).unsqueeze(0)}});
     REQUIRE(s.at(0).sizes() == torch::IntArrayRef({1, 256, 256, 1}));
     const cv::Mat m16 =
-        cv::imread(kFixtures + "/" + entry.at("selfie").as_string(), cv::IMREAD_UNCHANGED);
+        cv::imread(kFixtures + "/" + entry.at("selfie").get<std::string>(), cv::IMREAD_UNCHANGED);
     REQUIRE(m16.type() == CV_16UC1);
     const at::Tensor want = torch::from_blob(m16.data, {256, 256}, torch::kInt16)  // uint16 bits
                                 .to(torch::kInt)

@@ -12,45 +12,42 @@
 #include <torch/torch.h>
 
 #include "core/error.h"
-#include "io/json.h"
+#include "io/json_file.h"
 #include "proxy/tfjs_graph.h"
 
 using namespace mshape;
 using namespace mshape::proxy;
 using Catch::Matchers::Contains;
-using io::Json;
+using Json = nlohmann::json;
 
 namespace {
 
 namespace fs = std::filesystem;
 
-Json s_attr(const std::string& b64) { return Json(Json::Object{{"s", b64}}); }
+Json s_attr(const std::string& b64) { return {{"s", b64}}; }
 Json ints_attr(std::vector<int> v) {
-  Json::Array a;
+  Json a = Json::array();
   for (int x : v) a.push_back(std::to_string(x));
-  return Json(Json::Object{{"list", Json(Json::Object{{"i", a}})}});
+  return {{"list", {{"i", a}}}};
 }
 Json node(const std::string& name, const std::string& op, std::vector<std::string> inputs,
-          Json::Object attr = {}) {
+          Json attr = Json::object()) {
   Json n;
   n["name"] = name;
   n["op"] = op;
-  Json::Array in(inputs.begin(), inputs.end());
-  if (!in.empty()) n["input"] = in;
+  if (!inputs.empty()) n["input"] = inputs;
   n["attr"] = attr;
   return n;
 }
 
 struct ModelWriter {
-  Json::Array nodes, weights;
+  Json nodes = Json::array(), weights = Json::array();
   std::vector<uint8_t> bin;
   void add_bytes(const std::string& name, std::vector<int64_t> shape, const std::string& dtype,
                  const void* data, size_t n, Json quant = Json()) {
     Json w;
     w["name"] = name;
-    Json::Array s;
-    for (auto d : shape) s.push_back(d);
-    w["shape"] = s;
+    w["shape"] = shape;
     w["dtype"] = dtype;
     if (!quant.is_null()) w["quantization"] = quant;
     weights.push_back(w);
@@ -64,11 +61,11 @@ struct ModelWriter {
     m["format"] = "graph-model";
     m["modelTopology"]["node"] = nodes;
     Json g;
-    g["paths"] = Json::Array{"w.bin"};
+    g["paths"] = {"w.bin"};
     g["weights"] = weights;
-    m["weightsManifest"] = Json::Array{g};
+    m["weightsManifest"] = Json::array({g});
     m["signature"]["outputs"][out + ":0"]["name"] = out + ":0";
-    io::save_json(dir + "/model.json", m);
+    io::save_json_file(dir + "/model.json", m);
     std::ofstream(dir + "/w.bin", std::ios::binary)
         .write(reinterpret_cast<const char*>(bin.data()), std::streamsize(bin.size() - truncate));
     return dir + "/model.json";
@@ -170,28 +167,24 @@ TEST_CASE("executor: fused conv (uint8 filter), depthwise, resize, against naive
   const at::Tensor fq = torch::randint(0, 256, {3, 3, 2, 4}, torch::kUInt8);
   const double scale = 0.01, mn = -1.2;
   m.add_bytes("conv/w", {3, 3, 2, 4}, "float32", fq.data_ptr(), fq.numel(),
-              Json(Json::Object{{"dtype", "uint8"}, {"scale", scale}, {"min", mn}}));
+              Json{{"dtype", "uint8"}, {"scale", scale}, {"min", mn}});
   const at::Tensor f = fq.to(torch::kDouble).mul(scale).add(mn).to(torch::kFloat);
   const at::Tensor bias_h = (torch::randn({4}) * 0.3).to(torch::kHalf);
-  m.add_bytes("conv/b", {4}, "float32", bias_h.data_ptr(), 8,
-              Json(Json::Object{{"dtype", "float16"}}));
+  m.add_bytes("conv/b", {4}, "float32", bias_h.data_ptr(), 8, Json{{"dtype", "float16"}});
   const at::Tensor dw = torch::randn({3, 3, 4, 1});
   m.add_bytes("dw/w", {3, 3, 4, 1}, "float32", dw.data_ptr(), dw.numel() * 4);
   const int32_t size[2] = {9, 7};
   m.add_bytes("size", {2}, "int32", size, 8);
-  Json::Object conv_attr{
-      {"strides", ints_attr({1, 2, 2, 1})},
-      {"padding", s_attr("U0FNRQ==")},
-      {"data_format", s_attr("TkhXQw==")},
-      {"fused_ops",
-       Json(Json::Object{
-           {"list", Json(Json::Object{{"s", Json::Array{"Qmlhc0FkZA==", "UmVsdTY="}}})}})}};
-  Json::Object dw_attr{{"strides", ints_attr({1, 1, 1, 1})}, {"padding", s_attr("U0FNRQ==")}};
+  const Json conv_attr{{"strides", ints_attr({1, 2, 2, 1})},
+                       {"padding", s_attr("U0FNRQ==")},
+                       {"data_format", s_attr("TkhXQw==")},
+                       {"fused_ops", {{"list", {{"s", {"Qmlhc0FkZA==", "UmVsdTY="}}}}}}};
+  const Json dw_attr{{"strides", ints_attr({1, 1, 1, 1})}, {"padding", s_attr("U0FNRQ==")}};
   Json ph = node("x", "Placeholder", {});
   ph["attr"]["dtype"]["type"] = "DT_FLOAT";
   m.nodes.push_back(ph);
   m.nodes.push_back(node("resize", "ResizeBilinear", {"dw", "size"},
-                         {{"half_pixel_centers", Json(Json::Object{{"b", true}})}}));
+                         Json{{"half_pixel_centers", {{"b", true}}}}));
   m.nodes.push_back(node("conv", "_FusedConv2D", {"x", "conv/w", "conv/b"}, conv_attr));
   m.nodes.push_back(node("dw", "DepthwiseConv2dNative", {"conv:0", "dw/w", "^x"}, dw_attr));
   const std::string dir = tmp_dir("ok");
