@@ -32,6 +32,10 @@ void EmbeddedOptions::check() const {
                "person_score: expected 0..1, got ", person_score);
   MSHAPE_CHECK(min_keypoints >= 1 && min_keypoints <= 17,
                "min_keypoints: expected 1..17, got ", min_keypoints);
+  MSHAPE_CHECK(score_threshold >= 0 && score_threshold <= 1,
+               "score_threshold: expected 0..1, got ", score_threshold);
+  MSHAPE_CHECK(edge_margin >= 0 && edge_margin < 0.5, "edge_margin: expected 0..0.5, got ",
+               edge_margin);
 }
 
 void FilesOptions::check() const {
@@ -259,10 +263,19 @@ class EmbeddedFrontEnd : public ProxyFrontEnd {
     cv::warpAffine(prob_crop, prob, m, cv::Size(W, H), cv::INTER_LINEAR | cv::WARP_INVERSE_MAP,
                    cv::BORDER_CONSTANT, cv::Scalar::all(0));
     const double segment_ms = t1.ms();
-    // 4-5. Person selection and the proxy.
-    FrontEndResult res =
-        build_proxy(prob, e.mask_threshold, kp, e.person_score, e.min_keypoints, enc_, o_.proxy,
-                    name);
+    // 4-5. Person selection and the proxy, from the detections MoveNet's
+    // scores and the photo's edge let through (see EmbeddedOptions); the
+    // result keeps the raw keypoints.
+    Keypoints17 kp_proxy = kp;
+    for (int j = 0; j < 17; ++j) {
+      const float x = kp[3 * j], y = kp[3 * j + 1];
+      const double edge = std::min({double(x), double(y), W - double(x), H - double(y)});
+      if (kp[3 * j + 2] < e.score_threshold || (e.edge_margin > 0 && edge < e.edge_margin * S))
+        kp_proxy[3 * j + 2] = 0.f;
+    }
+    FrontEndResult res = build_proxy(prob, e.mask_threshold, kp_proxy, e.person_score,
+                                     e.min_keypoints, enc_, o_.proxy, name);
+    res.keypoints = kp;
     res.probability = prob;
     res.keypoint_ms = keypoint_ms;
     res.segment_ms = segment_ms;

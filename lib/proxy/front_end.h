@@ -68,6 +68,16 @@ struct EmbeddedOptions {
   double mask_threshold = 0.4;  // person probability above this is silhouette
   double person_score = 0.2;    // keypoints at least this confident locate the person
   int min_keypoints = 4;        // fewer such keypoints: NoPersonError
+  // Which detections reach the proxy (step 5). MoveNet scores are on their
+  // own scale, not the paper's Keypoint R-CNN maxima that t = 0.025 was set
+  // for: a joint scoring below score_threshold is left out of the proxy. And
+  // MoveNet cannot place a joint outside its input, so a joint beyond the
+  // photo's edge lands on the edge: a detection within edge_margin x
+  // max(W, H) of the edge is left out too. Both chosen by `bench keypoints`
+  // (docs/detectors.md, "Which joints reach the proxy"); 0 turns a rule off.
+  // FrontEndResult::keypoints keeps the raw scores.
+  double score_threshold = 0.0;
+  double edge_margin = 0.0;
   void visit(OptionsVisitor& v) {
     v.field("models_dir", models_dir);
     v.field("keypoint_model", keypoint_model);
@@ -77,6 +87,8 @@ struct EmbeddedOptions {
     v.field("mask_threshold", mask_threshold);
     v.field("person_score", person_score);
     v.field("min_keypoints", min_keypoints);
+    v.field("score_threshold", score_threshold);
+    v.field("edge_margin", edge_margin);
   }
   void check() const;
 };

@@ -234,3 +234,51 @@ TEST_CASE("embedded front end finds the rendered person in a non-square picture"
   CHECK_THROWS_AS(fe->process(cv::Mat(200, 300, CV_8UC3, cv::Scalar(128, 128, 128)), "g.png"),
                   NoPersonError);
 }
+
+TEST_CASE("embedded front end: low scores and detections on the photo's edge stay out of the proxy",
+          "[proxy]") {
+  const std::string dir = test::models_dir();
+  if (dir.empty()) return;
+  encoding::ProxyEncoding enc;
+  enc.resolution = 64;
+  // The T-pose fixture cut just below the hips, as a half-length portrait:
+  // MoveNet still places knees and ankles, on or near the bottom edge.
+  const cv::Mat tile =
+      io::load_image_rgb(std::string(MSHAPE_SOURCE_DIR) + "/tests/fixtures/tfjs/input_2.png");
+  FrontEndOptions o;
+  o.embedded.models_dir = dir;
+  const auto full = make_front_end(o, enc)->process(tile, "full.png");
+  const int cut = int(std::lround(full.keypoints[3 * 11 + 1] +
+                                  0.35 * (full.keypoints[3 * 13 + 1] - full.keypoints[3 * 11 + 1])));
+  REQUIRE(cut > 100);
+  REQUIRE(cut < tile.rows);
+  const cv::Mat photo = tile(cv::Rect(0, 0, tile.cols, cut)).clone();
+
+  o.embedded.edge_margin = 0.03;
+  o.embedded.score_threshold = 0.3;
+  const auto r = make_front_end(o, enc)->process(photo, "cut.png");
+  const double margin = 0.03 * std::max(photo.cols, photo.rows);
+  int kept = 0;
+  for (int j = 0; j < 17; ++j) {
+    const float x = r.keypoints[3 * j], y = r.keypoints[3 * j + 1], s = r.keypoints[3 * j + 2];
+    const double edge = std::min({double(x), double(y), photo.cols - double(x), photo.rows - double(y)});
+    INFO("joint " << j << " at (" << x << ", " << y << ") score " << s);
+    if (s < 0.3 || edge < margin) CHECK(r.proxy.visible[size_t(j)] == 0);
+    kept += r.proxy.visible[size_t(j)];
+  }
+  CHECK(kept >= 7);  // face, shoulders, arms
+  // Knees and ankles are outside the cut photo: none reaches the proxy.
+  for (int j : {13, 14, 15, 16}) CHECK(r.proxy.visible[size_t(j)] == 0);
+
+  // Both rules off (the defaults): the same detections, more joints drawn.
+  o.embedded.edge_margin = 0;
+  o.embedded.score_threshold = 0;
+  const auto off = make_front_end(o, enc)->process(photo, "cut.png");
+  int kept_off = 0;
+  for (auto v : off.proxy.visible) kept_off += v;
+  CHECK(kept_off > kept);
+  for (int k = 0; k < 51; ++k) CHECK(off.keypoints[size_t(k)] == r.keypoints[size_t(k)]);
+
+  o.embedded.edge_margin = 0.5;
+  CHECK_THROWS_WITH(o.embedded.check(), Contains("edge_margin"));
+}
