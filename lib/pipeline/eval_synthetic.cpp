@@ -352,6 +352,67 @@ SyntheticEvaluator::Scores SyntheticEvaluator::score_variant(
   return s;
 }
 
+// The sections beyond Table 1: pose of single images, calibration of the
+// Gaussians, per-component β figures (markdown appended to md; their
+// results.json rows and the reliability diagram's series).
+void SyntheticEvaluator::beyond_paper_tables(const std::vector<Scores>& scores, std::string& md,
+                                             io::Json& pose_rows, io::Json& coverage_rows,
+                                             io::Json& component_rows,
+                                             std::vector<io::PlotSeries>& rel_series) {
+  md +=
+      "\n## Pose, single images\n\n"
+      "Mean prediction against the truth: MPJPE-SC and PA-MPJPE over the body model's 24 posed "
+      "joints (mm), and the geodesic angle between the predicted and true global rotation "
+      "(degrees).\n\n";
+  MarkdownTable tp({"Input", "MPJPE-SC (mm)", "PA-MPJPE (mm)", "orientation median (°)",
+                    "orientation mean (°)"});
+  pose_rows = io::Json::Array{};
+  for (int v = 0; v < 2; ++v) {
+    const Scores& s = scores[size_t(v)];
+    pose_rows.push_back(s.pose_row);
+    tp.row({kVariantKey[v], mm(mean_of(s.mpjpe_sc)), mm(mean_of(s.pa_mpjpe)),
+            mm(median_of(s.orient_deg)), mm(mean_of(s.orient_deg))});
+  }
+  md += tp.str();
+  md +=
+      "\n## Calibration of the predicted Gaussians (beyond the paper)\n\n"
+      "Fraction of true parameters inside the predicted central intervals μ ± σ and μ ± 2σ "
+      "(ideal 68.3 % and 95.4 %); gap = mean |observed − nominal| over the reliability "
+      "diagram's levels (reliability.png).\n\n";
+  MarkdownTable tc({"Parameters", "Input", "within 1σ", "within 2σ", "mean gap"});
+  coverage_rows = io::Json::Array{};
+  rel_series = {{"ideal", {0.0, 1.0}, {0.0, 1.0}}};
+  for (const Scores& s : scores) {
+    for (const io::Json& r : s.coverage_rows) {
+      coverage_rows.push_back(r);
+      tc.row({r.at("label").as_string(), r.at("variant").as_string(),
+              pct(r.at("within_1sigma").as_number()), pct(r.at("within_2sigma").as_number()),
+              fmt::format("{:.3f}", r.at("mean_abs_gap").as_number())});
+    }
+    rel_series.insert(rel_series.end(), s.reliability.begin(), s.reliability.end());
+  }
+  md += tc.str();
+  md +=
+      "\n## Shape components (beyond the paper)\n\n"
+      "Per component of β: spread of the true values over the set, error of the single-image "
+      "mean and of the PC quadruplet mean, R² = 1 − MSE / variance (0: no better than the "
+      "set's mean β), and the mean predicted σ.\n\n";
+  MarkdownTable tk({"Input", "β", "true σ", "RMSE single", "R² single", "mean σ single",
+                    "RMSE PC x4", "R² PC x4"});
+  component_rows = io::Json::Array{};
+  const auto num = [](const io::Json& x) { return x.is_null() ? std::nan("") : x.as_number(); };
+  for (const Scores& s : scores)
+    for (const io::Json& r : s.component_rows) {
+      component_rows.push_back(r);
+      tk.row({r.at("variant").as_string(), std::to_string(r.at("component").as_int()),
+              f2_or_dash(num(r.at("true_std"))), f2_or_dash(num(r.at("rmse_single"))),
+              f2_or_dash(num(r.at("r2_single"))), f2_or_dash(num(r.at("mean_sigma_single"))),
+              f2_or_dash(num(r.at("rmse_pc_quadruplets"))),
+              f2_or_dash(num(r.at("r2_pc_quadruplets")))});
+    }
+  md += tk.str();
+}
+
 EvalResult SyntheticEvaluator::summarize(EvalReport& report) {
   const EvalOptions& o = c_.options;
   const std::vector<double> mean_shape = mean_shape_errors();
@@ -413,58 +474,9 @@ EvalResult SyntheticEvaluator::summarize(EvalReport& report) {
     t1.row({r.groups, r.method, mm(cl), mm(pcl), mm(co), mm(pco)});
   }
   md += t1.str();
-  md +=
-      "\n## Pose, single images\n\n"
-      "Mean prediction against the truth: MPJPE-SC and PA-MPJPE over the body model's 24 posed "
-      "joints (mm), and the geodesic angle between the predicted and true global rotation "
-      "(degrees).\n\n";
-  MarkdownTable tp({"Input", "MPJPE-SC (mm)", "PA-MPJPE (mm)", "orientation median (°)",
-                    "orientation mean (°)"});
-  io::Json pose_rows = io::Json::Array{};
-  for (int v = 0; v < 2; ++v) {
-    const Scores& s = scores[size_t(v)];
-    pose_rows.push_back(s.pose_row);
-    tp.row({kVariantKey[v], mm(mean_of(s.mpjpe_sc)), mm(mean_of(s.pa_mpjpe)),
-            mm(median_of(s.orient_deg)), mm(mean_of(s.orient_deg))});
-  }
-  md += tp.str();
-  md +=
-      "\n## Calibration of the predicted Gaussians (beyond the paper)\n\n"
-      "Fraction of true parameters inside the predicted central intervals μ ± σ and μ ± 2σ "
-      "(ideal 68.3 % and 95.4 %); gap = mean |observed − nominal| over the reliability "
-      "diagram's levels (reliability.png).\n\n";
-  MarkdownTable tc({"Parameters", "Input", "within 1σ", "within 2σ", "mean gap"});
-  io::Json coverage_rows = io::Json::Array{};
-  std::vector<io::PlotSeries> rel_series = {{"ideal", {0.0, 1.0}, {0.0, 1.0}}};
-  for (const Scores& s : scores) {
-    for (const io::Json& r : s.coverage_rows) {
-      coverage_rows.push_back(r);
-      tc.row({r.at("label").as_string(), r.at("variant").as_string(),
-              pct(r.at("within_1sigma").as_number()), pct(r.at("within_2sigma").as_number()),
-              fmt::format("{:.3f}", r.at("mean_abs_gap").as_number())});
-    }
-    rel_series.insert(rel_series.end(), s.reliability.begin(), s.reliability.end());
-  }
-  md += tc.str();
-  md +=
-      "\n## Shape components (beyond the paper)\n\n"
-      "Per component of β: spread of the true values over the set, error of the single-image "
-      "mean and of the PC quadruplet mean, R² = 1 − MSE / variance (0: no better than the "
-      "set's mean β), and the mean predicted σ.\n\n";
-  MarkdownTable tk({"Input", "β", "true σ", "RMSE single", "R² single", "mean σ single",
-                    "RMSE PC x4", "R² PC x4"});
-  io::Json component_rows = io::Json::Array{};
-  const auto num = [](const io::Json& x) { return x.is_null() ? std::nan("") : x.as_number(); };
-  for (const Scores& s : scores)
-    for (const io::Json& r : s.component_rows) {
-      component_rows.push_back(r);
-      tk.row({r.at("variant").as_string(), std::to_string(r.at("component").as_int()),
-              f2_or_dash(num(r.at("true_std"))), f2_or_dash(num(r.at("rmse_single"))),
-              f2_or_dash(num(r.at("r2_single"))), f2_or_dash(num(r.at("mean_sigma_single"))),
-              f2_or_dash(num(r.at("rmse_pc_quadruplets"))),
-              f2_or_dash(num(r.at("r2_pc_quadruplets")))});
-    }
-  md += tk.str();
+  io::Json pose_rows, coverage_rows, component_rows;
+  std::vector<io::PlotSeries> rel_series;
+  beyond_paper_tables(scores, md, pose_rows, coverage_rows, component_rows, rel_series);
   md +=
       "\nFiles: per_sample.csv (per image), groups.csv (per group), sorted_errors.png, "
       "reliability.png, config.yaml.\n";

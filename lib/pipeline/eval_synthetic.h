@@ -42,6 +42,10 @@ class SyntheticEvaluator : public DatasetEvaluator {
  private:
   Scores score_variant(int variant, const Distributions& d, const std::vector<double>& mean_shape);
   std::vector<double> mean_shape_errors();
+  static void beyond_paper_tables(const std::vector<Scores>& scores, std::string& md,
+                                  io::Json& pose_rows, io::Json& coverage_rows,
+                                  io::Json& component_rows,
+                                  std::vector<io::PlotSeries>& rel_series);
 
   EvalContext c_;
   std::string root_;

@@ -51,6 +51,11 @@
 // the group it belongs to, and the table reports the mean over images (for
 // N = 1 this is the single-image error); group means are in results.json too.
 //
+// Code: one evaluator per benchmark (pipeline/evaluator.h: eval_synthetic,
+// eval_ssp3d, eval_pw3d), one report writer (pipeline/eval_report.h), the
+// published figures in one table (pipeline/paper_figures.h); this file's
+// run_evaluation picks the evaluator and runs it.
+//
 // Outputs in out_dir (all written atomically): results.md and results.json
 // (tables in the paper's layout with the paper's figures beside ours),
 // per_sample.csv, groups.csv (synthetic, ssp3d), sorted_errors.png (paper
@@ -67,6 +72,7 @@
 #include "data/ssp3d.h"
 #include "refine/refine.h"
 #include "io/json.h"
+#include "pipeline/distribution_predictor.h"
 #include "pipeline/predictor.h"
 #include "pipeline/synthetic_set.h"
 #include "proxy/front_end.h"
@@ -184,12 +190,15 @@ struct EvalResult {
   std::string out_dir;
 };
 
-// Runs the evaluation of options.dataset and writes the outputs into out_dir.
-// Throws mshape::Error (one line) on a missing model, dataset file or
-// regressor, naming the file and where it comes from.
+// Runs the evaluation of options.dataset with the model of
+// options.checkpoint (Predictor::from_checkpoint) and writes the outputs into
+// out_dir. Throws mshape::Error (one line) on a missing model, dataset file
+// or regressor, naming the file and where it comes from.
 EvalResult run_evaluation(const EvalOptions& options, const std::string& out_dir);
-
-// The paper's figures (mm) quoted beside ours (REFERENCE.md "Paper figures").
-io::Json paper_figures();
+// The same with any predictor behind the seam (pipeline/distribution_predictor.h),
+// e.g. an oracle in a test; options.checkpoint, body_model and predictor are
+// not read.
+EvalResult run_evaluation(const EvalOptions& options, const std::string& out_dir,
+                          DistributionPredictor& predictor);
 
 }  // namespace mshape::pipeline

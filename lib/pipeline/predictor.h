@@ -5,7 +5,7 @@
 //
 //   auto model = mshape::pipeline::load_model_file("data/checkpoints/default.pt", device);
 //   mshape::pipeline::Predictor p(std::move(model), body, device);
-//   auto d = p.predict_distributions(proxies);   // [N,18,R,R] -> CPU tensors
+//   auto d = p.predict_all(proxies);   // [N,18,R,R] -> CPU tensors
 //   d.shape_mean;  // [N,10]
 //
 // Batching: predict() runs the network on slices of at most
@@ -33,6 +33,7 @@
 #include "core/options.h"
 #include "model/distributions.h"
 #include "model/head.h"
+#include "pipeline/distribution_predictor.h"
 #include "pipeline/model_file.h"
 
 namespace mshape::pipeline {
@@ -54,7 +55,9 @@ struct PredictorOptions {
 // Per-image distributions, CPU float32 (model/distributions.h).
 using model::Distributions;
 
-class Predictor {
+// The trained network behind the DistributionPredictor seam
+// (pipeline/distribution_predictor.h).
+class Predictor : public DistributionPredictor {
  public:
   // The one way apps build a Predictor from files (eval, demo, bench):
   //  - `checkpoint`: a model file, training checkpoint or run folder
@@ -75,26 +78,26 @@ class Predictor {
             PredictorOptions options = {});
 
   // proxies: [N,18,H,W] float32 (any device), N >= 1. Outputs on the CPU.
+  // The network runs on batches of options.batch_size (see above).
   model::Prediction predict(const at::Tensor& proxies);
-  Distributions predict_distributions(const at::Tensor& proxies);
+  // distributions(predict(proxies)).
+  Distributions predict_all(const at::Tensor& proxies) override;
   static Distributions distributions(const model::Prediction& prediction);
-
-  // Zero-pose vertices of betas [N,NB] (CPU or device) -> [N,V,3] CPU float32, metres.
-  at::Tensor tpose_vertices(const at::Tensor& betas);
-  // Posed vertices: betas [N,NB], body_pose [N,69], global_orient [N,3] -> [N,V,3] CPU.
-  at::Tensor posed_vertices(const at::Tensor& betas, const at::Tensor& body_pose,
-                            const at::Tensor& global_orient);
+  // tpose_vertices / posed_vertices (DistributionPredictor) run the body
+  // model in batches of options.batch_size.
+  int vertex_batch() const override { return options_.batch_size; }
 
   // The proxies resampled to the model's resolution (or checked, see above).
   at::Tensor prepare(const at::Tensor& proxies) const;
 
-  const ModelInfo& info() const { return model_.info; }
+  const ModelInfo& info() const override { return model_.info; }
+  ModelSummary summary() const override;
   const model::NetworkOptions& network_options() const { return model_.network; }
   const LoadedModel& model() const { return model_; }
-  body::BodyModel& body() { return body_; }
-  const c10::Device& device() const { return device_; }
+  body::BodyModel& body() override { return body_; }
+  const c10::Device& device() const override { return device_; }
   // The body model file (from_checkpoint; "" when built from objects).
-  const std::string& body_model_path() const { return body_model_path_; }
+  const std::string& body_model_path() const override { return body_model_path_; }
   const PredictorOptions& options() const { return options_; }
   int resolution() const { return model_.info.encoding.resolution; }
 

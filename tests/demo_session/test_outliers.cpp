@@ -22,7 +22,7 @@
 #include "demo/samples.h"
 #include "demo/session.h"
 #include "io/config.h"
-#include "io/json.h"
+#include "io/json_file.h"
 #include "model/combine.h"
 #include "pipeline/model_file.h"
 #include "pipeline/predictor.h"
@@ -98,10 +98,10 @@ TEST_CASE("demo session, default checkpoint: the render of a different body is f
   REQUIRE(res.outliers.size() == 1);
   CHECK(fs::path(res.outliers[0]).stem() == "zz_odd_front");
   CHECK(res.fused == 4);
-  const auto j = mshape::io::load_json((dir / "out" / "results.json").string());
-  CHECK(j.at("images").at(4).at("outlier").as_bool());
-  CHECK_FALSE(j.at("images").at(4).at("fused").as_bool());
-  CHECK_FALSE(j.at("images").at(0).at("outlier").as_bool());
+  const auto j = mshape::io::load_json_file((dir / "out" / "results.json").string());
+  CHECK(j.at("images").at(4).at("outlier").get<bool>());
+  CHECK_FALSE(j.at("images").at(4).at("fused").get<bool>());
+  CHECK_FALSE(j.at("images").at(0).at("outlier").get<bool>());
 
   // --set demo.keep_outliers=true: reported, and fused anyway.
   const auto kept = run("out_keep", {"demo.keep_outliers=true"});
@@ -187,14 +187,14 @@ TEST_CASE("outlier statistics of the default checkpoint (measurement, docs/demo.
       for (int k = 0; k < 10; ++k) so.betas[size_t(k)] = k < 4 ? float(rng.normal()) : 0.f;
       for (auto& r : mshape::demo::render_sample_group(*body_model(), so)) all.push_back(r);
     }
-    const auto d = predictor.predict_distributions(proxies_of(all, po));
+    const auto d = predictor.predict_all(proxies_of(all, po));
     report("renders (data/samples views), beta_0..3 ~ N(0,1)", d.shape_mean, d.shape_var, 4);
     // The sample subject and the odd body of the test above.
     mshape::demo::SampleOptions odd;
     odd.betas = kOddBetas;
     auto g = mshape::demo::render_sample_group(*body_model());
     g.push_back(mshape::demo::render_sample_group(*body_model(), odd)[0]);
-    const auto e = predictor.predict_distributions(proxies_of(g, po));
+    const auto e = predictor.predict_all(proxies_of(g, po));
     const auto c4 =
         mshape::model::leave_one_out_chi2(e.shape_mean.slice(0, 0, 4), e.shape_var.slice(0, 0, 4));
     const auto c5 = mshape::model::leave_one_out_chi2(e.shape_mean, e.shape_var);
@@ -213,7 +213,7 @@ TEST_CASE("outlier statistics of the default checkpoint (measurement, docs/demo.
       for (int k = 0; k < 4; ++k) so.betas[size_t(k)] += t * dir[k];
       auto h = mshape::demo::render_sample_group(*body_model());
       h.push_back(mshape::demo::render_sample_group(*body_model(), so)[0]);
-      const auto f = predictor.predict_distributions(proxies_of(h, po));
+      const auto f = predictor.predict_all(proxies_of(h, po));
       std::printf(" t=%.1f: %.1f", double(t),
                   mshape::model::leave_one_out_chi2(f.shape_mean, f.shape_var)[4].item<double>());
     }
@@ -229,8 +229,8 @@ TEST_CASE("outlier statistics of the default checkpoint (measurement, docs/demo.
     mshape::pipeline::write_synthetic_set(dir.string(), so, body_model());
     const auto set = mshape::pipeline::load_synthetic_set(dir.string());
     for (int variant = 0; variant < 2; ++variant) {
-      const auto d = predictor.predict_distributions(
-          mshape::pipeline::make_synthetic_proxies(set, variant, 0, set.num_images(), spo));
+      const auto d = predictor.predict_all(
+          mshape::pipeline::make_synthetic_proxies(set, variant, 0, set.num_images(), po));
       report(variant == 0 ? "synthetic set, clean" : "synthetic set, corrupted", d.shape_mean,
              d.shape_var, 4);
     }

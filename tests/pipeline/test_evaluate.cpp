@@ -15,6 +15,7 @@
 #include "core/fs.h"
 #include "testing/fixtures.h"
 #include "data/ssp3d.h"
+#include "csv_reader.h"
 #include "eval_fixtures.h"
 #include "io/json.h"
 #include "pipeline/evaluate.h"
@@ -119,9 +120,19 @@ TEST_CASE("eval synthetic: Table 1 and calibration on a generated tiny set",
   check_outputs(dir.sub("out"), true, true);
   const auto& table = r.results.at("table1_pve_t_sc_mm");
   REQUIRE(table.size() == 8);
+  // Every row is the mean of its groups in groups.csv (3 decimals there).
   for (size_t i = 0; i < table.size(); ++i) {
-    CHECK(table.at(i).at("clean").as_number() > 0);
-    CHECK(table.at(i).at("corrupted").as_number() > 0);
+    const std::string key = table.at(i).at("key").as_string();
+    const auto slash = key.find('/');
+    for (const char* variant : {"clean", "corrupted"}) {
+      INFO(key << " " << variant);
+      const double from_csv =
+          t::csv_mean(dir.sub("out/groups.csv"), "pve_t_sc_mm",
+                      {{"variant", variant},
+                       {"groups", key.substr(0, slash)},
+                       {"method", key.substr(slash + 1)}});
+      CHECK(table.at(i).at(variant).as_number() == Approx(from_csv).margin(1e-3));
+    }
   }
   // The last row, for scale: always the mean shape (β = 0), the same for any input.
   const auto& base = table.at(7);
@@ -137,8 +148,12 @@ TEST_CASE("eval synthetic: Table 1 and calibration on a generated tiny set",
     const auto& pi = pose.at(i);
     CHECK(pi.at("variant").as_string() == (i == 0 ? "clean" : "corrupted"));
     CHECK(pi.at("num_images").as_int() == 12);
-    CHECK(pi.at("mpjpe_sc_mm").as_number() > 0);
-    CHECK(pi.at("pa_mpjpe_mm").as_number() > 0);
+    // The means of the per-image figures in per_sample.csv.
+    for (const char* k : {"mpjpe_sc_mm", "pa_mpjpe_mm"})
+      CHECK(pi.at(k).as_number() ==
+            Approx(t::csv_mean(dir.sub("out/per_sample.csv"), k,
+                               {{"variant", pi.at("variant").as_string()}}))
+                .margin(1e-3));
     CHECK(pi.at("pa_mpjpe_mm").as_number() <= pi.at("mpjpe_sc_mm").as_number() + 1e-6);
     for (const char* k : {"orient_median_deg", "orient_mean_deg"}) {
       CHECK(pi.at(k).as_number() >= 0);
@@ -211,8 +226,17 @@ TEST_CASE("eval ssp3d: groups of N = 1..5, PC and Mean, on the rendered fixture"
   CHECK(table.at(0).at("pve_t_sc_mm").as_number() == Approx(single).epsilon(1e-9));
   CHECK(table.at(0).at("paper").as_number() == 15.2);
   CHECK(r.results.at("num_subjects").as_int() == 2);
-  CHECK(r.results.at("single_pve_pa_mm").as_number() > 0);
-  for (size_t i = 0; i < table.size(); ++i) CHECK(table.at(i).at("pve_t_sc_mm").as_number() > 0);
+  // The single-image figures and the N = 5 rows are the means of per_sample.csv's columns.
+  const std::string csv = dir.sub("out/per_sample.csv");
+  CHECK(single == Approx(t::csv_mean(csv, "pve_t_sc_single_mm")).margin(1e-3));
+  CHECK(r.results.at("single_pve_pa_mm").as_number() ==
+        Approx(t::csv_mean(csv, "pve_pa_single_mm")).margin(1e-3));
+  CHECK(table.at(7).at("max_group_size").as_int() == 5);
+  CHECK(table.at(7).at("method").as_string() == "mean");
+  CHECK(table.at(7).at("pve_t_sc_mm").as_number() ==
+        Approx(t::csv_mean(csv, "pve_t_sc_mean_n5_mm")).margin(1e-3));
+  CHECK(table.at(8).at("pve_t_sc_mm").as_number() ==
+        Approx(t::csv_mean(csv, "pve_t_sc_pc_n5_mm")).margin(1e-3));
   CHECK(count_lines(dir.sub("out/per_sample.csv")) == 1 + 9);
 
   // Gendered ground truth with the neutral file for both genders: same figures.
@@ -257,8 +281,10 @@ TEST_CASE("eval 3dpw: 14-joint MPJPE-SC and MPJPE-PA on the rendered fixture",
   check_outputs(dir.sub("out"), false, false);
   const auto& t5 = r.results.at("table5");
   const double sc = t5.at("mpjpe_sc_mm").as_number(), pa = t5.at("mpjpe_pa_mm").as_number();
-  CHECK(sc > 0);
-  CHECK(pa > 0);
+  // The means of the per-sample errors; Procrustes never does worse than scale alone.
+  CHECK(sc == Approx(t::csv_mean(dir.sub("out/per_sample.csv"), "mpjpe_sc_mm")).margin(1e-3));
+  CHECK(pa == Approx(t::csv_mean(dir.sub("out/per_sample.csv"), "mpjpe_pa_mm")).margin(1e-3));
+  CHECK(pa <= sc + 1e-6);
   CHECK(t5.at("paper_predicted_inputs").at("mpjpe_sc_mm").as_number() == 90.9);
   CHECK(r.results.at("num_samples").as_int() == 5);
   CHECK(count_lines(dir.sub("out/per_sample.csv")) == 1 + 5);

@@ -169,7 +169,7 @@ TEST_CASE("Predictor: batching equals one shot; resizing and its refusal",
   p::Predictor b(std::move(m2), t::load_body(), torch::kCPU, big);
   torch::manual_seed(1);
   const auto x = torch::rand({7, 18, 32, 32});
-  const auto da = a.predict_distributions(x), db = b.predict_distributions(x);
+  const auto da = a.predict_all(x), db = b.predict_all(x);
   CHECK(da.size() == 7);
   CHECK(torch::allclose(da.shape_mean, db.shape_mean, 1e-5, 1e-6));
   CHECK(torch::allclose(da.shape_var, db.shape_var, 1e-5, 1e-6));
