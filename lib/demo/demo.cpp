@@ -42,7 +42,6 @@ void DemoOptions::check() const {
                "overlay_opacity must be in [0, 1]");
   MSHAPE_CHECK(height_cm >= 0 && height_cm < 300, "height_cm must be in [0, 300) cm, got ",
                height_cm);
-  MSHAPE_CHECK(batch_size >= 1, "batch_size must be >= 1");
   MSHAPE_CHECK(std::isfinite(outlier_threshold) && outlier_threshold > 0,
                "outlier_threshold must be a chi-squared value > 0, got ", outlier_threshold);
 }
@@ -67,12 +66,17 @@ double since(Clock::time_point t0) {
   return std::chrono::duration<double>(Clock::now() - t0).count();
 }
 
-// One answer for one image: the network's, or the refined one.
+// One answer for one image: the network's, or the refined one. The
+// parameters stay tensors (one row each, CPU float32), as the network or the
+// refinement gave them; they become numbers only in results.json.
 struct Estimate {
-  std::vector<float> pose_mean, pose_var, shape_mean, shape_var, orient, rotmat, cam;
-  std::vector<float> vertices;     // [V,3] mean-parameter posed mesh, body frame
-  FitMeasure fit;                  // of that mesh to the proxy
-  std::vector<float> uncertainty;  // [V] metres
+  at::Tensor pose_mean, pose_var;    // [1,69] θ and σ²θ
+  at::Tensor shape_mean, shape_var;  // [1,NB] β and σ²β
+  at::Tensor orient, rotmat;         // [1,3] γ (body frame) and [1,3,3] its rotation
+  at::Tensor cam;                    // [1,3] weak-perspective (s, tx, ty)
+  std::vector<float> vertices;       // [V,3] mean-parameter posed mesh, body frame
+  FitMeasure fit;                    // of that mesh to the proxy
+  std::vector<float> uncertainty;    // [V] metres
   double unc_mean_cm = 0, unc_max_cm = 0;
 };
 
@@ -112,21 +116,38 @@ at::Tensor row_tensor(const std::vector<float>& v) {
       .clone();
 }
 
+// Row i of a batch as a one-row CPU float32 tensor.
+at::Tensor row_of(const at::Tensor& t, int64_t i) {
+  return t.slice(0, i, i + 1).to(torch::kCPU, torch::kFloat32).contiguous();
+}
+
+// Row i of batched distributions and rotation matrices [N,3,3] as an estimate.
+Estimate estimate_of(const model::Distributions& d, const at::Tensor& rotmat, int64_t i) {
+  Estimate e;
+  e.pose_mean = row_of(d.pose_mean, i);
+  e.pose_var = row_of(d.pose_var, i);
+  e.shape_mean = row_of(d.shape_mean, i);
+  e.shape_var = row_of(d.shape_var, i);
+  e.orient = row_of(d.global_orient, i);
+  e.rotmat = row_of(rotmat, i);
+  e.cam = row_of(d.cam, i);
+  return e;
+}
+
 // The mean-parameter mesh of `e`, its fit to the proxy (what a user reads to
 // decide whether to trust the result), and the per-vertex uncertainty: S
 // samples of (θ, β) through the body model, mean distance of each vertex from
 // the sample mean (supplementary, "Uncertainty Visualisation").
 void pose_estimate(Estimate& e, body::BodyModelImpl& body, const at::Tensor& faces,
                    const encoding::Proxy& proxy, int S, at::Generator& gen) {
-  const auto pm = row_tensor(e.pose_mean), sm = row_tensor(e.shape_mean), go = row_tensor(e.orient);
-  const auto mean_out = body.forward(sm, pm, go);
+  const auto mean_out = body.forward(e.shape_mean, e.pose_mean, e.orient);
   e.vertices = to_vec(mean_out.vertices[0]);
   e.fit = fit_measure(mean_out.coco_joints.defined() ? mean_out.coco_joints[0] : at::Tensor(),
-                      mean_out.vertices[0], faces, row_tensor(e.cam).view({3}), proxy);
-  const auto pose_s = model::sample_gaussian(pm, row_tensor(e.pose_var).log(), S, gen).view({S, -1});
+                      mean_out.vertices[0], faces, e.cam.view({3}), proxy);
+  const auto pose_s = model::sample_gaussian(e.pose_mean, e.pose_var.log(), S, gen).view({S, -1});
   const auto shape_s =
-      model::sample_gaussian(sm, row_tensor(e.shape_var).log(), S, gen).view({S, -1});
-  const auto vs = body.forward(shape_s, pose_s, go.expand({S, 3}).contiguous()).vertices;
+      model::sample_gaussian(e.shape_mean, e.shape_var.log(), S, gen).view({S, -1});
+  const auto vs = body.forward(shape_s, pose_s, e.orient.expand({S, 3}).contiguous()).vertices;
   const auto u = per_vertex_uncertainty(vs);
   e.uncertainty = to_vec(u);
   e.unc_mean_cm = 100 * u.mean().item<double>();
@@ -232,8 +253,9 @@ void write_estimate(const Record& r, const Estimate& e, const std::string& tag, 
   const auto& faces = *p.faces;
   // Mean mesh over the photo through the estimate's weak-perspective camera.
   const auto vc = camera_from_body(e.vertices.data(), p.nv);
+  const auto cam = to_vec(e.cam);
   const auto view =
-      weak_perspective_view(e.cam.data(), r.proxy.crop, r.photo_scale, r.photo.cols, r.photo.rows);
+      weak_perspective_view(cam.data(), r.proxy.crop, r.photo_scale, r.photo.cols, r.photo.rows);
   MeshStyle over = p.skin;
   over.opacity = float(p.overlay_opacity);
   const cv::Mat photo = r.photo.isContinuous() ? r.photo : r.photo.clone();
@@ -260,13 +282,13 @@ void write_estimate(const Record& r, const Estimate& e, const std::string& tag, 
   io::save_obj(root + "/" + mesh_stem + ".obj", mv, comment);
   io::save_ply(root + "/" + mesh_stem + ".ply", mv, comment);
 
-  j["pose_mean"] = json_array(e.pose_mean);
-  j["pose_var"] = json_array(e.pose_var);
-  j["shape_mean"] = json_array(e.shape_mean);
-  j["shape_var"] = json_array(e.shape_var);
-  j["global_orient"] = json_array(e.orient);
-  j["global_rotmat"] = json_array(e.rotmat);
-  j["camera"] = json_array(e.cam);
+  j["pose_mean"] = json_array(to_vec(e.pose_mean));
+  j["pose_var"] = json_array(to_vec(e.pose_var));
+  j["shape_mean"] = json_array(to_vec(e.shape_mean));
+  j["shape_var"] = json_array(to_vec(e.shape_var));
+  j["global_orient"] = json_array(to_vec(e.orient));
+  j["global_rotmat"] = json_array(to_vec(e.rotmat));
+  j["camera"] = json_array(to_vec(e.cam));
   j["uncertainty_mean_cm"] = e.unc_mean_cm;
   j["uncertainty_max_cm"] = e.unc_max_cm;
   j["fit"] = fit_json(e.fit);
@@ -276,33 +298,30 @@ void write_estimate(const Record& r, const Estimate& e, const std::string& tag, 
   j["files"]["ply"] = mesh_stem + ".ply";
 }
 
-}  // namespace
+// What the stages of run_demo hand on to each other.
+struct Group {
+  std::vector<Record> recs;  // the usable images, in input order
+  int64_t nb = 0;            // shape coefficients
+  // The network's answers for all of recs, CPU float32 ([N,...]).
+  model::Distributions net;
+  at::Tensor net_rotmat;  // [N,3,3]
+  // The fused shape: both combinations of the fused images, the one chosen,
+  // its T-pose mesh and per-vertex uncertainty.
+  model::ShapeGaussian pc, mc;
+  at::Tensor fused_tpose_vertices, fused_tpose_joints;  // [V,3], [J,3]
+  std::vector<float> tpose_v, tpose_unc;
+  // The refined fused shape (options.refine).
+  std::vector<float> ref_tpose_v, ref_tpose_unc;
+};
 
-DemoResult run_demo(const std::vector<std::string>& inputs, const std::string& out_dir,
-                    const DemoOptions& opt, body::BodyModelImpl& body, const ProxyFn& front_end,
-                    const PredictFn& predict, const std::string& header) {
-  opt.check();
-  MSHAPE_CHECK(!out_dir.empty(), "demo: --out must name a folder");
-  MSHAPE_CHECK(body.dtype() == torch::kFloat32 && body.device().is_cpu(),
-               "demo: the body model must be float32 on the CPU");
-  const auto wall0 = Clock::now();
-  torch::NoGradGuard no_grad;
-  DemoResult res;
-  res.out_dir = out_dir;
-  make_dirs(out_dir);
-  const int64_t nv = body.num_vertices();
-  const auto faces_t = body.faces().to(torch::kCPU, torch::kInt32).contiguous();
-  const std::vector<int32_t> faces(faces_t.data_ptr<int32_t>(),
-                                   faces_t.data_ptr<int32_t>() + faces_t.numel());
-  const int64_t nf = int64_t(faces.size() / 3);
-
+// 1-2. Decode and front end, one image at a time (photos are kept only as
+// downscaled copies for the pictures). Skipped images go into res.skipped.
+std::vector<Record> read_inputs(const std::vector<std::string>& inputs, const DemoOptions& opt,
+                                const ProxyFn& front_end, DemoResult& res) {
   auto skip = [&](const std::string& path, const std::string& why) {
     spdlog::warn("skipping {}", why.rfind(path, 0) == 0 ? why : path + ": " + why);
     res.skipped.emplace_back(path, why);
   };
-
-  // 1-2. Decode and front end, one image at a time (photos are kept only as
-  // downscaled copies for the pictures).
   std::vector<std::string> problems;
   const auto paths = list_inputs(inputs, &problems);
   for (const auto& p : problems) {
@@ -328,7 +347,8 @@ DemoResult run_demo(const std::vector<std::string>& inputs, const std::string& o
     try {
       found = front_end(img.rgb, path, &r.proxy, &why);
       if (found && (r.proxy.resolution <= 0 ||
-                    r.proxy.data.size() != size_t(18) * r.proxy.resolution * r.proxy.resolution))
+                    r.proxy.data.size() != size_t(encoding::kNumChannels) * r.proxy.resolution *
+                                               r.proxy.resolution))
         fail("front end returned a malformed proxy");
       if (found && !recs.empty() && r.proxy.resolution != recs.front().proxy.resolution)
         fail("front end changed the proxy resolution");
@@ -357,68 +377,43 @@ DemoResult run_demo(const std::vector<std::string>& inputs, const std::string& o
     res.times.decode += since(t0);
     recs.push_back(std::move(r));
   }
-  res.usable = int(recs.size());
-  if (recs.empty()) {
-    spdlog::error("no usable image among {} input(s)", res.inputs);
-    res.wall_seconds = since(wall0);
-    return res;
-  }
+  return recs;
+}
 
-  // 3. Network, batched.
-  auto t0 = Clock::now();
-  for (size_t b0 = 0; b0 < recs.size(); b0 += size_t(opt.batch_size)) {
-    const size_t b1 = std::min(recs.size(), b0 + size_t(opt.batch_size));
-    std::vector<encoding::Proxy> batch;
-    for (size_t i = b0; i < b1; ++i) batch.push_back(recs[i].proxy);
-    const auto pred = predict(encoding::stack_proxies(batch));
-    MSHAPE_CHECK(pred.pose_mean.defined() && pred.pose_mean.size(0) == int64_t(b1 - b0),
-                 "demo: the predictor returned ",
-                 pred.pose_mean.defined() ? pred.pose_mean.size(0) : 0, " rows for ", b1 - b0,
-                 " proxies");
-    const auto pv = pred.pose_var(), sv = pred.shape_var(), go = pred.global_orient();
-    for (size_t i = b0; i < b1; ++i) {
-      const int64_t k = int64_t(i - b0);
-      auto& e = recs[i].net;
-      e.pose_mean = to_vec(pred.pose_mean[k]);
-      e.pose_var = to_vec(pv[k]);
-      e.shape_mean = to_vec(pred.shape_mean[k]);
-      e.shape_var = to_vec(sv[k]);
-      e.orient = to_vec(go[k]);
-      e.rotmat = to_vec(pred.global_rotmat[k]);
-      e.cam = to_vec(pred.cam[k]);
-    }
-  }
-  const int64_t nb = int64_t(recs.front().net.shape_mean.size());
-  MSHAPE_CHECK(nb == body.num_betas(), "demo: the network predicts ", nb,
+// 3. The network, once on every proxy (the predictor batches).
+void run_network(Group& g, const PredictFn& predict, body::BodyModelImpl& body, DemoResult& res) {
+  const auto t0 = Clock::now();
+  std::vector<encoding::Proxy> proxies;
+  for (const auto& r : g.recs) proxies.push_back(r.proxy);
+  const int64_t N = int64_t(g.recs.size());
+  const auto pred = predict(encoding::stack_proxies(proxies));
+  MSHAPE_CHECK(pred.pose_mean.defined() && pred.pose_mean.size(0) == N,
+               "demo: the predictor returned ", pred.pose_mean.defined() ? pred.pose_mean.size(0) : 0,
+               " rows for ", N, " proxies");
+  const auto cpu = [](const at::Tensor& t) { return t.to(torch::kCPU, torch::kFloat32); };
+  g.net.pose_mean = cpu(pred.pose_mean);
+  g.net.pose_var = cpu(pred.pose_var());
+  g.net.shape_mean = cpu(pred.shape_mean);
+  g.net.shape_var = cpu(pred.shape_var());
+  g.net.global_orient = cpu(pred.global_orient());
+  g.net.cam = cpu(pred.cam);
+  g.net_rotmat = cpu(pred.global_rotmat);
+  for (int64_t i = 0; i < N; ++i) g.recs[size_t(i)].net = estimate_of(g.net, g.net_rotmat, i);
+  g.nb = g.net.shape_mean.size(1);
+  MSHAPE_CHECK(g.nb == body.num_betas(), "demo: the network predicts ", g.nb,
                " shape coefficients but the body model uses ", body.num_betas());
   res.times.network += since(t0);
+}
 
-  // 4. Meshes and uncertainty: 100 samples of (θ, β) per image through the
-  // body model, mean distance of each vertex from the sample mean
-  // (supplementary, "Uncertainty Visualisation").
-  t0 = Clock::now();
-  auto gen = at::make_generator<at::CPUGeneratorImpl>(uint64_t(opt.seed));
-  const int S = opt.uncertainty_samples;
-  for (auto& r : recs) {
-    pose_estimate(r.net, body, faces_t, r.proxy, S, gen);
-    res.fit.push_back(r.net.fit);
-  }
-  res.fit_mean = mean_fit(res.fit);
-  // Group shape (Eqn. 4, or the plain mean as the baseline).
-  std::vector<float> all_m, all_v;
-  for (const auto& r : recs) {
-    all_m.insert(all_m.end(), r.net.shape_mean.begin(), r.net.shape_mean.end());
-    all_v.insert(all_v.end(), r.net.shape_var.begin(), r.net.shape_var.end());
-  }
-  const int64_t N = int64_t(recs.size());
-  const auto means = torch::from_blob(all_m.data(), {N, nb}, torch::kFloat32).clone();
-  const auto vars = torch::from_blob(all_v.data(), {N, nb}, torch::kFloat32).clone();
-  // Outlier views, before fusion: a different person or a bad detection in
-  // one photo would otherwise pull the product towards it with full weight.
-  const auto outl = model::flag_outliers(means, vars, opt.outlier_threshold);
+// Outlier views, before fusion: a different person or a bad detection in
+// one photo would otherwise pull the product towards it with full weight.
+// Returns the rows to fuse.
+std::vector<int64_t> flag_outliers(Group& g, const DemoOptions& opt, DemoResult& res) {
+  const int64_t N = int64_t(g.recs.size());
+  const auto outl = model::flag_outliers(g.net.shape_mean, g.net.shape_var, opt.outlier_threshold);
   std::vector<int64_t> fuse_idx;
   for (int64_t i = 0; i < N; ++i) {
-    auto& r = recs[size_t(i)];
+    auto& r = g.recs[size_t(i)];
     r.chi2 = outl.chi2[i].item<double>();
     r.outlier = outl.outlier[i].item<bool>();
     r.fused = !r.outlier || opt.keep_outliers;
@@ -438,134 +433,131 @@ DemoResult run_demo(const std::vector<std::string>& inputs, const std::string& o
                  N - outl.num_outliers(), opt.outlier_threshold,
                  N == 2 ? ": two images cannot say which one is odd, both are used" : "");
   res.fused = int(fuse_idx.size());
-  const auto fidx = torch::tensor(fuse_idx, torch::kInt64);
-  const auto fmeans = means.index_select(0, fidx), fvars = vars.index_select(0, fidx);
-  const auto pc = model::combine_product_of_gaussians(fmeans, fvars);
-  const auto mc = model::combine_mean(fmeans, fvars);
-  const auto& fused = opt.combine == Combine::kPc ? pc : mc;
+  return fuse_idx;
+}
+
+// Tape measurements on a zero-pose mesh (REFERENCE.md, Metrics); a mesh they
+// cannot be taken on gives a warning and none.
+body::TapeMeasurements measure(const at::Tensor& vertices, const at::Tensor& joints,
+                               const std::vector<int32_t>& faces, double height_cm) {
+  const int64_t nv = vertices.size(0), nf = int64_t(faces.size() / 3);
+  const auto V64 = vertices.to(torch::kFloat64).contiguous();
+  const auto J64 = joints.to(torch::kFloat64).contiguous();
+  Eigen::MatrixXd V = Eigen::Map<const Eigen::Matrix<double, -1, 3, Eigen::RowMajor>>(
+      V64.data_ptr<double>(), nv, 3);
+  Eigen::MatrixXd J = Eigen::Map<const Eigen::Matrix<double, -1, 3, Eigen::RowMajor>>(
+      J64.data_ptr<double>(), J64.size(0), 3);
+  Eigen::MatrixXi F(nf, 3);
+  for (int64_t i = 0; i < nf; ++i)
+    for (int c = 0; c < 3; ++c) F(i, c) = faces[size_t(3 * i + c)];
+  body::TapeOptions topt;
+  topt.height_cm = height_cm;
+  try {
+    return body::tape_measurements(V, F, J, topt);
+  } catch (const std::exception& e) {
+    spdlog::warn("tape measurements not available: {}", e.what());
+  }
+  return {};
+}
+
+// 4. Meshes and uncertainty: S samples of (θ, β) per image through the body
+// model, mean distance of each vertex from the sample mean (supplementary,
+// "Uncertainty Visualisation"); then the group's shape (Eqn. 4, or the plain
+// mean as the baseline) from the images the outlier test kept, its T-pose
+// mesh, uncertainty and tape measurements.
+void fuse_group(Group& g, const DemoOptions& opt, body::BodyModelImpl& body,
+                const at::Tensor& faces_t, const std::vector<int32_t>& faces, at::Generator& gen,
+                DemoResult& res) {
+  const auto t0 = Clock::now();
+  const int S = opt.uncertainty_samples;
+  for (auto& r : g.recs) {
+    pose_estimate(r.net, body, faces_t, r.proxy, S, gen);
+    res.fit.push_back(r.net.fit);
+  }
+  res.fit_mean = mean_fit(res.fit);
+  const auto fidx = torch::tensor(flag_outliers(g, opt, res), torch::kInt64);
+  const auto fmeans = g.net.shape_mean.index_select(0, fidx),
+             fvars = g.net.shape_var.index_select(0, fidx);
+  g.pc = model::combine_product_of_gaussians(fmeans, fvars);
+  g.mc = model::combine_mean(fmeans, fvars);
+  const auto& fused = opt.combine == Combine::kPc ? g.pc : g.mc;
   res.fused_shape_mean = to_vec(fused.mean);
   res.fused_shape_var = to_vec(fused.var);
-  const auto fused_m = fused.mean.to(torch::kFloat32).view({1, nb});
+  const auto fused_m = fused.mean.to(torch::kFloat32).view({1, g.nb});
   const auto tp = body.tpose(fused_m);
-  const std::vector<float> tpose_v = to_vec(tp.vertices[0]);
+  g.tpose_v = to_vec(tp.vertices[0]);
   const auto shape_samples =
-      model::sample_gaussian(fused_m, fused.var.to(torch::kFloat32).view({1, nb}).log(), S, gen)
-          .view({S, nb});
-  const auto tpose_u = per_vertex_uncertainty(body.tpose(shape_samples).vertices);
-  const std::vector<float> tpose_unc = to_vec(tpose_u);
-  // Tape measurements on the zero-pose mesh (REFERENCE.md, Metrics).
-  {
-    const auto V64 = tp.vertices[0].to(torch::kFloat64).contiguous();
-    const auto J64 = tp.joints[0].to(torch::kFloat64).contiguous();
-    Eigen::MatrixXd V = Eigen::Map<const Eigen::Matrix<double, -1, 3, Eigen::RowMajor>>(
-        V64.data_ptr<double>(), nv, 3);
-    Eigen::MatrixXd J = Eigen::Map<const Eigen::Matrix<double, -1, 3, Eigen::RowMajor>>(
-        J64.data_ptr<double>(), J64.size(0), 3);
-    Eigen::MatrixXi F(nf, 3);
-    for (int64_t i = 0; i < nf; ++i)
-      for (int c = 0; c < 3; ++c) F(i, c) = faces[3 * i + c];
-    body::TapeOptions topt;
-    topt.height_cm = opt.height_cm;
-    try {
-      res.measurements = body::tape_measurements(V, F, J, topt);
-    } catch (const std::exception& e) {
-      spdlog::warn("tape measurements not available: {}", e.what());
-    }
-  }
+      model::sample_gaussian(fused_m, fused.var.to(torch::kFloat32).view({1, g.nb}).log(), S, gen)
+          .view({S, g.nb});
+  g.tpose_unc = to_vec(per_vertex_uncertainty(body.tpose(shape_samples).vertices));
+  res.measurements = measure(tp.vertices[0], tp.joints[0], faces, opt.height_cm);
   res.times.uncertainty += since(t0);
+}
 
-  // 4b. Refinement (refine/refine.h): the fused images share one β; an
-  // outlier (another person, a bad detection) is refined on its own. Its
-  // samples use a generator of their own, so the network's pictures are the
-  // same with refinement on or off.
-  std::vector<float> ref_tpose_v, ref_tpose_unc;
-  if (opt.refine) {
-    t0 = Clock::now();
-    auto stack = [&](std::vector<float> Estimate::*f) {
-      std::vector<float> all;
-      for (const auto& r : recs) all.insert(all.end(), (r.net.*f).begin(), (r.net.*f).end());
-      return torch::from_blob(all.data(), {N, int64_t(all.size()) / N}, torch::kFloat32).clone();
-    };
-    model::Distributions prior;
-    prior.pose_mean = stack(&Estimate::pose_mean);
-    prior.pose_var = stack(&Estimate::pose_var);
-    prior.shape_mean = stack(&Estimate::shape_mean);
-    prior.shape_var = stack(&Estimate::shape_var);
-    prior.global_orient = stack(&Estimate::orient);
-    prior.cam = stack(&Estimate::cam);
-    std::vector<refine::Target> targets;
-    std::vector<int64_t> group_of;
-    for (int64_t i = 0; i < N; ++i) {
-      targets.push_back(refine::target_from_proxy(recs[size_t(i)].proxy));
-      group_of.push_back(recs[size_t(i)].fused ? 0 : i + 1);
-    }
-    const auto rr = refine::refine_group(body, prior, targets, group_of, opt.refinement);
-    res.refine_steps = rr.steps;
-    res.times.refine += since(t0);
-    t0 = Clock::now();
-    auto gen_ref = at::make_generator<at::CPUGeneratorImpl>(uint64_t(opt.seed) + 1);
-    const auto rot = geometry::axis_angle_to_matrix(rr.refined.global_orient);
-    for (int64_t i = 0; i < N; ++i) {
-      auto& r = recs[size_t(i)];
-      r.report = rr.images[size_t(i)];
-      if (r.report.status != refine::RefineStatus::kRefined) {
-        r.ref = r.net;
-        spdlog::info("{}: not refined ({}): {}", r.path, refine::status_name(r.report.status),
-                     r.report.reason);
-      } else {
-        r.ref.pose_mean = to_vec(rr.refined.pose_mean[i]);
-        r.ref.pose_var = to_vec(rr.refined.pose_var[i]);
-        r.ref.shape_mean = to_vec(rr.refined.shape_mean[i]);
-        r.ref.shape_var = to_vec(rr.refined.shape_var[i]);
-        r.ref.orient = to_vec(rr.refined.global_orient[i]);
-        r.ref.rotmat = to_vec(rot[i]);
-        r.ref.cam = to_vec(rr.refined.cam[i]);
-        pose_estimate(r.ref, body, faces_t, r.proxy, S, gen_ref);
-      }
-      res.refined_fit.push_back(r.ref.fit);
-      res.refine_reports.push_back(r.report);
-    }
-    res.refined_fit_mean = mean_fit(res.refined_fit);
-    // The refined fused shape: the fused images' shared β (every refined fused
-    // image carries it); the network's fused shape when none was refined.
-    res.refined_shape_mean = res.fused_shape_mean;
-    res.refined_shape_var = res.fused_shape_var;
-    for (const auto& r : recs)
-      if (r.fused && r.report.status == refine::RefineStatus::kRefined) {
-        res.refined_shape_mean = r.ref.shape_mean;
-        res.refined_shape_var = r.ref.shape_var;
-        break;
-      }
-    const auto rm = row_tensor(res.refined_shape_mean);
-    ref_tpose_v = to_vec(body.tpose(rm).vertices[0]);
-    const auto rs = model::sample_gaussian(rm, row_tensor(res.refined_shape_var).log(), S, gen_ref)
-                        .view({S, nb});
-    ref_tpose_unc = to_vec(per_vertex_uncertainty(body.tpose(rs).vertices));
-    spdlog::info("refinement: {} step(s) in {:.2f} s; joint distance {:.3f} -> {:.3f}, IoU {:.3f} -> {:.3f}",
-                 rr.steps, rr.seconds, res.fit_mean.joint_distance,
-                 res.refined_fit_mean.joint_distance, res.fit_mean.silhouette_iou,
-                 res.refined_fit_mean.silhouette_iou);
-    res.times.uncertainty += since(t0);
+// 4b. Refinement (refine/refine.h): the fused images share one β; an
+// outlier (another person, a bad detection) is refined on its own. Its
+// samples use a generator of their own, so the network's pictures are the
+// same with refinement on or off.
+void refine_group(Group& g, const DemoOptions& opt, body::BodyModelImpl& body,
+                  const at::Tensor& faces_t, DemoResult& res) {
+  auto t0 = Clock::now();
+  const int64_t N = int64_t(g.recs.size());
+  const int S = opt.uncertainty_samples;
+  std::vector<refine::Target> targets;
+  std::vector<int64_t> group_of;
+  for (int64_t i = 0; i < N; ++i) {
+    targets.push_back(refine::target_from_proxy(g.recs[size_t(i)].proxy));
+    group_of.push_back(g.recs[size_t(i)].fused ? 0 : i + 1);
   }
-
-  // 5. Outputs.
+  const auto rr = refine::refine_group(body, g.net, targets, group_of, opt.refinement);
+  res.refine_steps = rr.steps;
+  res.times.refine += since(t0);
   t0 = Clock::now();
-  const std::string img_dir = out_dir + "/images";
-  MeshStyle skin;
-  skin.shade.colour = {0.72f, 0.76f, 0.86f};
-  Pictures pics;
-  pics.out_dir = out_dir;
-  pics.faces = &faces;
-  pics.nv = nv;
-  pics.nf = nf;
-  pics.skin = skin;
-  pics.overlay_opacity = opt.overlay_opacity;
-  pics.uncertainty_max_cm = opt.uncertainty_max_cm;
+  auto gen_ref = at::make_generator<at::CPUGeneratorImpl>(uint64_t(opt.seed) + 1);
+  const auto rot = geometry::axis_angle_to_matrix(rr.refined.global_orient);
+  for (int64_t i = 0; i < N; ++i) {
+    auto& r = g.recs[size_t(i)];
+    r.report = rr.images[size_t(i)];
+    if (r.report.status != refine::RefineStatus::kRefined) {
+      r.ref = r.net;
+      spdlog::info("{}: not refined ({}): {}", r.path, refine::status_name(r.report.status),
+                   r.report.reason);
+    } else {
+      r.ref = estimate_of(rr.refined, rot, i);
+      pose_estimate(r.ref, body, faces_t, r.proxy, S, gen_ref);
+    }
+    res.refined_fit.push_back(r.ref.fit);
+    res.refine_reports.push_back(r.report);
+  }
+  res.refined_fit_mean = mean_fit(res.refined_fit);
+  // The refined fused shape: the fused images' shared β (every refined fused
+  // image carries it); the network's fused shape when none was refined.
+  res.refined_shape_mean = res.fused_shape_mean;
+  res.refined_shape_var = res.fused_shape_var;
+  for (const auto& r : g.recs)
+    if (r.fused && r.report.status == refine::RefineStatus::kRefined) {
+      res.refined_shape_mean = to_vec(r.ref.shape_mean);
+      res.refined_shape_var = to_vec(r.ref.shape_var);
+      break;
+    }
+  const auto rm = row_tensor(res.refined_shape_mean);
+  g.ref_tpose_v = to_vec(body.tpose(rm).vertices[0]);
+  const auto rs = model::sample_gaussian(rm, row_tensor(res.refined_shape_var).log(), S, gen_ref)
+                      .view({S, g.nb});
+  g.ref_tpose_unc = to_vec(per_vertex_uncertainty(body.tpose(rs).vertices));
+  spdlog::info("refinement: {} step(s) in {:.2f} s; joint distance {:.3f} -> {:.3f}, IoU {:.3f} -> {:.3f}",
+               rr.steps, rr.seconds, res.fit_mean.joint_distance,
+               res.refined_fit_mean.joint_distance, res.fit_mean.silhouette_iou,
+               res.refined_fit_mean.silhouette_iou);
+  res.times.uncertainty += since(t0);
+}
+
+// 5a. Per image: the proxy picture, both estimates' pictures and meshes, and
+// their entries of results.json "images".
+io::Json::Array write_images(const Group& g, const DemoOptions& opt, const Pictures& pics) {
   io::Json::Array images_json;
-  for (size_t i = 0; i < recs.size(); ++i) {
-    const auto& r = recs[i];
-    // Proxy.
-    io::save_png(img_dir + "/" + r.stem + "_proxy.png", proxy_picture(r.proxy, 256));
+  for (const auto& r : g.recs) {
+    io::save_png(pics.out_dir + "/images/" + r.stem + "_proxy.png", proxy_picture(r.proxy, 256));
     io::Json j;
     j["path"] = r.path;
     j["stem"] = r.stem;
@@ -599,26 +591,33 @@ DemoResult run_demo(const std::vector<std::string>& inputs, const std::string& o
     }
     images_json.push_back(j);
   }
-  // Group shape: files and renders.
-  {
-    write_shape(out_dir, "shape_tpose", "shape", tpose_v, faces, opt.view_size, skin,
-                str_cat("mshape demo: fused shape (", enum_name(opt.combine), ") in the T-pose"));
-    std::vector<float> cm(tpose_unc.size());
-    double mx = 0;
-    for (size_t v = 0; v < cm.size(); ++v) mx = std::max(mx, double(cm[v] = 100 * tpose_unc[v]));
-    const double vmax = opt.uncertainty_max_cm > 0 ? opt.uncertainty_max_cm : nice_ceiling(mx);
-    const auto colours = colour_map(cm, vmax);
-    MeshStyle unc;
-    unc.vertex_rgb = colours.data();
-    const auto uviews = front_and_side(tpose_v, faces, opt.view_size, unc);
-    io::save_png(out_dir + "/shape_uncertainty.png",
-                 with_colour_bar(hconcat({uviews[0], uviews[1]}), vmax, "cm"));
-  }
+  return images_json;
+}
+
+// 5b. The group shape's files and renders (and the refined one's).
+void write_group_shapes(const Group& g, const DemoOptions& opt, const std::vector<int32_t>& faces,
+                        const std::string& out_dir, const MeshStyle& skin) {
+  write_shape(out_dir, "shape_tpose", "shape", g.tpose_v, faces, opt.view_size, skin,
+              str_cat("mshape demo: fused shape (", enum_name(opt.combine), ") in the T-pose"));
+  std::vector<float> cm(g.tpose_unc.size());
+  double mx = 0;
+  for (size_t v = 0; v < cm.size(); ++v) mx = std::max(mx, double(cm[v] = 100 * g.tpose_unc[v]));
+  const double vmax = opt.uncertainty_max_cm > 0 ? opt.uncertainty_max_cm : nice_ceiling(mx);
+  const auto colours = colour_map(cm, vmax);
+  MeshStyle unc;
+  unc.vertex_rgb = colours.data();
+  const auto uviews = front_and_side(g.tpose_v, faces, opt.view_size, unc);
+  io::save_png(out_dir + "/shape_uncertainty.png",
+               with_colour_bar(hconcat({uviews[0], uviews[1]}), vmax, "cm"));
   if (opt.refine)
-    write_shape(out_dir, "shape_tpose_refined", "shape_refined", ref_tpose_v, faces,
+    write_shape(out_dir, "shape_tpose_refined", "shape_refined", g.ref_tpose_v, faces,
                 opt.view_size, skin, "mshape demo: refined fused shape in the T-pose");
+}
+
+// 5c. results.json's group-level entries (the images, the timings' last
+// figures and the header are added by the caller).
+io::Json group_json(const Group& g, const DemoOptions& opt, const DemoResult& res) {
   io::Json root;
-  root["images"] = io::Json(std::move(images_json));
   io::Json::Array sk;
   for (const auto& [p, why] : res.skipped) {
     io::Json s;
@@ -630,15 +629,15 @@ DemoResult run_demo(const std::vector<std::string>& inputs, const std::string& o
   root["shape"]["combination"] = std::string(enum_name(opt.combine));
   root["shape"]["mean"] = json_array(res.fused_shape_mean);
   root["shape"]["var"] = json_array(res.fused_shape_var);
-  root["shape"]["pc_mean"] = json_array(to_vec(pc.mean));
-  root["shape"]["pc_var"] = json_array(to_vec(pc.var));
-  root["shape"]["mean_of_means"] = json_array(to_vec(mc.mean));
+  root["shape"]["pc_mean"] = json_array(to_vec(g.pc.mean));
+  root["shape"]["pc_var"] = json_array(to_vec(g.pc.var));
+  root["shape"]["mean_of_means"] = json_array(to_vec(g.mc.mean));
   root["shape"]["fused_images"] = res.fused;
   root["shape"]["files"]["obj"] = "shape_tpose.obj";
   root["shape"]["files"]["ply"] = "shape_tpose.ply";
   root["fit"] = fit_json(res.fit_mean);
   root["outlier_test"]["threshold"] = opt.outlier_threshold;
-  root["outlier_test"]["dof"] = nb;
+  root["outlier_test"]["dof"] = g.nb;
   root["outlier_test"]["keep_outliers"] = opt.keep_outliers;
   root["outlier_test"]["inconsistent"] = res.inconsistent;
   {
@@ -670,39 +669,68 @@ DemoResult run_demo(const std::vector<std::string>& inputs, const std::string& o
     rj["posterior"] = "diagonal Laplace (Gauss-Newton curvature of the 2D joint term + prior)";
     root["refined"] = rj;
   }
-  root["timings_s"]["outputs"] = res.times.outputs + since(t0);  // up to here (JSON, HTML excluded)
-  root["timings_s"]["wall"] = since(wall0);
-  root["header"] = header;
-  root["uncertainty_samples"] = S;
-  io::save_json(out_dir + "/results.json", root);
+  return root;
+}
 
-  // The 3D viewer's files (demo/viewer.h): the fused shape and every posed
-  // mesh, network and refined, coloured by their uncertainty.
-  std::string viewer_block;
-  {
-    std::vector<ViewerMesh> meshes;
-    meshes.push_back({"fused shape (T-pose)", MeshVariant::kNetwork, tpose_v, tpose_unc});
-    for (const auto& r : recs)
-      meshes.push_back({r.stem + " posed", MeshVariant::kNetwork, r.net.vertices, r.net.uncertainty});
-    if (opt.refine) {
-      meshes.push_back({"fused shape (T-pose)", MeshVariant::kRefined, ref_tpose_v, ref_tpose_unc});
-      for (const auto& r : recs)
-        meshes.push_back({r.stem + " posed", MeshVariant::kRefined, r.ref.vertices, r.ref.uncertainty});
-    }
-    std::string why;
-    bool ok = false;
-    try {
-      ok = write_viewer(out_dir, meshes, faces, opt.viewer, &why);
-    } catch (const std::exception& e) {
-      why = e.what();
-      spdlog::warn("3D viewer not written: {}", why);
-    }
-    viewer_block = ok ? viewer_html_block() : viewer_missing_html(why);
+// 5d. The 3D viewer's files (demo/viewer.h): the fused shape and every posed
+// mesh, network and refined, coloured by their uncertainty. Returns the
+// index.html block (or the note saying why there is none).
+std::string write_viewer_files(const Group& g, const DemoOptions& opt,
+                               const std::vector<int32_t>& faces, const std::string& out_dir) {
+  std::vector<ViewerMesh> meshes;
+  meshes.push_back({"fused shape (T-pose)", MeshVariant::kNetwork, g.tpose_v, g.tpose_unc});
+  for (const auto& r : g.recs)
+    meshes.push_back({r.stem + " posed", MeshVariant::kNetwork, r.net.vertices, r.net.uncertainty});
+  if (opt.refine) {
+    meshes.push_back({"fused shape (T-pose)", MeshVariant::kRefined, g.ref_tpose_v, g.ref_tpose_unc});
+    for (const auto& r : g.recs)
+      meshes.push_back({r.stem + " posed", MeshVariant::kRefined, r.ref.vertices, r.ref.uncertainty});
   }
-  res.times.outputs += since(t0);
-  res.wall_seconds = since(wall0);
+  std::string why;
+  bool ok = false;
+  try {
+    ok = write_viewer(out_dir, meshes, faces, opt.viewer, &why);
+  } catch (const std::exception& e) {
+    why = e.what();
+    spdlog::warn("3D viewer not written: {}", why);
+  }
+  return ok ? viewer_html_block() : viewer_missing_html(why);
+}
 
-  // index.html.
+// 5e. index.html's per-image section.
+std::string image_html(const Record& r, const DemoOptions& opt) {
+  std::string h = "<h3>" + html_escape(r.path) + "</h3>\n<div class=\"row\"><img src=\"images/" +
+                  r.stem + "_proxy.png\"><img src=\"images/" + r.stem +
+                  "_mesh.png\"><img src=\"images/" + r.stem +
+                  "_uncertainty.png\"></div>\n<p>Posed mesh: <a href=\"meshes/" + r.stem +
+                  "_posed.obj\">OBJ</a>, <a href=\"meshes/" + r.stem +
+                  "_posed.ply\">PLY</a>; mean vertex " +
+                  fmt::format("uncertainty {:.2f} cm (max {:.2f} cm)", r.net.unc_mean_cm,
+                              r.net.unc_max_cm) +
+                  "</p>\n<p>Fit: " + fit_text(r.net.fit) + "</p>\n";
+  if (opt.refine)
+    h += "<p><b>Refined</b> (" + std::string(refine::status_name(r.report.status)) +
+         (r.report.reason.empty() ? std::string() : ": " + html_escape(r.report.reason)) +
+         ")</p>\n<div class=\"row\"><img src=\"images/" + r.stem +
+         "_refined_mesh.png\"><img src=\"images/" + r.stem +
+         "_refined_uncertainty.png\"></div>\n<p>Refined mesh: <a href=\"meshes/" + r.stem +
+         "_refined.obj\">OBJ</a>, <a href=\"meshes/" + r.stem + "_refined.ply\">PLY</a>; fit: " +
+         fit_text(r.ref.fit) + "</p>\n";
+  if (std::isfinite(r.chi2))
+    h += fmt::format(
+        "<p>Shape consistency with the other images: &chi;&sup2; = {:.1f} "
+        "(outlier above {:.1f}){}</p>\n",
+        r.chi2, opt.outlier_threshold,
+        !r.outlier ? ""
+        : r.fused  ? ": <b>outlier</b>, kept in the fused shape (demo.keep_outliers)"
+                   : ": <b>outlier</b>, left out of the fused shape");
+  return h;
+}
+
+// 5f. index.html: all of it on one page.
+std::string index_html(const Group& g, const DemoOptions& opt, const DemoResult& res,
+                       const std::string& header, const std::string& viewer_block) {
+  const auto& recs = g.recs;
   std::string h =
       "<!DOCTYPE html>\n<html><head><meta charset=\"utf-8\"><title>mshape demo</title>\n"
       "<style>body{font-family:sans-serif;margin:20px}img{max-width:100%;height:auto}"
@@ -713,8 +741,9 @@ DemoResult run_demo(const std::vector<std::string>& inputs, const std::string& o
       std::to_string(recs.size()) + " image(s)</h1>\n<p>" + html_escape(header) + "</p>\n";
   h +=
       "<h2>Fused shape (" +
-      std::string(opt.combine == Combine::kPc ? "probabilistic combination" : "mean") + ", T-pose, " +
-      std::to_string(res.fused) + " of " + std::to_string(recs.size()) + " image(s))</h2>\n" +
+      std::string(opt.combine == Combine::kPc ? "probabilistic combination" : "mean") +
+      ", T-pose, " + std::to_string(res.fused) + " of " + std::to_string(recs.size()) +
+      " image(s))</h2>\n" +
       "<div class=\"row\"><img src=\"shape_front.png\"><img src=\"shape_side.png\">"
       "<img src=\"shape_uncertainty.png\"></div>\n<p>Meshes: <a href=\"shape_tpose.obj\">OBJ</a>, "
       "<a href=\"shape_tpose.ply\">PLY</a>; all parameters: <a "
@@ -742,38 +771,74 @@ DemoResult run_demo(const std::vector<std::string>& inputs, const std::string& o
        (opt.height_cm > 0 ? fmt::format("Scaled so that the height is {:.1f} cm.", opt.height_cm)
                           : std::string("Not scaled (no --height-cm): the model's own metres.")) +
        "</p>\n<h2>Images</h2>\n";
-  for (const auto& r : recs) {
-    h += "<h3>" + html_escape(r.path) + "</h3>\n<div class=\"row\"><img src=\"images/" + r.stem +
-         "_proxy.png\"><img src=\"images/" + r.stem + "_mesh.png\"><img src=\"images/" + r.stem +
-         "_uncertainty.png\"></div>\n<p>Posed mesh: <a href=\"meshes/" + r.stem +
-         "_posed.obj\">OBJ</a>, <a href=\"meshes/" + r.stem + "_posed.ply\">PLY</a>; mean vertex " +
-         fmt::format("uncertainty {:.2f} cm (max {:.2f} cm)", r.net.unc_mean_cm,
-                     r.net.unc_max_cm) +
-         "</p>\n<p>Fit: " + fit_text(r.net.fit) + "</p>\n";
-    if (opt.refine)
-      h += "<p><b>Refined</b> (" + std::string(refine::status_name(r.report.status)) +
-           (r.report.reason.empty() ? std::string() : ": " + html_escape(r.report.reason)) +
-           ")</p>\n<div class=\"row\"><img src=\"images/" + r.stem +
-           "_refined_mesh.png\"><img src=\"images/" + r.stem +
-           "_refined_uncertainty.png\"></div>\n<p>Refined mesh: <a href=\"meshes/" + r.stem +
-           "_refined.obj\">OBJ</a>, <a href=\"meshes/" + r.stem + "_refined.ply\">PLY</a>; fit: " +
-           fit_text(r.ref.fit) + "</p>\n";
-    if (std::isfinite(r.chi2))
-      h += fmt::format(
-          "<p>Shape consistency with the other images: &chi;&sup2; = {:.1f} "
-          "(outlier above {:.1f}){}</p>\n",
-          r.chi2, opt.outlier_threshold,
-          !r.outlier ? ""
-          : r.fused  ? ": <b>outlier</b>, kept in the fused shape (demo.keep_outliers)"
-                     : ": <b>outlier</b>, left out of the fused shape");
-  }
+  for (const auto& r : recs) h += image_html(r, opt);
   if (!res.skipped.empty()) {
     h += "<h2>Skipped</h2>\n<ul>\n";
     for (const auto& s : res.skipped) h += "<li>" + html_escape(s.second) + "</li>\n";
     h += "</ul>\n";
   }
   h += "<h2>Timing</h2>\n<p>" + html_escape(res.timing_summary()) + "</p>\n</body></html>\n";
-  write_file_atomic(out_dir + "/index.html", h);
+  return h;
+}
+
+}  // namespace
+
+// The stages above in order, each timed (demo.h). Every stage is a function
+// of its own; this one only sequences them and keeps the clock.
+DemoResult run_demo(const std::vector<std::string>& inputs, const std::string& out_dir,
+                    const DemoOptions& opt, body::BodyModelImpl& body, const ProxyFn& front_end,
+                    const PredictFn& predict, const std::string& header) {
+  opt.check();
+  MSHAPE_CHECK(!out_dir.empty(), "demo: --out must name a folder");
+  MSHAPE_CHECK(body.dtype() == torch::kFloat32 && body.device().is_cpu(),
+               "demo: the body model must be float32 on the CPU");
+  const auto wall0 = Clock::now();
+  torch::NoGradGuard no_grad;
+  DemoResult res;
+  res.out_dir = out_dir;
+  make_dirs(out_dir);
+  const auto faces_t = body.faces().to(torch::kCPU, torch::kInt32).contiguous();
+  const std::vector<int32_t> faces(faces_t.data_ptr<int32_t>(),
+                                   faces_t.data_ptr<int32_t>() + faces_t.numel());
+
+  Group g;
+  g.recs = read_inputs(inputs, opt, front_end, res);
+  res.usable = int(g.recs.size());
+  if (g.recs.empty()) {
+    spdlog::error("no usable image among {} input(s)", res.inputs);
+    res.wall_seconds = since(wall0);
+    return res;
+  }
+  run_network(g, predict, body, res);
+  auto gen = at::make_generator<at::CPUGeneratorImpl>(uint64_t(opt.seed));
+  fuse_group(g, opt, body, faces_t, faces, gen, res);
+  if (opt.refine) refine_group(g, opt, body, faces_t, res);
+
+  // 5. Outputs.
+  const auto t0 = Clock::now();
+  MeshStyle skin;
+  skin.shade.colour = {0.72f, 0.76f, 0.86f};
+  Pictures pics;
+  pics.out_dir = out_dir;
+  pics.faces = &faces;
+  pics.nv = body.num_vertices();
+  pics.nf = int64_t(faces.size() / 3);
+  pics.skin = skin;
+  pics.overlay_opacity = opt.overlay_opacity;
+  pics.uncertainty_max_cm = opt.uncertainty_max_cm;
+  io::Json::Array images_json = write_images(g, opt, pics);
+  write_group_shapes(g, opt, faces, out_dir, skin);
+  io::Json root = group_json(g, opt, res);
+  root["images"] = io::Json(std::move(images_json));
+  root["timings_s"]["outputs"] = res.times.outputs + since(t0);  // up to here (JSON, HTML excluded)
+  root["timings_s"]["wall"] = since(wall0);
+  root["header"] = header;
+  root["uncertainty_samples"] = opt.uncertainty_samples;
+  io::save_json(out_dir + "/results.json", root);
+  const std::string viewer_block = write_viewer_files(g, opt, faces, out_dir);
+  res.times.outputs += since(t0);
+  res.wall_seconds = since(wall0);
+  write_file_atomic(out_dir + "/index.html", index_html(g, opt, res, header, viewer_block));
   return res;
 }
 

@@ -6,7 +6,7 @@
 //
 //   run_demo(inputs, out_dir, options, body, front_end, predict)
 //
-// Stages (each timed): decode -> front end (photo -> proxy) -> network (batched)
+// Stages (each timed): decode -> front end (photo -> proxy) -> network (one call)
 // -> refinement (options.refine) -> uncertainty (samples through the body
 // model) -> outputs.
 // Bad input never stops the group: an image that cannot be decoded, is too
@@ -69,7 +69,6 @@ struct DemoOptions {
   int view_size = 512;            // front / side renders of the fused shape, pixels
   double overlay_opacity = 0.7;   // mesh over the photo
   double height_cm = 0;           // subject's height for the tape measurements (0: unscaled)
-  int batch_size = 8;             // proxies per network call
   int64_t seed = 0;               // uncertainty sampling
   Combine combine = Combine::kPc;  // group shape: pc (product of Gaussians) or mean
   // Outlier views (model::flag_outliers): an image whose β Gaussian fails the
@@ -96,7 +95,6 @@ struct DemoOptions {
     v.field("view_size", view_size);
     v.field("overlay_opacity", overlay_opacity);
     v.field("height_cm", height_cm);
-    v.field("batch_size", batch_size);
     v.field("seed", seed);
     v.field("combine", combine);
     v.field("outlier_threshold", outlier_threshold);
@@ -113,8 +111,9 @@ struct DemoOptions {
 // the image (for sidecar files and messages).
 using ProxyFn = std::function<bool(const cv::Mat& rgb, const std::string& path,
                                    encoding::Proxy* out, std::string* why)>;
-// Proxies [B,18,R,R] float32 CPU -> the network's prediction (any device; the
-// demo moves it to the CPU).
+// Proxies [N,18,R,R] float32 CPU of every usable image, in one call -> the
+// network's prediction, N rows (any device; the demo moves it to the CPU).
+// The predictor batches as it needs (pipeline::Predictor: predictor.batch_size).
 using PredictFn = std::function<model::Prediction(const at::Tensor& proxies)>;
 
 struct StageTimes {
