@@ -5,7 +5,6 @@
 
 #include <algorithm>
 #include <atomic>
-#include <chrono>
 #include <cmath>
 #include <csignal>
 #include <cstdio>
@@ -20,6 +19,7 @@
 #include "core/log.h"
 #include "core/progress.h"
 #include "core/random.h"
+#include "core/timer.h"
 #include "core/torch_random.h"
 #include "eval/metrics.h"
 #include "geometry/rotation.h"
@@ -27,6 +27,7 @@
 #include "io/plot.h"
 #include "pipeline/model_file.h"
 #include "pipeline/objective.h"
+#include "pipeline/predictor.h"
 
 namespace mshape::pipeline {
 
@@ -35,11 +36,6 @@ namespace fs = std::filesystem;
 namespace {
 std::atomic<bool> g_stop{false};
 void on_signal(int) { g_stop.store(true); }
-
-using Clock = std::chrono::steady_clock;
-double since(Clock::time_point t) {
-  return std::chrono::duration<double>(Clock::now() - t).count();
-}
 
 std::string checkpoint_name(int64_t step) {
   char buf[64];
@@ -78,34 +74,36 @@ ValSet make_val_set(const TrainOptions& o, const body::BodyModel& body, bool cle
 
 // PVE-T-SC, MPJPE-SC, PA-MPJPE (mm) and the global-orientation error
 // (degrees) of the mean prediction on a validation set, and PVE-T-SC of
-// always predicting the mean shape (the bar a model must beat).
-ValidationFigures validate(model::DistributionNetwork& net, body::BodyModelImpl& body,
-                           const ValSet& val, const torch::Device& device, int batch) {
+// always predicting the mean shape (the bar a model must beat). The network
+// is asked through the predictor seam (pipeline/distribution_predictor.h),
+// as eval asks it; the figures are computed with its body model, on its
+// device, in batches of its vertex_batch().
+ValidationFigures validate(DistributionPredictor& predictor, const ValSet& val) {
+  const Distributions d = predictor.predict_all(val.proxy);
+  const c10::Device device = predictor.device();
+  auto& body = *predictor.body();
   torch::NoGradGuard no_grad;
-  net->eval();
   std::vector<torch::Tensor> pve, mpjpe, pa, orient, base;
-  const int64_t n = val.proxy.size(0);
+  const int64_t n = val.proxy.size(0), batch = predictor.vertex_batch();
   for (int64_t i = 0; i < n; i += batch) {
     const int64_t e = std::min(n, i + batch);
-    auto pred = net->forward(val.proxy.slice(0, i, e).to(device));
-    auto betas = val.betas.slice(0, i, e).to(device);
-    auto t_pred = body.tpose(pred.shape_mean).vertices;
-    auto t_true = body.tpose(betas).vertices;
-    pve.push_back(eval::error_sc(t_pred, t_true).cpu());
+    const auto rows = [&](const torch::Tensor& t) { return t.slice(0, i, e).to(device); };
+    const auto betas = rows(val.betas), shape = rows(d.shape_mean);
+    const auto t_true = body.tpose(betas).vertices;
+    pve.push_back(eval::error_sc(body.tpose(shape).vertices, t_true).cpu());
     base.push_back(eval::error_sc(body.tpose(torch::zeros_like(betas)).vertices, t_true).cpu());
-    auto j_pred = body.forward_joints(pred.shape_mean, pred.pose_mean, pred.global_orient()).joints;
-    auto j_true = body.forward_joints(betas, val.pose.slice(0, i, e).to(device),
-                                      val.global_orient.slice(0, i, e).to(device))
-                      .joints;
+    const auto j_pred = body.forward_joints(shape, rows(d.pose_mean), rows(d.global_orient)).joints;
+    const auto j_true =
+        body.forward_joints(betas, rows(val.pose), rows(val.global_orient)).joints;
     mpjpe.push_back(eval::error_sc(j_pred, j_true).cpu());
     pa.push_back(eval::error_pa(j_pred, j_true).cpu());
     // Both rotations in the body frame (the camera flip would cancel anyway).
     const auto r_true =
         geometry::axis_angle_to_matrix(val.global_orient.slice(0, i, e).to(torch::kFloat64));
-    orient.push_back(
-        eval::rotation_geodesic_error(pred.global_rotmat.to(torch::kCPU, torch::kFloat64), r_true));
+    const auto r_pred =
+        geometry::axis_angle_to_matrix(d.global_orient.slice(0, i, e).to(torch::kFloat64));
+    orient.push_back(eval::rotation_geodesic_error(r_pred, r_true));
   }
-  net->train();
   const auto deg = torch::cat(orient) * (180.0 / M_PI);
   ValidationFigures f;
   f.pve_t_sc_mm = 1000.0 * torch::cat(pve).mean().item<double>();
@@ -433,7 +431,7 @@ class TrainRun {
   TrainResult result_;
   int64_t step_ = 0;
   // The log window: time, data wait and steps since the last metrics row.
-  Clock::time_point window_start_;
+  Timer window_;
   double data_wait_ = 0;
   int64_t window_steps_ = 0;
   bool stop_all_ = false;  // distributed: some rank asked to stop during the last step
@@ -544,8 +542,18 @@ void TrainRun::checkpoint(int64_t s) {
 
 void TrainRun::run_validation(int64_t s) {
   if (!lead_) return;
-  const ValidationFigures f = validate(net_, *body_dev_, val_, device_, o_.batch_size);
-  const ValidationFigures k = validate(net_, *body_dev_, val_clean_, device_, o_.batch_size);
+  ValidationFigures f, k;
+  {
+    // The live network behind the seam eval uses (its constructor puts the
+    // network in eval mode; training resumes in train mode below).
+    PredictorOptions po;
+    po.batch_size = o_.batch_size;
+    Predictor predictor(LoadedModel{net_, o_.network, model_info_from_training(o_), "", "training"},
+                        body_dev_, device_, po);
+    f = validate(predictor, val_);
+    k = validate(predictor, val_clean_);
+  }
+  net_->train();
   const double pve = f.pve_t_sc_mm, mpjpe = f.mpjpe_sc_mm;
   // Column order: kValCsvHeader.
   val_log_->row(str_cat(s, ",", pve, ",", mpjpe, ",", f.mean_shape_pve_t_sc_mm, ",", f.pa_mpjpe_mm,
@@ -589,12 +597,12 @@ void TrainRun::forward_micro_batches(StepTerms& t, synth::SynthBatch& batch) {
       for (auto& b : float_buffers_) b.copy_(bn_start[k++]);
       for (auto& b : other_buffers_) b.copy_(bn_start[k++]);
     }
-    auto t0 = Clock::now();
+    const Timer t0;
     if (!producers_[m]->next(batch)) {
       t.exhausted = true;
       return;
     }
-    data_wait_ += since(t0);
+    data_wait_ += t0.seconds();
     const bool async = device_.is_cuda();  // the producer pinned the batch
     Targets targets{batch.pose.to(device_, async), batch.betas.to(device_, async),
                     batch.global_orient.to(device_, async), batch.joints2d.to(device_, async),
@@ -688,7 +696,7 @@ void TrainRun::update_weights() {
 
 // A metrics.csv row, the loss curves and the progress bar (lead rank).
 void TrainRun::log_step(const StepTerms& t) {
-  const double elapsed = since(window_start_);
+  const double elapsed = window_.seconds();
   const int64_t samples_per_step = int64_t(o_.batch_size) * micro_ * world_;
   const double sps = window_steps_ * samples_per_step / std::max(elapsed, 1e-9);
   const double total = t.sum[0];
@@ -701,7 +709,7 @@ void TrainRun::log_step(const StepTerms& t) {
   curves_.glob.push_back(t.sum[2]);
   curves_.j2d.push_back(t.sum[3]);
   bar_->set_postfix(fmt::format("loss {:.3f} | {:.1f} samples/s", total, sps));
-  window_start_ = Clock::now();
+  window_.reset();
   window_steps_ = 0;
   data_wait_ = 0;
 }
@@ -713,7 +721,7 @@ void TrainRun::run_steps() {
     bar_ = std::make_unique<ProgressBar>(o_.steps, "train");
     bar_->skip(step_);  // a resumed run's rate and ETA count only this process's steps
   }
-  window_start_ = Clock::now();
+  window_.reset();
   synth::SynthBatch batch;
   while (step_ < o_.steps) {
     if (group_ ? stop_all_ : g_stop.load()) {
