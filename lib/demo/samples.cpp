@@ -14,7 +14,7 @@
 #include "core/error.h"
 #include "core/fs.h"
 #include "io/image.h"
-#include "io/json.h"
+#include "io/json_file.h"
 #include "render/camera.h"
 #include "render/rasterizer.h"
 #include "render/shading.h"
@@ -238,7 +238,7 @@ std::vector<SampleRender> render_sample_group(body::BodyModelImpl& body, const S
 std::vector<std::string> write_sample_group(const std::string& out_dir,
                                             const std::vector<SampleRender>& renders) {
   std::vector<std::string> paths;
-  io::Json::Array images, annotations;
+  nlohmann::json images = nlohmann::json::array(), annotations = nlohmann::json::array();
   int id = 0;
   for (const auto& r : renders) {
     ++id;
@@ -250,43 +250,40 @@ std::vector<std::string> write_sample_group(const std::string& out_dir,
     const std::string photo = out_dir + "/" + r.name + ".jpg";
     write_file_atomic(photo, jpg.data(), jpg.size());
     io::save_png(out_dir + "/masks/" + r.name + ".png", r.mask);
-    io::Json im;
+    nlohmann::json im;
     im["id"] = id;
     im["file_name"] = r.name + ".jpg";
     im["width"] = r.rgb.cols;
     im["height"] = r.rgb.rows;
     images.push_back(im);
-    io::Json a;
-    io::Json::Array kp;
+    nlohmann::json a;
+    nlohmann::json kp = nlohmann::json::array();
     int visible = 0;
     for (int k = 0; k < 17; ++k) {
-      kp.emplace_back(double(std::round(r.joints[3 * k] * 100) / 100));
-      kp.emplace_back(double(std::round(r.joints[3 * k + 1] * 100) / 100));
-      kp.emplace_back(double(r.joints[3 * k + 2]));
+      kp.push_back(double(std::round(r.joints[3 * k] * 100) / 100));
+      kp.push_back(double(std::round(r.joints[3 * k + 1] * 100) / 100));
+      kp.push_back(int(r.joints[3 * k + 2]));  // the COCO flag, 0 or 2
       visible += r.joints[3 * k + 2] > 0;
     }
     const cv::Rect box = cv::boundingRect(r.mask);
     a["id"] = id;
     a["image_id"] = id;
     a["category_id"] = 1;
-    a["keypoints"] = io::Json(std::move(kp));
+    a["keypoints"] = std::move(kp);
     a["num_keypoints"] = visible;
-    a["bbox"] = io::Json(io::Json::Array{box.x, box.y, box.width, box.height});
+    a["bbox"] = {box.x, box.y, box.width, box.height};
     a["area"] = cv::countNonZero(r.mask);
     a["iscrowd"] = 0;
     annotations.push_back(a);
     paths.push_back(photo);
   }
-  io::Json root;
-  root["images"] = io::Json(std::move(images));
-  root["annotations"] = io::Json(std::move(annotations));
-  io::Json cat;
-  cat["id"] = 1;
-  cat["name"] = "person";
-  root["categories"] = io::Json(io::Json::Array{cat});
+  nlohmann::json root;
+  root["images"] = std::move(images);
+  root["annotations"] = std::move(annotations);
+  root["categories"] = nlohmann::json::array({{{"id", 1}, {"name", "person"}}});
   root["info"]["description"] =
       "mshape sample group: renders of one open body model subject (make_samples)";
-  io::save_json(out_dir + "/annotations/keypoints.json", root);
+  io::save_json_file(out_dir + "/annotations/keypoints.json", root);
   return paths;
 }
 

@@ -16,7 +16,7 @@
 #include "core/error.h"
 #include "core/fs.h"
 #include "demo/figures.h"
-#include "io/json.h"
+#include "io/json_file.h"
 #include "render/image_io.h"
 
 namespace mshape::demo {
@@ -376,34 +376,39 @@ bool write_viewer(const std::string& out_dir, const std::vector<ViewerMesh>& mes
     write_file_atomic(dir + "/" + f.second, bytes.data(), bytes.size());
   }
 
-  io::Json data;
+  nlohmann::json data;
   data["format"] = 1;
   data["num_vertices"] = nv;
   data["num_faces"] = int64_t(faces.size() / 3);
   data["faces"] = base64_le32(faces);  // int32 >= 0: the same bytes as uint32
-  io::Json::Array stops;
+  nlohmann::json stops = nlohmann::json::array();
   for (int i = 0; i <= 4; ++i) {
     const auto c = render::colormap(float(i) / 4.f);
-    stops.push_back(io::Json::Array{double(c[0]), double(c[1]), double(c[2])});
+    stops.push_back({double(c[0]), double(c[1]), double(c[2])});
   }
   data["colormap"] = stops;
-  io::Json::Array list;
+  nlohmann::json list = nlohmann::json::array();
   for (const auto& m : meshes) {
-    io::Json j;
+    nlohmann::json j;
     j["name"] = m.name;
     j["variant"] = variant_name(m.variant);
-    j["vmax_cm"] = options.uncertainty_max_cm > 0 ? options.uncertainty_max_cm
-                                                  : nice_ceiling(max_unc_cm[m.name]);
+    const double vmax = options.uncertainty_max_cm > 0 ? options.uncertainty_max_cm
+                                                       : nice_ceiling(max_unc_cm[m.name]);
+    // A whole number of centimetres is written "5", not "5.0".
+    if (vmax == std::floor(vmax) && std::fabs(vmax) < 1e15)
+      j["vmax_cm"] = int64_t(vmax);
+    else
+      j["vmax_cm"] = vmax;
     j["vertices"] = base64_le32(m.vertices);
-    j["uncertainty"] =
-        m.uncertainty.empty() ? io::Json(nullptr) : io::Json(base64_le32(m.uncertainty));
+    j["uncertainty"] = m.uncertainty.empty() ? nlohmann::json(nullptr)
+                                             : nlohmann::json(base64_le32(m.uncertainty));
     list.push_back(j);
   }
   data["meshes"] = list;
   const std::string js =
       "// mshape demo: meshes for viewer.js (lib/demo/viewer.h, format 1)\n"
       "window.MSHAPE_VIEWER_DATA = " +
-      io::to_json(data) + ";\n";
+      io::dump_json(data) + ";\n";
   write_file_atomic(dir + "/meshes.js", js);
   write_file_atomic(dir + "/viewer.js", std::string(kViewerJs));
   spdlog::debug("3D viewer: {} mesh(es), {} vertices, meshes.js {:.2f} MB, three.js from {}",

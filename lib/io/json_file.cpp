@@ -68,6 +68,10 @@ nlohmann::json parse_json_text(const std::string& text, const std::string& name)
     if (depth > kMaxDepth) problem = "nested deeper than " + std::to_string(kMaxDepth) + " levels";
     return problem.empty();
   };
+  // nlohmann stops at a NUL byte and ignores what follows; JSON allows none
+  // (not even in strings, where it must be written \u0000).
+  if (const size_t nul = text.find('\0'); nul != std::string::npos)
+    fail(name, ": invalid JSON at byte ", nul + 1, ": NUL byte");
   json j;
   try {
     j = json::parse(text, cb, /*allow_exceptions=*/true, /*ignore_comments=*/false);
@@ -75,6 +79,10 @@ nlohmann::json parse_json_text(const std::string& text, const std::string& name)
     // Our own finding came first (the parser went on to fail on what followed).
     if (!problem.empty()) fail(name, ": invalid JSON: ", problem);
     fail(name, ": invalid JSON at byte ", e.byte, ": ", strip_prefix(e.what()));
+  } catch (const json::exception& e) {
+    // out_of_range 406: "number overflow parsing '1e999'" (no byte offset).
+    if (!problem.empty()) fail(name, ": invalid JSON: ", problem);
+    fail(name, ": invalid JSON: ", strip_prefix(e.what()));
   }
   if (!problem.empty()) fail(name, ": invalid JSON: ", problem);
   return j;

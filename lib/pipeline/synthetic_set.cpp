@@ -15,7 +15,7 @@
 #include "core/random.h"
 #include "encoding/proxy.h"
 #include "io/config.h"
-#include "io/json.h"
+#include "io/json_file.h"
 #include "io/npy.h"
 #include "render/camera.h"
 #include "render/rasterizer.h"
@@ -252,23 +252,23 @@ void write_synthetic_set(const std::string& dir, const SyntheticSetOptions& opti
   io::save_npz(dir + "/silhouettes.npz", sn, true);
   SyntheticSetOptions resolved = options;
   io::write_resolved_config(dir, resolved, "generation.yaml");
-  io::Json meta;
+  nlohmann::json meta;
   meta["format"] = kSyntheticSetFormat;
   meta["num_bodies"] = M;
   meta["resolution"] = R;
   meta["num_betas"] = NB;
-  io::Json views, yaw;
+  nlohmann::json views = nlohmann::json::array(), yaw = nlohmann::json::array();
   for (int v = 0; v < kNumViews; ++v) {
     views.push_back(kViewNames[v]);
     yaw.push_back(kViewYaw[v]);
   }
   meta["views"] = views;
   meta["yaw"] = yaw;
-  meta["seed"] = double(so.seed);
+  meta["seed"] = so.seed;
   meta["body_model"] = body_model_name;
   meta["num_vertices"] = V;
   meta["options_hash"] = io::config_hash(resolved);
-  io::save_json(dir + "/meta.json", meta);  // last: its presence marks a complete set
+  io::save_json_file(dir + "/meta.json", meta);  // last: its presence marks a complete set
   spdlog::info("synthetic set: {} bodies x {} views x (clean, corrupted) at {}² in {}", M,
                kNumViews, R, dir);
 }
@@ -277,17 +277,21 @@ SyntheticSet load_synthetic_set(const std::string& dir) {
   for (const char* f : {"meta.json", "labels.npz", "silhouettes.npz"})
     MSHAPE_CHECK(fs::exists(dir + "/" + f), missing_message(dir + "/" + f));
   const std::string meta_path = dir + "/meta.json";
-  const io::Json meta = io::load_json(meta_path);
-  MSHAPE_CHECK(meta.contains("format") && meta.at("format").is_string() &&
-                   meta.at("format").as_string() == kSyntheticSetFormat,
+  const nlohmann::json meta = io::load_json_file(meta_path);
+  MSHAPE_CHECK(meta.is_object() && meta.contains("format") && meta.at("format").is_string() &&
+                   meta.at("format").get<std::string>() == kSyntheticSetFormat,
                meta_path, ": not a synthetic evaluation set (format must be '", kSyntheticSetFormat,
                "')");
   SyntheticSet s;
   s.dir = dir;
-  s.num_bodies = int(meta.at("num_bodies").as_int());
-  s.resolution = int(meta.at("resolution").as_int());
-  s.body_model = meta.contains("body_model") ? meta.at("body_model").as_string() : "";
-  s.num_vertices = meta.contains("num_vertices") ? meta.at("num_vertices").as_int() : 0;
+  try {
+    s.num_bodies = int(io::json_int(meta.at("num_bodies")));
+    s.resolution = int(io::json_int(meta.at("resolution")));
+    s.body_model = meta.contains("body_model") ? meta.at("body_model").get<std::string>() : "";
+    s.num_vertices = meta.contains("num_vertices") ? io::json_int(meta.at("num_vertices")) : 0;
+  } catch (const nlohmann::json::exception& e) {
+    io::json_error(meta_path, e);
+  }
   const int64_t M = s.num_bodies, R = s.resolution;
   const std::string lp = dir + "/labels.npz", sp = dir + "/silhouettes.npz";
   const io::Npz lab = io::load_npz(lp);

@@ -37,7 +37,7 @@
 #include <vector>
 
 #include "common/test_support.h"
-#include "io/json.h"
+#include "io/json_file.h"
 
 namespace mshape::test {
 
@@ -142,15 +142,16 @@ class HeadlessBrowser {
     to_ = in[1];
     from_ = out[0];
     ::signal(SIGPIPE, SIG_IGN);  // a dead browser is a failed write, not a dead test
-    io::Json p;
+    nlohmann::json p;
     p["url"] = "about:blank";
-    const std::string target = call("Target.createTarget", p, false).at("targetId").as_string();
-    io::Json a;
+    const std::string target =
+        call("Target.createTarget", p, false).at("targetId").get<std::string>();
+    nlohmann::json a;
     a["targetId"] = target;
     a["flatten"] = true;
-    session_ = call("Target.attachToTarget", a, false).at("sessionId").as_string();
-    for (const char* m : {"Runtime.enable", "Log.enable", "Page.enable"}) call(m, io::Json());
-    io::Json metrics;
+    session_ = call("Target.attachToTarget", a, false).at("sessionId").get<std::string>();
+    for (const char* m : {"Runtime.enable", "Log.enable", "Page.enable"}) call(m, nlohmann::json());
+    nlohmann::json metrics;
     metrics["width"] = width;
     metrics["height"] = height;
     metrics["deviceScaleFactor"] = 1;
@@ -161,7 +162,7 @@ class HeadlessBrowser {
   ~HeadlessBrowser() {
     if (to_ >= 0) {
       try {
-        send("Browser.close", io::Json(), false);
+        send("Browser.close", nlohmann::json(), false);
       } catch (...) {
       }
     }
@@ -185,28 +186,28 @@ class HeadlessBrowser {
 
   // Loads `url` and waits for its load event (all classic scripts have run).
   void navigate(const std::string& url) {
-    io::Json p;
+    nlohmann::json p;
     p["url"] = url;
     loaded_ = false;  // before the call: the event may come before its reply
-    const io::Json r = call("Page.navigate", p);
+    const nlohmann::json r = call("Page.navigate", p);
     if (r.contains("errorText"))
-      throw std::runtime_error(url + ": " + r.at("errorText").as_string());
+      throw std::runtime_error(url + ": " + r.at("errorText").get<std::string>());
     while (!loaded_) handle(receive());
   }
 
   // The value of a JavaScript expression (returned by value: numbers,
   // strings, booleans, plain objects). An exception in it throws.
-  io::Json evaluate(const std::string& expression) {
-    io::Json p;
+  nlohmann::json evaluate(const std::string& expression) {
+    nlohmann::json p;
     p["expression"] = expression;
     p["returnByValue"] = true;
     p["awaitPromise"] = true;
-    const io::Json r = call("Runtime.evaluate", p);
+    const nlohmann::json r = call("Runtime.evaluate", p);
     if (r.contains("exceptionDetails"))
       throw std::runtime_error("evaluate(" + expression +
                                "): " + describe_exception(r.at("exceptionDetails")));
-    const io::Json& res = r.at("result");
-    return res.contains("value") ? res.at("value") : io::Json();
+    const nlohmann::json& res = r.at("result");
+    return res.contains("value") ? res.at("value") : nlohmann::json();
   }
 
   // A left-button drag from (x0, y0) to (x1, y1), viewport pixels, in `steps` moves.
@@ -220,9 +221,9 @@ class HeadlessBrowser {
   // A PNG of the viewport after the next frames have been drawn.
   std::vector<unsigned char> screenshot() {
     evaluate("new Promise(r => requestAnimationFrame(() => requestAnimationFrame(r)))");
-    io::Json p;
+    nlohmann::json p;
     p["format"] = "png";
-    return base64_decode(call("Page.captureScreenshot", p).at("data").as_string());
+    return base64_decode(call("Page.captureScreenshot", p).at("data").get<std::string>());
   }
 
   const std::vector<std::string>& errors() const { return errors_; }
@@ -248,7 +249,7 @@ class HeadlessBrowser {
   std::vector<std::string> errors_, console_;
 
   void mouse(const char* type, double x, double y, int buttons) {
-    io::Json p;
+    nlohmann::json p;
     p["type"] = type;
     p["x"] = x;
     p["y"] = y;
@@ -269,22 +270,22 @@ class HeadlessBrowser {
     return s;
   }
 
-  static std::string describe_exception(const io::Json& d) {
-    std::string text = d.contains("text") ? d.at("text").as_string() : "exception";
+  static std::string describe_exception(const nlohmann::json& d) {
+    std::string text = d.contains("text") ? d.at("text").get<std::string>() : "exception";
     if (d.contains("exception") && d.at("exception").contains("description"))
-      text += " " + d.at("exception").at("description").as_string();
-    if (d.contains("url")) text += " (" + d.at("url").as_string() + ")";
+      text += " " + d.at("exception").at("description").get<std::string>();
+    if (d.contains("url")) text += " (" + d.at("url").get<std::string>() + ")";
     return text;
   }
 
-  int64_t send(const std::string& method, const io::Json& params, bool in_session) {
-    io::Json msg;
+  int64_t send(const std::string& method, const nlohmann::json& params, bool in_session) {
+    nlohmann::json msg;
     const int64_t id = next_id_++;
     msg["id"] = id;
     msg["method"] = method;
-    msg["params"] = params.is_null() ? io::Json(io::Json::Object{}) : params;
+    msg["params"] = params.is_null() ? nlohmann::json::object() : params;
     if (in_session) msg["sessionId"] = session_;
-    const std::string text = io::to_json(msg) + std::string(1, '\0');
+    const std::string text = io::dump_json(msg) + std::string(1, '\0');
     size_t done = 0;
     while (done < text.size()) {
       const ssize_t n = ::write(to_, text.data() + done, text.size() - done);
@@ -294,13 +295,13 @@ class HeadlessBrowser {
     return id;
   }
 
-  io::Json receive() {
+  nlohmann::json receive() {
     for (;;) {
       const size_t nul = buffer_.find('\0');
       if (nul != std::string::npos) {
         const std::string text = buffer_.substr(0, nul);
         buffer_.erase(0, nul + 1);
-        return io::parse_json(text, "chromium DevTools message");
+        return io::parse_json_text(text, "chromium DevTools message");
       }
       const auto left = std::chrono::duration_cast<std::chrono::milliseconds>(
                             deadline_ - std::chrono::steady_clock::now())
@@ -317,25 +318,25 @@ class HeadlessBrowser {
     }
   }
 
-  static std::string arg_text(const io::Json& a) {
+  static std::string arg_text(const nlohmann::json& a) {
     if (a.contains("value")) {
-      const io::Json& v = a.at("value");
-      return v.is_string() ? v.as_string() : io::to_json(v);
+      const nlohmann::json& v = a.at("value");
+      return v.is_string() ? v.get<std::string>() : io::dump_json(v);
     }
-    if (a.contains("description")) return a.at("description").as_string();
-    return a.contains("type") ? a.at("type").as_string() : "?";
+    if (a.contains("description")) return a.at("description").get<std::string>();
+    return a.contains("type") ? a.at("type").get<std::string>() : "?";
   }
 
-  void handle(const io::Json& m) {
+  void handle(const nlohmann::json& m) {
     if (!m.contains("method")) return;
-    const std::string& method = m.at("method").as_string();
-    const io::Json& p = m.at("params");
+    const std::string& method = m.at("method").get<std::string>();
+    const nlohmann::json& p = m.at("params");
     if (method == "Page.loadEventFired") {
       loaded_ = true;
     } else if (method == "Runtime.consoleAPICalled") {
-      const std::string type = p.at("type").as_string();
+      const std::string type = p.at("type").get<std::string>();
       std::string text;
-      for (const auto& a : p.at("args").as_array()) text += (text.empty() ? "" : " ") + arg_text(a);
+      for (const auto& a : p.at("args")) text += (text.empty() ? "" : " ") + arg_text(a);
       console_.push_back(type + ": " + text);
       if (type == "error" || type == "assert") errors_.push_back("console." + type + ": " + text);
     } else if (method == "Runtime.exceptionThrown") {
@@ -343,23 +344,24 @@ class HeadlessBrowser {
       console_.push_back("exception: " + text);
       errors_.push_back("uncaught: " + text);
     } else if (method == "Log.entryAdded") {
-      const io::Json& e = p.at("entry");
-      std::string text = e.at("source").as_string() + ": " + e.at("text").as_string();
-      if (e.contains("url")) text += " (" + e.at("url").as_string() + ")";
-      const std::string level = e.at("level").as_string();
+      const nlohmann::json& e = p.at("entry");
+      std::string text = e.at("source").get<std::string>() + ": " + e.at("text").get<std::string>();
+      if (e.contains("url")) text += " (" + e.at("url").get<std::string>() + ")";
+      const std::string level = e.at("level").get<std::string>();
       console_.push_back(level + ": " + text);
       if (level == "error") errors_.push_back("browser error: " + text);
     }
   }
 
-  io::Json call(const std::string& method, const io::Json& params, bool in_session = true) {
+  nlohmann::json call(const std::string& method, const nlohmann::json& params,
+                      bool in_session = true) {
     const int64_t id = send(method, params, in_session);
     for (;;) {
-      io::Json m = receive();
-      if (m.contains("id") && m.at("id").as_int() == id) {
+      nlohmann::json m = receive();
+      if (m.contains("id") && m.at("id").get<int64_t>() == id) {
         if (m.contains("error"))
-          throw std::runtime_error("chromium: " + method + ": " + io::to_json(m.at("error")));
-        return m.contains("result") ? m.at("result") : io::Json();
+          throw std::runtime_error("chromium: " + method + ": " + io::dump_json(m.at("error")));
+        return m.contains("result") ? m.at("result") : nlohmann::json();
       }
       handle(m);
     }

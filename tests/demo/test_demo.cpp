@@ -21,12 +21,12 @@
 #include "common/open_body.h"
 #include "common/test_support.h"
 #include "core/fs.h"
-#include "encoding/proxy.h"
 #include "demo/demo.h"
 #include "demo/figures.h"
 #include "demo/samples.h"
+#include "encoding/proxy.h"
 #include "io/image.h"
-#include "io/json.h"
+#include "io/json_file.h"
 #include "io/mesh.h"
 #include "model/head.h"
 
@@ -192,7 +192,7 @@ TEST_CASE("demo end to end on the sample group writes every output", "[demo]") {
     CHECK(fs::exists(out / f));
   CHECK(count_temp_files(out) == 0);
   // The JSON holds every parameter; the measurements are scaled to the height.
-  const auto j = mshape::io::load_json((out / "results.json").string());
+  const auto j = mshape::io::load_json_file((out / "results.json").string());
   REQUIRE(j.at("images").size() == 4);
   const auto& im = j.at("images").at(0);
   CHECK(im.at("pose_mean").size() == 69);
@@ -201,24 +201,24 @@ TEST_CASE("demo end to end on the sample group writes every output", "[demo]") {
   CHECK(im.at("camera").size() == 3);
   CHECK(im.at("global_rotmat").size() == 9);
   CHECK(j.at("shape").at("mean").size() == 10);
-  CHECK(j.at("measurements").at("height_cm").as_number() == Approx(175));
+  CHECK(j.at("measurements").at("height_cm").get<double>() == Approx(175));
   CHECK(res.measurements.chest_cm > 40);
   CHECK(res.measurements.chest_cm < 200);
-  CHECK(im.at("uncertainty_mean_cm").as_number() > 0);
+  CHECK(im.at("uncertainty_mean_cm").get<double>() > 0);
   // The fit to the proxy, per image and for the group (demo/fit.h; the exact
   // mask and keypoints of the test front end keep every joint).
-  CHECK(im.at("fit").at("joint_count").as_number() == 17);
-  CHECK(im.at("fit").at("joint_distance").as_number() >= 0);
-  CHECK(im.at("fit").at("silhouette_iou").as_number() >= 0);
-  CHECK(im.at("fit").at("silhouette_iou").as_number() <= 1);
+  CHECK(im.at("fit").at("joint_count").get<double>() == 17);
+  CHECK(im.at("fit").at("joint_distance").get<double>() >= 0);
+  CHECK(im.at("fit").at("silhouette_iou").get<double>() >= 0);
+  CHECK(im.at("fit").at("silhouette_iou").get<double>() <= 1);
   REQUIRE(res.fit.size() == 4);
-  CHECK(j.at("fit").at("joint_count").as_number() == 68);
-  CHECK(j.at("fit").at("silhouette_iou").as_number() == Approx(res.fit_mean.silhouette_iou));
+  CHECK(j.at("fit").at("joint_count").get<double>() == 68);
+  CHECK(j.at("fit").at("silhouette_iou").get<double>() == Approx(res.fit_mean.silhouette_iou));
   // PC of four images has a smaller variance than any one of them.
   for (int k = 0; k < 10; ++k) {
     double mn = 1e30;
     for (size_t i = 0; i < 4; ++i)
-      mn = std::min(mn, j.at("images").at(i).at("shape_var").at(k).as_number());
+      mn = std::min(mn, j.at("images").at(i).at("shape_var").at(k).get<double>());
     CHECK(res.fused_shape_var[k] < mn);
   }
   const auto html = mshape::read_text_file((out / "index.html").string());
@@ -249,7 +249,7 @@ TEST_CASE("demo refinement: refined outputs beside the network's, which stay unc
   REQUIRE(r_on.usable == 4);
   REQUIRE(r_off.usable == 4);
   // Off: no refined key, file or figure.
-  const auto j_off = mshape::io::load_json((off / "results.json").string());
+  const auto j_off = mshape::io::load_json_file((off / "results.json").string());
   CHECK(!j_off.contains("refined"));
   CHECK(!j_off.at("images").at(0).contains("refined"));
   CHECK(!fs::exists(off / "images" / "sample_1_front_refined_mesh.png"));
@@ -265,13 +265,13 @@ TEST_CASE("demo refinement: refined outputs beside the network's, which stay unc
     }
   for (const char* f : {"shape_tpose.obj", "shape_front.png", "shape_uncertainty.png"})
     CHECK(mshape::read_text_file((on / f).string()) == mshape::read_text_file((off / f).string()));
-  const auto j_on = mshape::io::load_json((on / "results.json").string());
+  const auto j_on = mshape::io::load_json_file((on / "results.json").string());
   for (size_t i = 0; i < 4; ++i) {
     const auto& a = j_on.at("images").at(i);
     const auto& b = j_off.at("images").at(i);
     for (const char* k : {"pose_mean", "pose_var", "shape_mean", "shape_var", "global_orient",
                           "camera", "fit", "uncertainty_mean_cm"})
-      CHECK(mshape::io::to_json(a.at(k)) == mshape::io::to_json(b.at(k)));
+      CHECK(mshape::io::dump_json(a.at(k)) == mshape::io::dump_json(b.at(k)));
     // The refined block has the network's keys and shapes.
     const auto& rj = a.at("refined");
     CHECK(rj.at("pose_mean").size() == 69);
@@ -281,14 +281,14 @@ TEST_CASE("demo refinement: refined outputs beside the network's, which stay unc
     CHECK(rj.at("global_orient").size() == 3);
     CHECK(rj.at("global_rotmat").size() == 9);
     CHECK(rj.at("camera").size() == 3);
-    CHECK(mshape::io::to_json(rj.at("fit_before")) == mshape::io::to_json(a.at("fit")));
-    CHECK(rj.at("status").as_string() == "refined");
-    CHECK(fs::exists(on / rj.at("files").at("mesh").as_string()));
-    CHECK(fs::exists(on / rj.at("files").at("obj").as_string()));
+    CHECK(mshape::io::dump_json(rj.at("fit_before")) == mshape::io::dump_json(a.at("fit")));
+    CHECK(rj.at("status").get<std::string>() == "refined");
+    CHECK(fs::exists(on / rj.at("files").at("mesh").get<std::string>()));
+    CHECK(fs::exists(on / rj.at("files").at("obj").get<std::string>()));
   }
   // The fused images share one refined β.
-  CHECK(mshape::io::to_json(j_on.at("images").at(0).at("refined").at("shape_mean")) ==
-        mshape::io::to_json(j_on.at("images").at(3).at("refined").at("shape_mean")));
+  CHECK(mshape::io::dump_json(j_on.at("images").at(0).at("refined").at("shape_mean")) ==
+        mshape::io::dump_json(j_on.at("images").at(3).at("refined").at("shape_mean")));
   CHECK(j_on.at("refined").at("shape").at("mean").size() == 10);
   for (const char* f : {"shape_tpose_refined.obj", "shape_tpose_refined.ply",
                         "shape_refined_front.png", "shape_refined_side.png"})
@@ -378,7 +378,7 @@ TEST_CASE("bad inputs are skipped one line each and the rest is processed", "[de
   const auto exif_pic = mshape::io::load_image_rgb((out / "images" / "exif_mesh.png").string());
   CHECK(exif_pic.rows == 480);
   CHECK(exif_pic.cols == 2 * 360 + 6);
-  const auto j = mshape::io::load_json((out / "results.json").string());
+  const auto j = mshape::io::load_json_file((out / "results.json").string());
   CHECK(j.at("skipped").size() == 6);
 
   // Nothing usable: non-zero exit, no group outputs; an empty folder too.
@@ -452,18 +452,18 @@ TEST_CASE("an image whose shape disagrees with the group is flagged and left out
   // The fused shape is the product of the four samples alone: mean 0.15.
   CHECK(res.fused_shape_mean[0] == Approx(0.15).margin(1e-5));
   CHECK(res.fused_shape_var[0] == Approx(0.05 / 4).epsilon(1e-4));
-  const auto j = mshape::io::load_json((dir / "out" / "results.json").string());
-  CHECK(j.at("outlier_test").at("threshold").as_number() == Approx(opt.outlier_threshold));
-  CHECK(j.at("outlier_test").at("dof").as_number() == 10);
+  const auto j = mshape::io::load_json_file((dir / "out" / "results.json").string());
+  CHECK(j.at("outlier_test").at("threshold").get<double>() == Approx(opt.outlier_threshold));
+  CHECK(j.at("outlier_test").at("dof").get<double>() == 10);
   CHECK(j.at("outlier_test").at("outliers").size() == 1);
-  CHECK(j.at("shape").at("fused_images").as_number() == 4);
+  CHECK(j.at("shape").at("fused_images").get<double>() == 4);
   for (size_t i = 0; i < 5; ++i) {
     const auto& im = j.at("images").at(i);
-    const bool odd = fs::path(im.at("path").as_string()).stem() == "zz_odd";
-    INFO(im.at("path").as_string());
-    CHECK(im.at("outlier").as_bool() == odd);
-    CHECK(im.at("fused").as_bool() == !odd);
-    CHECK((im.at("outlier_chi2").as_number() > opt.outlier_threshold) == odd);
+    const bool odd = fs::path(im.at("path").get<std::string>()).stem() == "zz_odd";
+    INFO(im.at("path").get<std::string>());
+    CHECK(im.at("outlier").get<bool>() == odd);
+    CHECK(im.at("fused").get<bool>() == !odd);
+    CHECK((im.at("outlier_chi2").get<double>() > opt.outlier_threshold) == odd);
   }
   const auto html = mshape::read_text_file((dir / "out" / "index.html").string());
   CHECK(html.find("<b>outlier</b>, left out of the fused shape") != std::string::npos);
@@ -490,9 +490,9 @@ TEST_CASE("an image whose shape disagrees with the group is flagged and left out
       mshape::demo::run_demo({(in / "zz_odd.jpg").string()}, (dir / "out_one").string(), opt,
                              *body_model(), front, predict);
   CHECK(one.fused == 1);
-  const auto j1 = mshape::io::load_json((dir / "out_one" / "results.json").string());
+  const auto j1 = mshape::io::load_json_file((dir / "out_one" / "results.json").string());
   CHECK(j1.at("images").at(0).at("outlier_chi2").is_null());
-  CHECK_FALSE(j1.at("images").at(0).at("outlier").as_bool());
+  CHECK_FALSE(j1.at("images").at(0).at("outlier").get<bool>());
 
   // The threshold is checked.
   opt.outlier_threshold = 0;

@@ -30,7 +30,7 @@
 #include "core/error.h"
 #include "core/fs.h"
 #include "demo/viewer.h"
-#include "io/json.h"
+#include "io/json_file.h"
 
 namespace fs = std::filesystem;
 using mshape::demo::ViewerMesh;
@@ -107,14 +107,14 @@ std::string chromium() {
 }
 
 // window.MSHAPE_VIEWER_DATA of a written meshes.js.
-mshape::io::Json read_meshes_js(const std::string& path) {
+nlohmann::json read_meshes_js(const std::string& path) {
   const std::string js = mshape::read_text_file(path);
   const std::string head = "window.MSHAPE_VIEWER_DATA = ";
   const size_t at = js.find(head);
   REQUIRE(at != std::string::npos);
   const size_t end = js.rfind(';');
   REQUIRE(end != std::string::npos);
-  return mshape::io::parse_json(js.substr(at + head.size(), end - at - head.size()), path);
+  return mshape::io::parse_json_text(js.substr(at + head.size(), end - at - head.size()), path);
 }
 
 template <class T>
@@ -144,17 +144,17 @@ struct Picture {
 // colour (sampled at its corner) by more than 24 in a channel, and those of
 // them with a saturated colour (max - min channel > 60: the colour map; the
 // plain colour and the grey clear colour are below it).
-Picture canvas_picture(const std::vector<unsigned char>& png, const mshape::io::Json& rect,
+Picture canvas_picture(const std::vector<unsigned char>& png, const nlohmann::json& rect,
                        const std::string& save_as) {
   const cv::Mat img = cv::imdecode(png, cv::IMREAD_COLOR);  // BGR
   REQUIRE(!img.empty());
   if (!save_as.empty()) cv::imwrite(save_as, img);
-  const int x0 = int(std::ceil(rect.at("x").as_number())) + 2,
-            y0 = int(std::ceil(rect.at("y").as_number())) + 2;
+  const int x0 = int(std::ceil(rect.at("x").get<double>())) + 2,
+            y0 = int(std::ceil(rect.at("y").get<double>())) + 2;
   const int x1 =
-      std::min(img.cols, int(rect.at("x").as_number() + rect.at("width").as_number()) - 2);
+      std::min(img.cols, int(rect.at("x").get<double>() + rect.at("width").get<double>()) - 2);
   const int y1 =
-      std::min(img.rows, int(rect.at("y").as_number() + rect.at("height").as_number()) - 2);
+      std::min(img.rows, int(rect.at("y").get<double>() + rect.at("height").get<double>()) - 2);
   REQUIRE(x1 - x0 > 100);
   REQUIRE(y1 - y0 > 100);
   const cv::Vec3b bg = img.at<cv::Vec3b>(y0, x0);
@@ -208,26 +208,26 @@ TEST_CASE(
   CHECK(fs::file_size(dir + "/viewer.js") > 1000);
 
   const auto d = read_meshes_js(dir + "/meshes.js");
-  CHECK(d.at("format").as_int() == 1);
+  CHECK(d.at("format").get<int64_t>() == 1);
   const int64_t nv = int64_t(body.mean.size() / 3);
-  CHECK(d.at("num_vertices").as_int() == nv);
-  CHECK(d.at("num_faces").as_int() == int64_t(body.faces.size() / 3));
-  CHECK(decode<int32_t>(d.at("faces").as_string()) == body.faces);
+  CHECK(d.at("num_vertices").get<int64_t>() == nv);
+  CHECK(d.at("num_faces").get<int64_t>() == int64_t(body.faces.size() / 3));
+  CHECK(decode<int32_t>(d.at("faces").get<std::string>()) == body.faces);
   // Automatic colour-bar top: per name, over both variants (the refined fused
   // shape has none of its own), nice_ceiling of the largest value, 2.4 cm -> 2.5.
   for (size_t i = 0; i < meshes.size(); ++i)
-    CHECK(d.at("meshes").at(i).at("vmax_cm").as_number() == Approx(2.5));
+    CHECK(d.at("meshes").at(i).at("vmax_cm").get<double>() == Approx(2.5));
   REQUIRE(d.at("colormap").size() == 5);
   REQUIRE(d.at("meshes").size() == meshes.size());
   for (size_t i = 0; i < meshes.size(); ++i) {
     const auto& m = d.at("meshes").at(i);
-    CHECK(m.at("name").as_string() == meshes[i].name);
-    CHECK(m.at("variant").as_string() == mshape::demo::variant_name(meshes[i].variant));
-    CHECK(decode<float>(m.at("vertices").as_string()) == meshes[i].vertices);  // bit-exact
+    CHECK(m.at("name").get<std::string>() == meshes[i].name);
+    CHECK(m.at("variant").get<std::string>() == mshape::demo::variant_name(meshes[i].variant));
+    CHECK(decode<float>(m.at("vertices").get<std::string>()) == meshes[i].vertices);  // bit-exact
     if (meshes[i].uncertainty.empty())
       CHECK(m.at("uncertainty").is_null());
     else
-      CHECK(decode<float>(m.at("uncertainty").as_string()) == meshes[i].uncertainty);
+      CHECK(decode<float>(m.at("uncertainty").get<std::string>()) == meshes[i].uncertainty);
   }
   // Four 6k-vertex meshes stay well under a megabyte.
   CHECK(fs::file_size(dir + "/meshes.js") < 1000000);
@@ -236,7 +236,7 @@ TEST_CASE(
   REQUIRE(mshape::demo::write_viewer(tmp.sub("out"), meshes, body.faces, opt));
   const auto d4 = read_meshes_js(dir + "/meshes.js");
   for (size_t i = 0; i < meshes.size(); ++i)
-    CHECK(d4.at("meshes").at(i).at("vmax_cm").as_number() == 4);
+    CHECK(d4.at("meshes").at(i).at("vmax_cm").get<double>() == 4);
   // Per name: a name with ten times the uncertainty gets its own scale.
   auto more = meshes;
   for (float& u : more[1].uncertainty) u *= 10;
@@ -244,10 +244,10 @@ TEST_CASE(
   opt.uncertainty_max_cm = 0;
   REQUIRE(mshape::demo::write_viewer(tmp.sub("out"), more, body.faces, opt));
   const auto dn = read_meshes_js(dir + "/meshes.js");
-  CHECK(dn.at("meshes").at(0).at("vmax_cm").as_number() == Approx(2.5));
-  CHECK(dn.at("meshes").at(1).at("vmax_cm").as_number() == Approx(25));
-  CHECK(dn.at("meshes").at(2).at("vmax_cm").as_number() == Approx(2.5));
-  CHECK(dn.at("meshes").at(3).at("vmax_cm").as_number() == Approx(25));
+  CHECK(dn.at("meshes").at(0).at("vmax_cm").get<double>() == Approx(2.5));
+  CHECK(dn.at("meshes").at(1).at("vmax_cm").get<double>() == Approx(25));
+  CHECK(dn.at("meshes").at(2).at("vmax_cm").get<double>() == Approx(2.5));
+  CHECK(dn.at("meshes").at(3).at("vmax_cm").get<double>() == Approx(25));
 }
 
 TEST_CASE("viewer: without three.js nothing is written and the reason says how to fetch it",
@@ -350,20 +350,18 @@ TEST_CASE(
   INFO("console:" << joined(browser.console()) << "\nbrowser log (tail):\n"
                   << log.substr(log.size() > 3000 ? log.size() - 3000 : 0));
   REQUIRE(
-      browser.evaluate("window.MSHAPE_VIEWER && window.MSHAPE_VIEWER.ready === true").as_bool());
-  CHECK(browser.evaluate("String(window.MSHAPE_VIEWER.error)").as_string() == "null");
-  CHECK(browser.evaluate("THREE.REVISION").as_string() == "147");
-  CHECK(browser.evaluate("window.MSHAPE_VIEWER.variant").as_string() == "network");
-  CHECK(browser.evaluate("window.MSHAPE_VIEWER.name").as_string() == "fused shape (T-pose)");
+      browser.evaluate("window.MSHAPE_VIEWER && window.MSHAPE_VIEWER.ready === true").get<bool>());
+  CHECK(browser.evaluate("String(window.MSHAPE_VIEWER.error)").get<std::string>() == "null");
+  CHECK(browser.evaluate("THREE.REVISION").get<std::string>() == "147");
+  CHECK(browser.evaluate("window.MSHAPE_VIEWER.variant").get<std::string>() == "network");
+  CHECK(browser.evaluate("window.MSHAPE_VIEWER.name").get<std::string>() == "fused shape (T-pose)");
   // UI: two variants, two meshes listed, five ticks up to 2.5 cm.
   CHECK(browser.evaluate("document.querySelectorAll('#mshape-viewer-variants input').length")
-            .as_int() == 2);
-  CHECK(
-      browser.evaluate("document.querySelectorAll('#mshape-viewer-list button').length").as_int() ==
-      2);
-  CHECK(
-      browser.evaluate("document.getElementById('mshape-viewer-ticks').textContent").as_string() ==
-      "0.00.61.31.92.5");
+            .get<int64_t>() == 2);
+  CHECK(browser.evaluate("document.querySelectorAll('#mshape-viewer-list button').length")
+            .get<int64_t>() == 2);
+  CHECK(browser.evaluate("document.getElementById('mshape-viewer-ticks').textContent")
+            .get<std::string>() == "0.00.61.31.92.5");
   const auto rect = browser.evaluate(
       "(() => { const r = document.getElementById('mshape-viewer-canvas').getBoundingClientRect();"
       " return {x: r.x, y: r.y, width: r.width, height: r.height}; })()");
@@ -379,10 +377,10 @@ TEST_CASE(
   // no uncertainty (plain colour, legend hidden).
   browser.evaluate(
       "document.querySelector('#mshape-viewer-variants input[value=refined]').click()");
-  CHECK(browser.evaluate("window.MSHAPE_VIEWER.variant").as_string() == "refined");
-  CHECK(browser.evaluate("window.MSHAPE_VIEWER.name").as_string() == "fused shape (T-pose)");
+  CHECK(browser.evaluate("window.MSHAPE_VIEWER.variant").get<std::string>() == "refined");
+  CHECK(browser.evaluate("window.MSHAPE_VIEWER.name").get<std::string>() == "fused shape (T-pose)");
   CHECK(browser.evaluate("document.getElementById('mshape-viewer-legend').style.visibility")
-            .as_string() == "hidden");
+            .get<std::string>() == "hidden");
   const Picture ref = canvas_picture(browser.screenshot(), rect, shot("2_refined"));
   INFO("refined: " << ref.changed << " drawn, " << ref.coloured << " coloured");
   CHECK(ref.changed > ref.total / 20);
@@ -390,15 +388,15 @@ TEST_CASE(
 
   // (3) The other mesh from the list (turned: seen from its side, narrower).
   browser.evaluate("document.querySelectorAll('#mshape-viewer-list button')[1].click()");
-  CHECK(browser.evaluate("window.MSHAPE_VIEWER.name").as_string() == "img1 posed");
+  CHECK(browser.evaluate("window.MSHAPE_VIEWER.name").get<std::string>() == "img1 posed");
   const Picture posed = canvas_picture(browser.screenshot(), rect, shot("3_posed"));
   CHECK(posed.changed > posed.total / 50);
   CHECK(posed.changed < ref.changed);
   CHECK(posed.coloured > posed.changed / 2);
 
   // (4) A drag rotates it (OrbitControls): a quarter turn shows it from the front, wider.
-  const double cx = rect.at("x").as_number() + rect.at("width").as_number() / 2,
-               cy = rect.at("y").as_number() + rect.at("height").as_number() / 2;
+  const double cx = rect.at("x").get<double>() + rect.at("width").get<double>() / 2,
+               cy = rect.at("y").get<double>() + rect.at("height").get<double>() / 2;
   browser.drag(cx, cy, cx + 150, cy);
   const Picture turned = canvas_picture(browser.screenshot(), rect, shot("4_dragged"));
   INFO("posed " << posed.changed << ", after the drag " << turned.changed);
@@ -410,14 +408,13 @@ TEST_CASE(
   const std::string out2 = tmp.sub("out2");
   REQUIRE(mshape::demo::write_viewer(out2, network_only, test_body().faces, opt));
   browser.navigate("file://" + write_page(out2));
-  REQUIRE(browser.evaluate("window.MSHAPE_VIEWER.ready === true").as_bool());
+  REQUIRE(browser.evaluate("window.MSHAPE_VIEWER.ready === true").get<bool>());
   CHECK(browser.evaluate("document.querySelectorAll('#mshape-viewer-variants input').length")
-            .as_int() == 0);
+            .get<int64_t>() == 0);
   CHECK(browser.evaluate("document.getElementById('mshape-viewer-variants').textContent")
-            .as_string() == "network meshes");
-  CHECK(
-      browser.evaluate("document.querySelectorAll('#mshape-viewer-list button').length").as_int() ==
-      2);
+            .get<std::string>() == "network meshes");
+  CHECK(browser.evaluate("document.querySelectorAll('#mshape-viewer-list button').length")
+            .get<int64_t>() == 2);
   const Picture only = canvas_picture(browser.screenshot(), rect, shot("5_network_only"));
   CHECK(only.changed > only.total / 20);
   CHECK(only.coloured > only.changed / 2);
@@ -444,9 +441,9 @@ TEST_CASE(
   mshape::test::HeadlessBrowser browser(exe, 800, 600, 60);
   browser.navigate("file://" + page);
   INFO("console:" << joined(browser.console()));
-  CHECK(browser.evaluate("window.MSHAPE_VIEWER.ready").as_bool() == false);
+  CHECK(browser.evaluate("window.MSHAPE_VIEWER.ready").get<bool>() == false);
   CHECK(browser.evaluate("document.getElementById('mshape-viewer-message').textContent")
-            .as_string()
+            .get<std::string>()
             .find("three.js did not load") != std::string::npos);
   // Two: the browser's failed load of three.min.js (then OrbitControls.js
   // throws on the missing THREE) and the viewer's own console.error.
@@ -477,7 +474,7 @@ TEST_CASE("viewer: a demo's index.html in headless chromium (MSHAPE_VIEWER_PAGE)
   mshape::test::HeadlessBrowser browser(exe, 1200, 900, 90);
   browser.navigate("file://" + page);
   INFO("console:" << joined(browser.console()));
-  REQUIRE(browser.evaluate("!!(window.MSHAPE_VIEWER && window.MSHAPE_VIEWER.ready)").as_bool());
+  REQUIRE(browser.evaluate("!!(window.MSHAPE_VIEWER && window.MSHAPE_VIEWER.ready)").get<bool>());
   browser.evaluate("document.getElementById('mshape-viewer').scrollIntoView()");
   const auto rect = browser.evaluate(
       "(() => { const r = document.getElementById('mshape-viewer-canvas').getBoundingClientRect();"
@@ -486,15 +483,15 @@ TEST_CASE("viewer: a demo's index.html in headless chromium (MSHAPE_VIEWER_PAGE)
       browser.evaluate("MSHAPE_VIEWER_DATA.meshes.map(m => ({name: m.name, variant: m.variant}))");
   REQUIRE(list.size() > 0);
   for (size_t i = 0; i < list.size(); ++i) {
-    const std::string name = list.at(i).at("name").as_string(),
-                      variant = list.at(i).at("variant").as_string();
-    browser.evaluate("MSHAPE_VIEWER.select(" + mshape::io::to_json(variant) + ", " +
-                     mshape::io::to_json(name) + ")");
+    const std::string name = list.at(i).at("name").get<std::string>(),
+                      variant = list.at(i).at("variant").get<std::string>();
+    browser.evaluate("MSHAPE_VIEWER.select(" + mshape::io::dump_json(variant) + ", " +
+                     mshape::io::dump_json(name) + ")");
     // The toggle shows the selected variant (when there is a toggle).
     CHECK(browser
               .evaluate("(document.querySelector('#mshape-viewer-variants input:checked') || "
                         "{value: MSHAPE_VIEWER.variant}).value")
-              .as_string() == variant);
+              .get<std::string>() == variant);
     const Picture p =
         canvas_picture(browser.screenshot(), rect,
                        shots.empty() ? "" : shots + "/page_" + std::to_string(i) + ".png");

@@ -14,7 +14,7 @@
 #include "demo/samples.h"
 #include "demo/session.h"
 #include "io/config.h"
-#include "io/json.h"
+#include "io/json_file.h"
 
 namespace fs = std::filesystem;
 
@@ -40,7 +40,7 @@ TEST_CASE("demo session accepts runtime.device=cuda and matches the CPU session"
     mshape::demo::DemoSession session(cfg);
     const auto res = session.run({dir.sub("group")}, dir.sub("out_" + device));
     CHECK(res.usable == 4);
-    return mshape::io::load_json(dir.sub("out_" + device + "/results.json"));
+    return mshape::io::load_json_file(dir.sub("out_" + device + "/results.json"));
   };
   const auto cpu = run("cpu"), gpu = run("cuda");
   REQUIRE(cpu.at("images").size() == gpu.at("images").size());
@@ -49,6 +49,6 @@ TEST_CASE("demo session accepts runtime.device=cuda and matches the CPU session"
     const auto& b = gpu.at("images").at(i).at("shape_mean");
     REQUIRE(a.size() == b.size());
     for (size_t k = 0; k < a.size(); ++k)
-      CHECK(b.at(k).as_number() == Approx(a.at(k).as_number()).margin(2e-3));
+      CHECK(b.at(k).get<double>() == Approx(a.at(k).get<double>()).margin(2e-3));
   }
 }

@@ -22,7 +22,7 @@
 #include "demo/session.h"
 #include "io/config.h"
 #include "io/image.h"
-#include "io/json.h"
+#include "io/json_file.h"
 #include "pipeline/model_file.h"
 
 namespace fs = std::filesystem;
@@ -91,9 +91,9 @@ TEST_CASE("demo session: model file + files front end on a sample group", "[demo
   CHECK(res.usable == 4);
   CHECK(res.skipped.empty());
   CHECK(res.measurements.height_cm == Approx(170));
-  const auto j = mshape::io::load_json((dir / "out" / "results.json").string());
-  CHECK(j.at("images").at(0).at("crop").at("resolution").as_int() == 64);
-  CHECK(j.at("header").as_string().find("files") != std::string::npos);
+  const auto j = mshape::io::load_json_file((dir / "out" / "results.json").string());
+  CHECK(j.at("images").at(0).at("crop").at("resolution").get<int64_t>() == 64);
+  CHECK(j.at("header").get<std::string>().find("files") != std::string::npos);
 }
 
 TEST_CASE("demo session: a truncated JPEG in the group is skipped with a warning, 3 of 4 used",
@@ -122,7 +122,7 @@ TEST_CASE("demo session: a truncated JPEG in the group is skipped with a warning
   REQUIRE(res.skipped.size() == 1);
   CHECK(res.skipped[0].second.find("sample_4_back.jpg: corrupt or truncated JPEG") !=
         std::string::npos);
-  const auto j = mshape::io::load_json((dir / "out" / "results.json").string());
+  const auto j = mshape::io::load_json_file((dir / "out" / "results.json").string());
   CHECK(j.at("images").size() == 3);
 }
 
@@ -149,7 +149,7 @@ TEST_CASE("data/samples is what make_samples renders", "[demo]") {
   mshape::body::BodyModel body(mshape::body::load_body_model(fixture().body_path, 10),
                                mshape::body::BodyModelOptions());
   const auto renders = mshape::demo::render_sample_group(*body);
-  const auto kp = mshape::io::load_json((dir / "annotations" / "keypoints.json").string());
+  const auto kp = mshape::io::load_json_file((dir / "annotations" / "keypoints.json").string());
   REQUIRE(kp.at("annotations").size() == renders.size());
   uintmax_t bytes = 0;
   for (const auto& e : fs::recursive_directory_iterator(dir))
@@ -168,7 +168,7 @@ TEST_CASE("data/samples is what make_samples renders", "[demo]") {
     cv::extractChannel(mask, m0, 0);
     CHECK(cv::countNonZero(m0 != r.mask) < 0.001 * m0.total());
     const auto& a = kp.at("annotations").at(i).at("keypoints");
-    for (int k = 0; k < 51; ++k) CHECK(a.at(k).as_number() == Approx(r.joints[k]).margin(0.02));
+    for (int k = 0; k < 51; ++k) CHECK(a.at(k).get<double>() == Approx(r.joints[k]).margin(0.02));
   }
 }
 
@@ -185,34 +185,34 @@ TEST_CASE("demo session: embedded detectors find the person in data/samples", "[
   for (const auto& s : res.skipped) UNSCOPED_INFO(s.second);
   CHECK(res.usable == 4);
   // The detected joints agree with the renders' own (within 6 % of the image height).
-  const auto j = mshape::io::load_json((dir / "out" / "results.json").string());
-  const auto kp = mshape::io::load_json(
+  const auto j = mshape::io::load_json_file((dir / "out" / "results.json").string());
+  const auto kp = mshape::io::load_json_file(
       (fs::path(MSHAPE_SOURCE_DIR) / "data/samples/annotations/keypoints.json").string());
   for (size_t i = 0; i < j.at("images").size(); ++i) {
     const auto& im = j.at("images").at(i);
     const auto& crop = im.at("crop");
-    const double s = crop.at("scale").as_number(), ox = crop.at("offset_x").as_number(),
-                 oy = crop.at("offset_y").as_number();
+    const double s = crop.at("scale").get<double>(), ox = crop.at("offset_x").get<double>(),
+                 oy = crop.at("offset_y").get<double>();
     const auto& gt = kp.at("annotations").at(i).at("keypoints");
     int close = 0, confident = 0;
     for (int k = 5; k < 17; ++k) {  // body joints (the face is small at this size)
-      if (im.at("joint_visible").at(k).as_number() < 0.5) continue;
+      if (im.at("joint_visible").at(k).get<double>() < 0.5) continue;
       ++confident;
-      const double u = (im.at("joints2d_crop").at(2 * k).as_number() - ox) / s;
-      const double v = (im.at("joints2d_crop").at(2 * k + 1).as_number() - oy) / s;
+      const double u = (im.at("joints2d_crop").at(2 * k).get<double>() - ox) / s;
+      const double v = (im.at("joints2d_crop").at(2 * k + 1).get<double>() - oy) / s;
       // The sample figure has no face, so front and back look alike and a
       // detector may label the whole body left/right swapped: a joint counts
       // as found when it lies on its own position or on its mirror partner's.
       const int partner = k % 2 ? k + 1 : k - 1;
       for (int g : {k, partner}) {
-        const double du = u - gt.at(3 * g).as_number(), dv = v - gt.at(3 * g + 1).as_number();
+        const double du = u - gt.at(3 * g).get<double>(), dv = v - gt.at(3 * g + 1).get<double>();
         if (std::sqrt(du * du + dv * dv) < 0.06 * 480) {
           ++close;
           break;
         }
       }
     }
-    INFO(im.at("path").as_string() << ": " << close << " of " << confident);
+    INFO(im.at("path").get<std::string>() << ": " << close << " of " << confident);
     CHECK(confident >= 8);
     CHECK(close >= confident * 3 / 4);
   }

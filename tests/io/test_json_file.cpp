@@ -83,6 +83,10 @@ TEST_CASE("json_file malformed input gives a one-line error with a byte offset",
     CHECK(msg.find("k.json: invalid JSON at byte ") == 0);
     CHECK(msg.find('\n') == std::string::npos);
   }
+  // A number too big for a double, and a NUL after the document.
+  CHECK(error_of("[1e999]") == "k.json: invalid JSON: number overflow parsing '1e999'");
+  CHECK(error_of(std::string("[1]\0", 4)) == "k.json: invalid JSON at byte 4: NUL byte");
+  CHECK(error_of(std::string("[1]\0[2", 6)) == "k.json: invalid JSON at byte 4: NUL byte");
   // Duplicate keys: ours, nlohmann would keep the last one.
   CHECK(error_of("{\"a\":1,\"b\":{\"a\":2},\"a\":3}") ==
         "k.json: invalid JSON: duplicate key 'a'");
@@ -114,4 +118,37 @@ TEST_CASE("json_file: reading errors name the file", "[io][json][errors]") {
     msg = e.what();
   }
   CHECK(msg.rfind("m.json: type must be number", 0) == 0);
+}
+
+TEST_CASE("json_file: strict typed reads for user files", "[io][json][errors]") {
+  const json j = io::parse_json_text(
+      R"({"i": 3, "f": 2.0, "h": 2.5, "b": true, "s": "x", "big": 1e300, "u": 18446744073709551615,
+          "a": [1], "o": {}})",
+      "u.json");
+  auto error = [&](auto read) -> std::string {
+    try {
+      try {
+        read();
+      } catch (const json::exception& e) {
+        io::json_error("u.json", e);
+      }
+    } catch (const mshape::Error& e) {
+      return e.what();
+    }
+    return "";
+  };
+  CHECK(io::json_int(j.at("i")) == 3);
+  CHECK(io::json_int(j.at("f")) == 2);
+  CHECK(io::json_number(j.at("i")) == 3.0);
+  CHECK(io::json_number(j.at("h")) == 2.5);
+  CHECK(io::json_array(j.at("a")).size() == 1);
+  CHECK(io::json_object(j.at("o")).empty());
+  CHECK(error([&] { io::json_int(j.at("h")); }) == "u.json: type must be an integer, but is 2.5");
+  CHECK(error([&] { io::json_int(j.at("b")); }) == "u.json: type must be number, but is boolean");
+  CHECK(error([&] { io::json_int(j.at("big")); }).find("must be an integer") != std::string::npos);
+  CHECK(error([&] { io::json_int(j.at("u")); }).find("out of range") != std::string::npos);
+  CHECK(error([&] { io::json_number(j.at("s")); }) == "u.json: type must be number, but is string");
+  CHECK(error([&] { io::json_array(j.at("i")); }) == "u.json: type must be array, but is number");
+  CHECK(error([&] { io::json_object(j.at("a")); }) == "u.json: type must be object, but is array");
+  CHECK(error([&] { (void)j.at("nope"); }) == "u.json: key 'nope' not found");
 }
