@@ -5,52 +5,46 @@
 #include <torch/torch.h>
 
 #include <algorithm>
-#include <chrono>
 #include <cmath>
 
 #include "body/body_model.h"
-#include "testing/random_model.h"
 #include "core/device.h"
 #include "core/error.h"
 #include "core/threads.h"
+#include "core/timer.h"
+#include "testing/random_model.h"
 
 namespace mshape::body {
 
 void BodyBenchOptions::check() const {
-  MSHAPE_CHECK(!batches.empty(), "bench.batches: empty");
-  for (int b : batches) MSHAPE_CHECK(b > 0, "bench.batches: must be positive, got ", b);
-  for (int t : threads) MSHAPE_CHECK(t > 0, "bench.threads: must be positive, got ", t);
+  MSHAPE_CHECK(!batches.empty(), "batches: empty");
+  for (int b : batches) MSHAPE_CHECK(b > 0, "batches: must be positive, got ", b);
+  for (int t : threads) MSHAPE_CHECK(t > 0, "threads: must be positive, got ", t);
   MSHAPE_CHECK(dtype == "float32" || dtype == "float64",
-               "bench.dtype: expected float32 or float64, got '", dtype, "'");
-  MSHAPE_CHECK(min_time_s > 0, "bench.min_time_s: must be positive");
-  MSHAPE_CHECK(repeats > 0, "bench.repeats: must be positive");
+               "dtype: expected float32 or float64, got '", dtype, "'");
+  MSHAPE_CHECK(min_time_s > 0, "min_time_s: must be positive");
+  MSHAPE_CHECK(repeats > 0, "repeats: must be positive");
   MSHAPE_CHECK(full || joints_only, "bench: neither full nor joints_only selected");
 }
 
 namespace {
 
-using Clock = std::chrono::steady_clock;
-
-double seconds_since(Clock::time_point t0) {
-  return std::chrono::duration<double>(Clock::now() - t0).count();
-}
-
 // Median seconds per call of fn(), after warm-up, over `repeats` samples of
 // n calls each, n chosen so that all samples take about min_time in total.
 double time_per_call(const std::function<void()>& fn, double min_time, int repeats) {
-  auto t0 = Clock::now();
+  const Timer t0;
   int warm = 0;
-  while (warm < 3 || (seconds_since(t0) < 0.05 && warm < 100)) {
+  while (warm < 3 || (t0.seconds() < 0.05 && warm < 100)) {
     fn();
     ++warm;
   }
-  const double est = seconds_since(t0) / warm;
+  const double est = t0.seconds() / warm;
   const int n = std::max(1, static_cast<int>(std::ceil(min_time / repeats / std::max(est, 1e-9))));
   std::vector<double> samples;
   for (int r = 0; r < repeats; ++r) {
-    auto t = Clock::now();
+    const Timer t;
     for (int i = 0; i < n; ++i) fn();
-    samples.push_back(seconds_since(t) / n);
+    samples.push_back(t.seconds() / n);
   }
   std::sort(samples.begin(), samples.end());
   return samples[samples.size() / 2];

@@ -5,11 +5,11 @@
 #include <spdlog/spdlog.h>
 
 #include <algorithm>
-#include <chrono>
 #include <ctime>
 #include <functional>
 
 #include "core/error.h"
+#include "core/timer.h"
 #include "io/image.h"
 #include "proxy/detectors.h"
 #include "proxy/front_end.h"
@@ -30,10 +30,9 @@ DetectorTiming time_it(const std::string& name, const DetectorBenchOptions& o,
   std::vector<double> wall;
   const double c0 = cpu_now_ms();
   for (int i = 0; i < o.repeats; ++i) {
-    const auto t0 = std::chrono::steady_clock::now();
+    const Timer t0;
     f();
-    wall.push_back(
-        std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
+    wall.push_back(t0.ms());
   }
   DetectorTiming t;
   t.name = name;
@@ -68,8 +67,8 @@ std::vector<DetectorTiming> bench_detectors(const DetectorBenchOptions& o) {
     for (const char* name : {"thunder", "lightning"}) {
       FrontEndOptions fo;
       fo.embedded.models_dir = o.models_dir;
-      fo.embedded.keypoint_model = name;
-      const auto fe = make_front_end(fo);
+      fo.embedded.keypoint_model = parse_enum<KeypointModel>(name, "bench proxy");
+      const auto fe = make_front_end(fo, encoding::ProxyEncoding{});  // 256², the paper's
       out.push_back(
           time_it(std::string("front_end_") + name, o, [&] { fe->process(photo, o.image); }));
     }

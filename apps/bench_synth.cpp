@@ -13,7 +13,6 @@
 #include <spdlog/spdlog.h>
 #include <torch/torch.h>
 
-#include <chrono>
 #include <cstdio>
 #include <filesystem>
 #include <memory>
@@ -24,15 +23,11 @@
 #include "core/cli.h"
 #include "core/error.h"
 #include "core/threads.h"
-#include "testing/figure_model.h"
+#include "core/timer.h"
 #include "synth/generator.h"
+#include "testing/figure_model.h"
 
 namespace {
-
-using Clock = std::chrono::steady_clock;
-double seconds_since(Clock::time_point t0) {
-  return std::chrono::duration<double>(Clock::now() - t0).count();
-}
 
 std::vector<std::string> split(const std::string& s) {
   std::vector<std::string> out;
@@ -47,14 +42,14 @@ std::vector<std::string> split(const std::string& s) {
 double single_thread_rate(const mshape::synth::SynthGenerator& gen, int batch, double seconds) {
   gen.generate(0, batch, 1);  // warm-up
   int64_t n = 0;
-  const auto t0 = Clock::now();
+  const mshape::Timer t0;
   int64_t next = batch;
-  while (seconds_since(t0) < seconds || n == 0) {
+  while (t0.seconds() < seconds || n == 0) {
     gen.generate(next, batch, 1);
     next += batch;
     n += batch;
   }
-  return n / seconds_since(t0);
+  return n / t0.seconds();
 }
 
 // Samples/s delivered by a SynthProducer with `workers` workers.
@@ -68,12 +63,12 @@ double producer_rate(std::shared_ptr<const mshape::synth::SynthGenerator> gen, i
   mshape::synth::SynthBatch b;
   for (int i = 0; i < workers; ++i) prod.next(b);  // warm-up
   int64_t n = 0;
-  const auto t0 = Clock::now();
-  while (seconds_since(t0) < seconds || n == 0) {
+  const mshape::Timer t0;
+  while (t0.seconds() < seconds || n == 0) {
     prod.next(b);
     n += b.size();
   }
-  return n / seconds_since(t0);
+  return n / t0.seconds();
 }
 
 }  // namespace
@@ -131,9 +126,9 @@ int bench_synth_main(const std::vector<std::string>& args) {
         auto go = torch::randn({batch, 3}) * 0.2;
         model->forward(betas, pose, go);
         const int reps = 5;
-        const auto t0 = Clock::now();
+        const mshape::Timer t0;
         for (int i = 0; i < reps; ++i) model->forward(betas, pose, go);
-        fwd_ms = seconds_since(t0) / (reps * batch) * 1e3;
+        fwd_ms = t0.seconds() / (reps * batch) * 1e3;
       }
       const double total_ms = 1e3 / one;
       const double many = all > 1 ? producer_rate(gen, batch, all, seconds) : one;

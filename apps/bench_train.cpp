@@ -17,7 +17,6 @@
 #include <torch/torch.h>
 
 #include <algorithm>
-#include <chrono>
 #include <cstdio>
 #include <memory>
 #include <stdexcept>
@@ -25,21 +24,17 @@
 #include <vector>
 
 #include "body/body_model.h"
-#include "testing/random_model.h"
 #include "core/cli.h"
 #include "core/device.h"
 #include "core/memory.h"
 #include "core/threads.h"
+#include "core/timer.h"
 #include "model/head.h"
 #include "pipeline/objective.h"
 #include "synth/generator.h"
+#include "testing/random_model.h"
 
 namespace {
-
-using Clock = std::chrono::steady_clock;
-double seconds_since(Clock::time_point t0) {
-  return std::chrono::duration<double>(Clock::now() - t0).count();
-}
 
 struct StageTimes {
   double data = 0, forward = 0, body_loss = 0, backward = 0, optimiser = 0;
@@ -74,27 +69,27 @@ StageTimes time_steps(mshape::model::DistributionNetwork& net, mshape::body::Bod
     if (cuda) torch::cuda::synchronize();
   };
   for (int i = 0; i < steps; ++i) {
-    auto t0 = Clock::now();
+    mshape::Timer t0;
     src.next();
     sync();
-    t.data += seconds_since(t0);
-    t0 = Clock::now();
+    t.data += t0.seconds();
+    t0.reset();
     opt.zero_grad();
     auto pred = net->forward(src.proxy);
     sync();
-    t.forward += seconds_since(t0);
-    t0 = Clock::now();
+    t.forward += t0.seconds();
+    t0.reset();
     auto terms = mshape::pipeline::compute_objective(pred, src.targets, body, loss_opt);
     sync();
-    t.body_loss += seconds_since(t0);
-    t0 = Clock::now();
+    t.body_loss += t0.seconds();
+    t0.reset();
     terms.total.backward();
     sync();
-    t.backward += seconds_since(t0);
-    t0 = Clock::now();
+    t.backward += t0.seconds();
+    t0.reset();
     opt.step();
     sync();
-    t.optimiser += seconds_since(t0);
+    t.optimiser += t0.seconds();
   }
   t.data /= steps;
   t.forward /= steps;

@@ -4,7 +4,6 @@
 #include <Eigen/Dense>
 
 #include <algorithm>
-#include <chrono>
 #include <cmath>
 #include <cstring>
 #include <random>
@@ -13,6 +12,7 @@
 
 #include "bodybuild/open_model_shape.h"
 #include "core/error.h"
+#include "core/timer.h"
 
 namespace mshape::body {
 
@@ -343,10 +343,8 @@ double stature(const Eigen::MatrixXd& vertices) {
 
 OpenBodyModel build_open_body_model(const OpenBodyOptions& opt) {
   opt.check();
-  const auto t_start = std::chrono::steady_clock::now();
-  auto elapsed = [&] {
-    return std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();
-  };
+  const Timer timer;
+  auto elapsed = [&] { return timer.seconds(); };
   const Skeleton sk = template_skeleton();
   const BodyShape shape(sk);
 
