@@ -21,6 +21,7 @@
 #include "bodybuild/open_model.h"
 #include "core/cli.h"
 #include "core/log.h"
+#include "io/image.h"
 #include "render/camera.h"
 #include "render/image_io.h"
 #include "render/rasterizer.h"
@@ -63,7 +64,7 @@ Image render(const Scene& s, const at::Tensor& vertices, double yaw_deg,
 void save_grid(const std::string& path, const std::vector<Image>& tiles, int size, int cols) {
   int w = 0, h = 0;
   const auto grid = mshape::render::tile_grid(tiles, size, size, cols, 4, {200, 200, 200}, &w, &h);
-  mshape::render::write_png(path, grid.data(), w, h, 3);
+  mshape::io::save_png(path, grid.data(), w, h, 3);
   spdlog::info("wrote {} ({}x{})", path, w, h);
 }
 

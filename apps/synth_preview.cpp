@@ -35,9 +35,10 @@
 #include "core/log.h"
 #include "core/options.h"
 #include "io/config.h"
-#include "testing/figure_model.h"
+#include "io/image.h"
 #include "synth/generator.h"
 #include "synth/preview.h"
+#include "testing/figure_model.h"
 
 namespace {
 
@@ -95,7 +96,7 @@ void write_pose_grid(const s::PoseSamplerOptions& opt, mshape::body::BodyModel& 
   int w = 0, h = 0;
   const auto grid = mshape::render::tile_grid(tiles, tile, tile, cols, 2, {200, 200, 200}, &w, &h);
   const std::string path = dir + "/pose_grid.png";
-  mshape::render::write_png(path, grid.data(), w, h, 3);
+  mshape::io::save_png(path, grid.data(), w, h, 3);
   spdlog::info("wrote {} ({} poses, {}x{} px) and pose_grid.txt", path, n, w, h);
 }
 

@@ -81,6 +81,15 @@ void save_png(const std::string& path, const cv::Mat& image) {
   write_file_atomic(path, png.data(), png.size());
 }
 
+void save_png(const std::string& path, const uint8_t* pixels, int width, int height, int channels) {
+  MSHAPE_CHECK(width > 0 && height > 0, path, ": cannot save an empty image (", width, "x", height,
+               ")");
+  MSHAPE_CHECK(channels == 1 || channels == 3 || channels == 4, path,
+               ": save_png needs 1, 3 or 4 channels, got ", channels);
+  // save_png converts into a fresh Mat: the caller's pixels are only read.
+  save_png(path, cv::Mat(height, width, CV_8UC(channels), const_cast<uint8_t*>(pixels)));
+}
+
 at::Tensor image_to_tensor(const cv::Mat& rgb) {
   MSHAPE_CHECK(rgb.type() == CV_8UC3, "image_to_tensor: expected CV_8UC3 RGB, got type ",
                rgb.type());

@@ -5,6 +5,8 @@
 // RGB channel order (not OpenCV's BGR) everywhere in this project.
 
 #include <opencv2/core.hpp>
+
+#include <cstdint>
 #include <string>
 #include <vector>
 
@@ -41,6 +43,9 @@ void check_image_integrity(const uint8_t* data, size_t size, const std::string& 
 // `image`: CV_8UC1 (gray), CV_8UC3 (RGB) or CV_8UC4 (RGBA), or the 16-bit
 // variants CV_16UC1/3/4. Throws mshape::Error naming the file otherwise.
 void save_png(const std::string& path, const cv::Mat& image);
+// The same for raw 8-bit pixels, row-major [H,W,C], C = 1 (gray), 3 (RGB) or
+// 4 (RGBA): what render's tile_grid and rasteriser produce.
+void save_png(const std::string& path, const uint8_t* pixels, int width, int height, int channels);
 
 // CV_8UC3 RGB [H,W] <-> [H,W,3] uint8 tensor (copies; the tensor is contiguous).
 at::Tensor image_to_tensor(const cv::Mat& rgb);

@@ -3,47 +3,11 @@
 #include <algorithm>
 #include <cmath>
 #include <opencv2/core.hpp>
-#include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
 #include "core/error.h"
-#include "core/fs.h"
 
 namespace mshape::render {
-
-void write_png(const std::string& path, const uint8_t* pixels, int width, int height,
-               int channels) {
-  MSHAPE_CHECK(width > 0 && height > 0, path, ": write_png: empty image ", width, "x", height);
-  MSHAPE_CHECK(channels == 1 || channels == 3 || channels == 4, path,
-               ": write_png: channels must be 1, 3 or 4, got ", channels);
-  cv::Mat src(height, width, CV_8UC(channels), const_cast<uint8_t*>(pixels));
-  cv::Mat bgr;
-  if (channels == 3) {
-    cv::cvtColor(src, bgr, cv::COLOR_RGB2BGR);
-  } else if (channels == 4) {
-    cv::cvtColor(src, bgr, cv::COLOR_RGBA2BGRA);
-  } else {
-    bgr = src;
-  }
-  std::vector<uchar> buf;
-  MSHAPE_CHECK(cv::imencode(".png", bgr, buf), path, ": PNG encoding failed");
-  write_file_atomic(path, buf.data(), buf.size());
-}
-
-std::vector<uint8_t> read_rgb(const std::string& path, int* width, int* height) {
-  const std::vector<unsigned char> bytes = read_file(path);
-  cv::Mat img = cv::imdecode(bytes, cv::IMREAD_COLOR);
-  MSHAPE_CHECK(!img.empty(), path, ": cannot decode image");
-  cv::Mat rgb;
-  cv::cvtColor(img, rgb, cv::COLOR_BGR2RGB);
-  *width = rgb.cols;
-  *height = rgb.rows;
-  std::vector<uint8_t> out(size_t(rgb.cols) * rgb.rows * 3);
-  for (int r = 0; r < rgb.rows; ++r)
-    std::copy(rgb.ptr<uint8_t>(r), rgb.ptr<uint8_t>(r) + rgb.cols * 3,
-              out.data() + size_t(r) * rgb.cols * 3);
-  return out;
-}
 
 std::array<float, 3> colormap(float t) {
   // Piecewise-linear through viridis control points (matplotlib's values at

@@ -1,6 +1,8 @@
 #pragma once
-// Writing pictures (PNG) and small image helpers for visualisation
-// (torch-free; OpenCV is used in the .cpp only).
+// Small image helpers for visualisation: a colour map and a tile grid
+// (torch-free; OpenCV is used in the .cpp only). Pictures are written by
+// io::save_png (io/image.h), the project's one PNG writer: render itself
+// writes no files.
 
 #include <array>
 #include <cstdint>
@@ -8,14 +10,6 @@
 #include <vector>
 
 namespace mshape::render {
-
-// Writes an 8-bit image, row-major [H,W,C] with C = 1 (grey), 3 (RGB) or
-// 4 (RGBA), as PNG, atomically; creates missing folders. Throws mshape::Error
-// naming the path on failure.
-void write_png(const std::string& path, const uint8_t* pixels, int width, int height, int channels);
-
-// Reads an image file as [H,W,3] RGB uint8; throws mshape::Error naming the path.
-std::vector<uint8_t> read_rgb(const std::string& path, int* width, int* height);
 
 // Maps t in [0,1] (clamped) to an RGB colour of a perceptually ordered map
 // (viridis-like: dark blue → green → yellow), components in [0,1].

@@ -7,6 +7,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "core/error.h"
+#include "io/image.h"
 #include "render/image_io.h"
 
 namespace mshape::synth {
@@ -116,7 +117,7 @@ void write_preview_grid(const std::vector<SampleRecord>& recs, const std::string
   for (const auto& r : recs) tiles.push_back(preview_tile(r, &S));
   int W = 0, H = 0;
   const auto grid = render::tile_grid(tiles, S, S, cols, 4, {255, 255, 255}, &W, &H);
-  render::write_png(path, grid.data(), W, H, 3);
+  io::save_png(path, grid.data(), W, H, 3);
 }
 
 }  // namespace mshape::synth
