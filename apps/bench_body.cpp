@@ -12,43 +12,12 @@
 #include <spdlog/spdlog.h>
 
 #include <cstdio>
-#include <fstream>
-#include <sstream>
 
 #include "bench_body_layer.h"
+#include "bench_common.h"
 #include "core/cli.h"
 #include "core/memory.h"
 #include "core/threads.h"
-
-namespace {
-
-std::vector<int> parse_int_list(const std::string& s) {
-  std::vector<int> out;
-  std::stringstream ss(s);
-  std::string item;
-  while (std::getline(ss, item, ',')) out.push_back(std::stoi(item));
-  return out;
-}
-
-std::string first_line_with(const std::string& path, const std::string& prefix) {
-  std::ifstream in(path);
-  std::string line;
-  while (std::getline(in, line))
-    if (line.rfind(prefix, 0) == 0) {
-      auto p = line.find(':');
-      return p == std::string::npos ? line : line.substr(p + 2);
-    }
-  return "unknown";
-}
-
-std::string load_average() {
-  std::ifstream in("/proc/loadavg");
-  std::string a, b, c;
-  in >> a >> b >> c;
-  return a + " " + b + " " + c;
-}
-
-}  // namespace
 
 int bench_body_main(const std::vector<std::string>& args) {
   mshape::Cli cli("bench body", "Body layer throughput (bodies/s).");
@@ -68,26 +37,17 @@ int bench_body_main(const std::vector<std::string>& args) {
   cli.add_flag("--no-backward", no_backward, "skip forward+backward");
   cli.add_flag("--glibc-heap", glibc_heap,
                "keep glibc's default heap policy instead of the apps' (core/memory.h)");
-  std::string err;
-  const auto r = cli.try_parse(args, &err);
-  if (r == mshape::Cli::Result::kHelp) {
-    std::printf("%s", cli.help().c_str());
-    return 0;
-  }
-  if (r == mshape::Cli::Result::kError) {
-    std::fprintf(stderr, "bench body: %s\n%s", err.c_str(), cli.usage().c_str());
-    return 2;
-  }
+  if (const int rc = mshape::bench::parse_args(cli, args, "bench body"); rc >= 0) return rc;
   if (threads > 0) o.threads = {threads};
-  o.batches = parse_int_list(batches);
+  o.batches = mshape::bench::parse_int_list(batches);
   o.backward = !no_backward;
   if (only == "full") o.joints_only = false;
   if (only == "joints") o.full = false;
   // The apps (train, eval, demo) keep freed memory (runtime.keep_freed_memory).
   const bool kept = !glibc_heap && mshape::keep_freed_memory();
   std::printf("# machine: cpu=\"%s\" cores=%d loadavg=\"%s\" heap=%s\n",
-              first_line_with("/proc/cpuinfo", "model name").c_str(), mshape::hardware_threads(),
-              load_average().c_str(), kept ? "kept" : "glibc-default");
+              mshape::bench::cpu_model().c_str(), mshape::hardware_threads(),
+              mshape::bench::load_average().c_str(), kept ? "kept" : "glibc-default");
   std::fflush(stdout);
   mshape::body::run_body_benchmark(o, [](const mshape::body::BodyBenchResult& x) {
     std::printf("body pass=%s mode=%s batch=%d threads=%d bodies_per_s=%.1f ms_per_call=%.3f%s\n",
@@ -95,6 +55,6 @@ int bench_body_main(const std::vector<std::string>& args) {
                 x.device == "cpu" ? "" : (" device=" + x.device).c_str());
     std::fflush(stdout);
   });
-  std::printf("# loadavg after: \"%s\"\n", load_average().c_str());
+  std::printf("# loadavg after: \"%s\"\n", mshape::bench::load_average().c_str());
   return 0;
 }

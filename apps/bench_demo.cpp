@@ -8,6 +8,7 @@
 //              [--front-end embedded|files --keypoints F --masks DIR] [--set k=v ...]
 
 #include "bench_demo.h"
+#include "bench_common.h"
 
 #include <cstdio>
 #include <filesystem>
@@ -34,16 +35,9 @@ int bench_demo_main(const std::vector<std::string>& args) {
   cli.add_option("--masks", masks, "files front end: mask folder")->type_name("DIR");
   cli.add_option("--out", out, "scratch output folder")->type_name("DIR");
   mshape::add_repeated(cli, "--set", &sets, "override a demo config key", "KEY=VALUE");
-  std::string err;
-  const auto r = cli.try_parse(args, &err);
-  if (r == mshape::Cli::Result::kHelp) {
-    std::printf("%s", cli.help().c_str());
-    return 0;
-  }
-  if (r == mshape::Cli::Result::kError || repeat < 1) {
-    std::fprintf(stderr, "bench demo: %s\n%s",
-                 r == mshape::Cli::Result::kError ? err.c_str() : "--repeat must be >= 1",
-                 cli.usage().c_str());
+  if (const int rc = mshape::bench::parse_args(cli, args, "bench demo"); rc >= 0) return rc;
+  if (repeat < 1) {
+    std::fprintf(stderr, "bench demo: --repeat must be >= 1\n%s", cli.usage().c_str());
     return 2;
   }
   std::vector<std::string> all = {"runtime.threads=" + std::to_string(threads)};

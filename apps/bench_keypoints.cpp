@@ -38,6 +38,7 @@
 // kept at t = 0.025 and visible, red: kept and wrong, grey: dropped).
 
 #include "bench_keypoints.h"
+#include "bench_common.h"
 
 #include <torch/torch.h>
 
@@ -210,16 +211,7 @@ int bench_keypoints_main(const std::vector<std::string>& args) {
   cli.add_option("--body", body_path, "SMPL-format body model npz")->type_name("PATH");
   cli.add_option("--threads", threads, "torch threads (default 2)");
   cli.add_option("--out", out_dir, "write the first 24 photos with detections")->type_name("DIR");
-  std::string err;
-  const auto r = cli.try_parse(args, &err);
-  if (r == mshape::Cli::Result::kHelp) {
-    std::printf("%s", cli.help().c_str());
-    return 0;
-  }
-  if (r == mshape::Cli::Result::kError) {
-    std::fprintf(stderr, "bench keypoints: %s\n", err.c_str());
-    return 2;
-  }
+  if (const int rc = mshape::bench::parse_args(cli, args, "bench keypoints"); rc >= 0) return rc;
   try {
     MSHAPE_CHECK(images >= 1, "bench keypoints: --images must be >= 1, got ", images);
     MSHAPE_CHECK(truncate >= 0 && truncate <= 1, "bench keypoints: --truncate must be in [0,1]");

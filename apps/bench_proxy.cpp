@@ -9,22 +9,11 @@
 #include "bench_proxy.h"
 
 #include <cstdio>
-#include <fstream>
 
 #include "core/cli.h"
 #include "core/threads.h"
+#include "bench_common.h"
 #include "bench_detectors.h"
-
-namespace {
-
-std::string load_average() {
-  std::ifstream in("/proc/loadavg");
-  std::string a, b, c;
-  in >> a >> b >> c;
-  return a + " " + b + " " + c;
-}
-
-}  // namespace
 
 int bench_proxy_main(const std::vector<std::string>& args) {
   mshape::Cli cli("bench proxy", "Embedded detector front end: ms per image.");
@@ -36,22 +25,13 @@ int bench_proxy_main(const std::vector<std::string>& args) {
       ->type_name("PATH");
   cli.add_option("--repeats", o.repeats, "timed runs per row (median reported)");
   cli.add_option("--warmup", o.warmup, "untimed runs first");
-  std::string err;
-  const auto r = cli.try_parse(args, &err);
-  if (r == mshape::Cli::Result::kHelp) {
-    std::printf("%s", cli.help().c_str());
-    return 0;
-  }
-  if (r == mshape::Cli::Result::kError) {
-    std::fprintf(stderr, "bench proxy: %s\n%s", err.c_str(), cli.usage().c_str());
-    return 2;
-  }
+  if (const int rc = mshape::bench::parse_args(cli, args, "bench proxy"); rc >= 0) return rc;
   threads = mshape::set_num_threads(threads);
   std::printf("# machine: cores=%d loadavg=\"%s\"\n", mshape::hardware_threads(),
-              load_average().c_str());
+              mshape::bench::load_average().c_str());
   for (const auto& t : mshape::proxy::bench_detectors(o))
     std::printf("proxy model=%s threads=%d median_ms=%.1f min_ms=%.1f cpu_ms=%.1f\n",
                 t.name.c_str(), threads, t.median_ms, t.min_ms, t.cpu_ms);
-  std::printf("# loadavg after: \"%s\"\n", load_average().c_str());
+  std::printf("# loadavg after: \"%s\"\n", mshape::bench::load_average().c_str());
   return 0;
 }

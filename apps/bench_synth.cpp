@@ -9,6 +9,7 @@
 //               [--threads N]
 
 #include "bench_synth.h"
+#include "bench_common.h"
 
 #include <spdlog/spdlog.h>
 #include <torch/torch.h>
@@ -84,16 +85,7 @@ int bench_synth_main(const std::vector<std::string>& args) {
   cli.add_option("--models", models, "comma-separated: figure (SMPL-size), open, or npz paths")
       ->type_name("LIST");
   cli.add_option("--threads", threads, "workers for the all-threads run (0 = all cores)");
-  std::string err;
-  auto r = cli.try_parse(args, &err);
-  if (r == mshape::Cli::Result::kHelp) {
-    std::printf("%s", cli.help().c_str());
-    return 0;
-  }
-  if (r == mshape::Cli::Result::kError) {
-    std::fprintf(stderr, "bench synth: %s\n%s", err.c_str(), cli.usage().c_str());
-    return 2;
-  }
+  if (const int rc = mshape::bench::parse_args(cli, args, "bench synth"); rc >= 0) return rc;
   const int all = threads > 0 ? threads : mshape::hardware_threads();
   // Workers each run torch ops; one intra-op thread each avoids oversubscription.
   mshape::set_num_threads(1, 1);

@@ -11,6 +11,7 @@
 // copied asynchronously, as in the trainer.
 
 #include "bench_train.h"
+#include "bench_common.h"
 
 #include <spdlog/spdlog.h>
 #include <torch/cuda.h>
@@ -122,27 +123,7 @@ int bench_train_main(const std::vector<std::string>& args) {
   p.add_flag("--glibc-heap", glibc_heap,
              "keep glibc's default heap policy (what train does with runtime.keep_freed_memory: "
              "false; core/memory.h)");
-  std::string error;
-  auto r = p.try_parse(args, &error);
-  if (r == mshape::Cli::Result::kHelp) {
-    std::puts(p.help().c_str());
-    return 0;
-  }
-  if (r == mshape::Cli::Result::kError) {
-    std::fprintf(stderr, "bench train: %s\n%s\n", error.c_str(), p.usage().c_str());
-    return 2;
-  }
-  auto split = [](const std::string& s) {
-    std::vector<int> v;
-    size_t pos = 0;
-    while (pos <= s.size()) {
-      size_t e = s.find(',', pos);
-      if (e == std::string::npos) e = s.size();
-      if (e > pos) v.push_back(std::stoi(s.substr(pos, e - pos)));
-      pos = e + 1;
-    }
-    return v;
-  };
+  if (const int rc = mshape::bench::parse_args(p, args, "bench train"); rc >= 0) return rc;
 
   const bool kept = !glibc_heap && mshape::keep_freed_memory();
   const torch::Device device = mshape::resolve_device(device_spec);
@@ -160,8 +141,8 @@ int bench_train_main(const std::vector<std::string>& args) {
                        : "random proxies");
   std::printf("%-5s %-7s %10s %9s %9s %9s %10s %9s %9s %6s\n", "res", "threads", "samples/s",
               "ms/step", "data", "forward", "body+loss", "backward", "optim", "wait%");
-  for (int res : split(resolutions)) {
-    for (int threads : split(thread_list)) {
+  for (int res : mshape::bench::parse_int_list(resolutions)) {
+    for (int threads : mshape::bench::parse_int_list(thread_list)) {
       mshape::set_num_threads(threads);
       mshape::model::DistributionNetwork net(mshape::model::NetworkOptions{});
       net->to(device);
