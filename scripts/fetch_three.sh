@@ -16,6 +16,7 @@
 #   bash scripts/fetch_three.sh           # THREE_DIR / NPM_CACHE_DIR override the folders
 set -euo pipefail
 cd "$(dirname "$0")/.."
+source scripts/lib_npm_fetch.sh
 
 VERSION="0.147.0"
 PACKAGE="three@$VERSION"
@@ -32,10 +33,6 @@ FILES=(
   "LICENSE package/LICENSE fbf3943930dacbf56aabb8dc5d816440bd16aa6f4cc78ddbdf12106ee1807832"
 )
 
-verified() {  # verified FILE SHA256
-  [ -f "$1" ] && [ "$(sha256sum "$1" | cut -d' ' -f1)" = "$2" ]
-}
-
 all_ok=1
 for entry in "${FILES[@]}"; do
   set -- $entry
@@ -46,25 +43,9 @@ if [ $all_ok = 1 ] && [ "$(cat "$THREE_DIR/VERSION" 2>/dev/null)" = "$VERSION" ]
   exit 0
 fi
 
-mkdir -p "$CACHE_DIR" "$THREE_DIR"
-if ! verified "$CACHE_DIR/$TARBALL" "$TARBALL_SHA256"; then
-  if ! command -v npm >/dev/null 2>&1; then
-    echo "[fetch_three] error: npm not found; install Node.js/npm (Debian: apt-get install npm) or put" >&2
-    echo "  $TARBALL (SHA-256 $TARBALL_SHA256) into $CACHE_DIR and rerun" >&2
-    exit 1
-  fi
-  echo "[fetch_three] npm pack $PACKAGE (~9 MB) into $CACHE_DIR"
-  rm -f "$CACHE_DIR/$TARBALL"
-  if ! (cd "$CACHE_DIR" && npm pack --silent --ignore-scripts "$PACKAGE" >/dev/null); then
-    echo "[fetch_three] error: 'npm pack $PACKAGE' failed (registry $(npm config get registry) unreachable?);" >&2
-    echo "  put $TARBALL into $CACHE_DIR by hand and rerun" >&2
-    exit 1
-  fi
-  if ! verified "$CACHE_DIR/$TARBALL" "$TARBALL_SHA256"; then
-    echo "[fetch_three] error: $CACHE_DIR/$TARBALL does not match the pinned SHA-256 $TARBALL_SHA256" >&2
-    exit 1
-  fi
-fi
+mkdir -p "$THREE_DIR"
+npm_fetch_tarball fetch_three "$PACKAGE" "$TARBALL" "$CACHE_DIR" sha256 "$TARBALL_SHA256" "~9 MB" \
+  "put $TARBALL (SHA-256 $TARBALL_SHA256) into $CACHE_DIR by hand and rerun"
 
 tmp=$(mktemp -d "$THREE_DIR/.extract.XXXXXX")
 trap 'rm -rf "$tmp"' EXIT
