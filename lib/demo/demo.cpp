@@ -8,7 +8,6 @@
 
 #include <algorithm>
 #include <cctype>
-#include <chrono>
 #include <cmath>
 #include <filesystem>
 #include <map>
@@ -17,10 +16,11 @@
 
 #include "core/error.h"
 #include "core/fs.h"
+#include "core/timer.h"
 #include "demo/figures.h"
 #include "geometry/rotation.h"
 #include "io/image.h"
-#include "io/json.h"
+#include "io/json_file.h"
 #include "io/mesh.h"
 #include "model/combine.h"
 #include "model/losses.h"
@@ -61,11 +61,6 @@ std::string DemoResult::timing_summary() const {
 
 namespace {
 
-using Clock = std::chrono::steady_clock;
-double since(Clock::time_point t0) {
-  return std::chrono::duration<double>(Clock::now() - t0).count();
-}
-
 // One answer for one image: the network's, or the refined one. The
 // parameters stay tensors (one row each, CPU float32), as the network or the
 // refinement gave them; they become numbers only in results.json.
@@ -98,11 +93,11 @@ std::vector<float> to_vec(const at::Tensor& t) {
   return std::vector<float>(c.data_ptr<float>(), c.data_ptr<float>() + c.numel());
 }
 
-io::Json json_array(const std::vector<float>& v) {
-  io::Json::Array a;
+nlohmann::json json_array(const std::vector<float>& v) {
+  std::vector<double> a;
   a.reserve(v.size());
-  for (float x : v) a.emplace_back(std::isfinite(x) ? double(x) : 0.0);
-  return io::Json(std::move(a));
+  for (float x : v) a.push_back(std::isfinite(x) ? double(x) : 0.0);
+  return nlohmann::json(std::move(a));
 }
 
 // Mean distance of each vertex from its mean over the samples: [S,V,3] -> [V].
@@ -154,10 +149,12 @@ void pose_estimate(Estimate& e, body::BodyModelImpl& body, const at::Tensor& fac
   e.unc_max_cm = 100 * u.max().item<double>();
 }
 
-io::Json finite_or_null(double x) { return std::isfinite(x) ? io::Json(x) : io::Json(nullptr); }
+nlohmann::json finite_or_null(double x) {
+  return std::isfinite(x) ? nlohmann::json(x) : nlohmann::json(nullptr);
+}
 
-io::Json fit_json(const FitMeasure& f) {
-  io::Json j;
+nlohmann::json fit_json(const FitMeasure& f) {
+  nlohmann::json j;
   j["joint_distance"] = finite_or_null(f.joint_distance);
   j["joint_count"] = f.joint_count;
   j["silhouette_iou"] = finite_or_null(f.silhouette_iou);
@@ -249,7 +246,7 @@ struct Pictures {
 //   meshes/<stem><mesh>.obj|.ply        <mesh> = "_posed" for the network ("" tag),
 //                                       "_refined" for the refined one
 void write_estimate(const Record& r, const Estimate& e, const std::string& tag, const Pictures& p,
-                    io::Json& j) {
+                    nlohmann::json& j) {
   const auto& faces = *p.faces;
   // Mean mesh over the photo through the estimate's weak-perspective camera.
   const auto vc = camera_from_body(e.vertices.data(), p.nv);
@@ -332,16 +329,16 @@ std::vector<Record> read_inputs(const std::vector<std::string>& inputs, const De
   std::vector<Record> recs;
   std::map<std::string, int> stems;
   for (const auto& path : paths) {
-    auto t0 = Clock::now();
+    Timer t0;
     InputImage img;
     std::string why;
     const bool ok = load_input_image(path, opt.images, &img, &why);
-    res.times.decode += since(t0);
+    res.times.decode += t0.seconds();
     if (!ok) {
       skip(path, why);
       continue;
     }
-    t0 = Clock::now();
+    t0.reset();
     Record r;
     bool found = false;
     try {
@@ -356,12 +353,12 @@ std::vector<Record> read_inputs(const std::vector<std::string>& inputs, const De
       found = false;
       why = e.what();
     }
-    res.times.front_end += since(t0);
+    res.times.front_end += t0.seconds();
     if (!found) {
       skip(path, why.empty() ? "no person found" : why);
       continue;
     }
-    t0 = Clock::now();
+    t0.reset();
     r.path = path;
     r.stem = unique_stem(path, stems);
     r.width = img.rgb.cols;
@@ -374,7 +371,7 @@ std::vector<Record> read_inputs(const std::vector<std::string>& inputs, const De
                  0, 0, cv::INTER_AREA);
     else
       r.photo = img.rgb;
-    res.times.decode += since(t0);
+    res.times.decode += t0.seconds();
     recs.push_back(std::move(r));
   }
   return recs;
@@ -382,7 +379,7 @@ std::vector<Record> read_inputs(const std::vector<std::string>& inputs, const De
 
 // 3. The network, once on every proxy (the predictor batches).
 void run_network(Group& g, const PredictFn& predict, body::BodyModelImpl& body, DemoResult& res) {
-  const auto t0 = Clock::now();
+  const Timer t0;
   std::vector<encoding::Proxy> proxies;
   for (const auto& r : g.recs) proxies.push_back(r.proxy);
   const int64_t N = int64_t(g.recs.size());
@@ -402,7 +399,7 @@ void run_network(Group& g, const PredictFn& predict, body::BodyModelImpl& body, 
   g.nb = g.net.shape_mean.size(1);
   MSHAPE_CHECK(g.nb == body.num_betas(), "demo: the network predicts ", g.nb,
                " shape coefficients but the body model uses ", body.num_betas());
-  res.times.network += since(t0);
+  res.times.network += t0.seconds();
 }
 
 // Outlier views, before fusion: a different person or a bad detection in
@@ -468,7 +465,7 @@ body::TapeMeasurements measure(const at::Tensor& vertices, const at::Tensor& joi
 void fuse_group(Group& g, const DemoOptions& opt, body::BodyModelImpl& body,
                 const at::Tensor& faces_t, const std::vector<int32_t>& faces, at::Generator& gen,
                 DemoResult& res) {
-  const auto t0 = Clock::now();
+  const Timer t0;
   const int S = opt.uncertainty_samples;
   for (auto& r : g.recs) {
     pose_estimate(r.net, body, faces_t, r.proxy, S, gen);
@@ -491,7 +488,7 @@ void fuse_group(Group& g, const DemoOptions& opt, body::BodyModelImpl& body,
           .view({S, g.nb});
   g.tpose_unc = to_vec(per_vertex_uncertainty(body.tpose(shape_samples).vertices));
   res.measurements = measure(tp.vertices[0], tp.joints[0], faces, opt.height_cm);
-  res.times.uncertainty += since(t0);
+  res.times.uncertainty += t0.seconds();
 }
 
 // 4b. Refinement (refine/refine.h): the fused images share one β; an
@@ -500,7 +497,7 @@ void fuse_group(Group& g, const DemoOptions& opt, body::BodyModelImpl& body,
 // same with refinement on or off.
 void refine_group(Group& g, const DemoOptions& opt, body::BodyModelImpl& body,
                   const at::Tensor& faces_t, DemoResult& res) {
-  auto t0 = Clock::now();
+  Timer t0;
   const int64_t N = int64_t(g.recs.size());
   const int S = opt.uncertainty_samples;
   std::vector<refine::Target> targets;
@@ -511,8 +508,8 @@ void refine_group(Group& g, const DemoOptions& opt, body::BodyModelImpl& body,
   }
   const auto rr = refine::refine_group(body, g.net, targets, group_of, opt.refinement);
   res.refine_steps = rr.steps;
-  res.times.refine += since(t0);
-  t0 = Clock::now();
+  res.times.refine += t0.seconds();
+  t0.reset();
   auto gen_ref = at::make_generator<at::CPUGeneratorImpl>(uint64_t(opt.seed) + 1);
   const auto rot = geometry::axis_angle_to_matrix(rr.refined.global_orient);
   for (int64_t i = 0; i < N; ++i) {
@@ -549,16 +546,16 @@ void refine_group(Group& g, const DemoOptions& opt, body::BodyModelImpl& body,
                rr.steps, rr.seconds, res.fit_mean.joint_distance,
                res.refined_fit_mean.joint_distance, res.fit_mean.silhouette_iou,
                res.refined_fit_mean.silhouette_iou);
-  res.times.uncertainty += since(t0);
+  res.times.uncertainty += t0.seconds();
 }
 
 // 5a. Per image: the proxy picture, both estimates' pictures and meshes, and
 // their entries of results.json "images".
-io::Json::Array write_images(const Group& g, const DemoOptions& opt, const Pictures& pics) {
-  io::Json::Array images_json;
+nlohmann::json write_images(const Group& g, const DemoOptions& opt, const Pictures& pics) {
+  nlohmann::json images_json = nlohmann::json::array();
   for (const auto& r : g.recs) {
     io::save_png(pics.out_dir + "/images/" + r.stem + "_proxy.png", proxy_picture(r.proxy, 256));
-    io::Json j;
+    nlohmann::json j;
     j["path"] = r.path;
     j["stem"] = r.stem;
     j["width"] = r.width;
@@ -575,11 +572,11 @@ io::Json::Array write_images(const Group& g, const DemoOptions& opt, const Pictu
     j["joint_visible"] = json_array(vis);
     write_estimate(r, r.net, "", pics, j);
     j["outlier"] = r.outlier;
-    j["outlier_chi2"] = std::isfinite(r.chi2) ? io::Json(r.chi2) : io::Json(nullptr);
+    j["outlier_chi2"] = std::isfinite(r.chi2) ? nlohmann::json(r.chi2) : nlohmann::json(nullptr);
     j["fused"] = r.fused;
     j["files"]["proxy"] = "images/" + r.stem + "_proxy.png";
     if (opt.refine) {
-      io::Json rj;
+      nlohmann::json rj;
       rj["status"] = refine::status_name(r.report.status);
       rj["reason"] = r.report.reason;
       rj["joints_used"] = r.report.joints_used;
@@ -616,16 +613,16 @@ void write_group_shapes(const Group& g, const DemoOptions& opt, const std::vecto
 
 // 5c. results.json's group-level entries (the images, the timings' last
 // figures and the header are added by the caller).
-io::Json group_json(const Group& g, const DemoOptions& opt, const DemoResult& res) {
-  io::Json root;
-  io::Json::Array sk;
+nlohmann::json group_json(const Group& g, const DemoOptions& opt, const DemoResult& res) {
+  nlohmann::json root;
+  nlohmann::json sk = nlohmann::json::array();
   for (const auto& [p, why] : res.skipped) {
-    io::Json s;
+    nlohmann::json s;
     s["path"] = p;
     s["reason"] = why;
     sk.push_back(s);
   }
-  root["skipped"] = io::Json(std::move(sk));
+  root["skipped"] = nlohmann::json(std::move(sk));
   root["shape"]["combination"] = std::string(enum_name(opt.combine));
   root["shape"]["mean"] = json_array(res.fused_shape_mean);
   root["shape"]["var"] = json_array(res.fused_shape_var);
@@ -641,9 +638,9 @@ io::Json group_json(const Group& g, const DemoOptions& opt, const DemoResult& re
   root["outlier_test"]["keep_outliers"] = opt.keep_outliers;
   root["outlier_test"]["inconsistent"] = res.inconsistent;
   {
-    io::Json::Array fl;
+    nlohmann::json fl = nlohmann::json::array();
     for (const auto& p : res.outliers) fl.emplace_back(p);
-    root["outlier_test"]["outliers"] = io::Json(std::move(fl));
+    root["outlier_test"]["outliers"] = nlohmann::json(std::move(fl));
   }
   for (const auto& [k, v] : res.measurements.named()) root["measurements"][k] = v;
   root["measurements"]["mesh_height_cm"] = res.measurements.mesh_height_cm;
@@ -655,7 +652,7 @@ io::Json group_json(const Group& g, const DemoOptions& opt, const DemoResult& re
   root["timings_s"]["uncertainty"] = res.times.uncertainty;
   if (opt.refine) {
     root["timings_s"]["refine"] = res.times.refine;
-    io::Json rj;
+    nlohmann::json rj;
     rj["fit"] = fit_json(res.refined_fit_mean);
     rj["fit_before"] = fit_json(res.fit_mean);
     rj["steps"] = res.refine_steps;
@@ -792,7 +789,7 @@ DemoResult run_demo(const std::vector<std::string>& inputs, const std::string& o
   MSHAPE_CHECK(!out_dir.empty(), "demo: --out must name a folder");
   MSHAPE_CHECK(body.dtype() == torch::kFloat32 && body.device().is_cpu(),
                "demo: the body model must be float32 on the CPU");
-  const auto wall0 = Clock::now();
+  const Timer wall0;
   torch::NoGradGuard no_grad;
   DemoResult res;
   res.out_dir = out_dir;
@@ -806,7 +803,7 @@ DemoResult run_demo(const std::vector<std::string>& inputs, const std::string& o
   res.usable = int(g.recs.size());
   if (g.recs.empty()) {
     spdlog::error("no usable image among {} input(s)", res.inputs);
-    res.wall_seconds = since(wall0);
+    res.wall_seconds = wall0.seconds();
     return res;
   }
   run_network(g, predict, body, res);
@@ -815,7 +812,7 @@ DemoResult run_demo(const std::vector<std::string>& inputs, const std::string& o
   if (opt.refine) refine_group(g, opt, body, faces_t, res);
 
   // 5. Outputs.
-  const auto t0 = Clock::now();
+  const Timer t0;
   MeshStyle skin;
   skin.shade.colour = {0.72f, 0.76f, 0.86f};
   Pictures pics;
@@ -826,18 +823,19 @@ DemoResult run_demo(const std::vector<std::string>& inputs, const std::string& o
   pics.skin = skin;
   pics.overlay_opacity = opt.overlay_opacity;
   pics.uncertainty_max_cm = opt.uncertainty_max_cm;
-  io::Json::Array images_json = write_images(g, opt, pics);
+  nlohmann::json images_json = write_images(g, opt, pics);
   write_group_shapes(g, opt, faces, out_dir, skin);
-  io::Json root = group_json(g, opt, res);
-  root["images"] = io::Json(std::move(images_json));
-  root["timings_s"]["outputs"] = res.times.outputs + since(t0);  // up to here (JSON, HTML excluded)
-  root["timings_s"]["wall"] = since(wall0);
+  nlohmann::json root = group_json(g, opt, res);
+  root["images"] = nlohmann::json(std::move(images_json));
+  root["timings_s"]["outputs"] =
+      res.times.outputs + t0.seconds();  // up to here (JSON, HTML excluded)
+  root["timings_s"]["wall"] = wall0.seconds();
   root["header"] = header;
   root["uncertainty_samples"] = opt.uncertainty_samples;
-  io::save_json(out_dir + "/results.json", root);
+  io::save_json_file(out_dir + "/results.json", root);
   const std::string viewer_block = write_viewer_files(g, opt, faces, out_dir);
-  res.times.outputs += since(t0);
-  res.wall_seconds = since(wall0);
+  res.times.outputs += t0.seconds();
+  res.wall_seconds = wall0.seconds();
   write_file_atomic(out_dir + "/index.html", index_html(g, opt, res, header, viewer_block));
   return res;
 }

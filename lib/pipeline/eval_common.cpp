@@ -129,23 +129,23 @@ encoding::Proxy DetectorProxies::make(const std::string& image_path, double cx, 
   }
 }
 
-io::Json protocol_json(const EvalOptions& o, const DetectorProxies* det) {
-  io::Json j;
+nlohmann::json protocol_json(const EvalOptions& o, const DetectorProxies* det) {
+  nlohmann::json j;
   j["proxies"] = std::string(enum_name(o.proxies));
   if (det) {
     j["front_end"] = det->describe();
     j["detector_context"] = o.detector_context;
-    io::Json::Array f;
+    nlohmann::json f = nlohmann::json::array();
     for (const auto& m : det->failures()) f.emplace_back(m);
-    j["detector_failures"] = io::Json(std::move(f));
+    j["detector_failures"] = nlohmann::json(std::move(f));
   }
   return j;
 }
 
-io::Json model_json(const EvalContext& c) {
+nlohmann::json model_json(const EvalContext& c) {
   const auto& info = c.predictor.info();
   const ModelSummary s = c.predictor.summary();
-  io::Json m;
+  nlohmann::json m;
   m["file"] = s.file;
   m["kind"] = s.kind;
   m["step"] = info.step;

@@ -15,7 +15,7 @@
 
 #include "body/body_model.h"
 #include "encoding/proxy.h"
-#include "io/json.h"
+#include "io/json_file.h"
 #include "pipeline/distribution_predictor.h"
 #include "pipeline/evaluate.h"
 #include "proxy/front_end.h"
@@ -92,9 +92,9 @@ class DetectorProxies {
 };
 
 // results.json "protocol": the input protocol (det: null for proxies = dataset).
-io::Json protocol_json(const EvalOptions& o, const DetectorProxies* det);
+nlohmann::json protocol_json(const EvalOptions& o, const DetectorProxies* det);
 // results.json "model" and the report's "Model: ..." line.
-io::Json model_json(const EvalContext& c);
+nlohmann::json model_json(const EvalContext& c);
 std::string model_md(const EvalContext& c);
 
 }  // namespace mshape::pipeline

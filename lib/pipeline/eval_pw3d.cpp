@@ -204,7 +204,7 @@ EvalResult Pw3dEvaluator::summarize(EvalReport& report) {
   res.results["num_samples"] = N_;
   res.results["model"] = model_json(c_);
   const auto figure = [](const char* key) { return num_or_null(published_figure("3dpw", key)); };
-  io::Json t;
+  nlohmann::json t;
   t["mpjpe_sc_mm"] = num_or_null(sc);
   t["mpjpe_pa_mm"] = num_or_null(pa);
   t["paper_predicted_inputs"]["mpjpe_sc_mm"] = figure("predicted/mpjpe_sc");

@@ -15,7 +15,9 @@ namespace mshape::pipeline {
 std::string mm(double x) { return std::isfinite(x) ? fmt::format("{:.1f}", x) : "–"; }
 std::string pct(double x) { return fmt::format("{:.1f} %", 100.0 * x); }
 std::string f3(double x) { return fmt::format("{:.3f}", x); }
-io::Json num_or_null(double x) { return std::isfinite(x) ? io::Json(x) : io::Json(); }
+nlohmann::json num_or_null(double x) {
+  return std::isfinite(x) ? nlohmann::json(x) : nlohmann::json();
+}
 
 double mean_of(const std::vector<double>& v) {
   if (v.empty()) return std::nan("");
@@ -117,13 +119,13 @@ void EvalReport::line_plot(const std::string& name, const std::vector<io::PlotSe
   io::save_line_plot(out_ + "/" + name, series, options);
 }
 
-void EvalReport::save(const io::Json& results) const {
-  io::save_json(out_ + "/results.json", results);
+void EvalReport::save(const nlohmann::json& results) const {
+  io::save_json_file(out_ + "/results.json", results);
   write_file_atomic(out_ + "/results.md", md_);
 }
 
-io::Json paper_figures_json(const std::string& benchmark) {
-  io::Json j = io::Json::Object{};
+nlohmann::json paper_figures_json(const std::string& benchmark) {
+  nlohmann::json j = nlohmann::json::object();
   for (const auto& f : published_figures()) {
     if (benchmark != f.benchmark) continue;
     if (*f.column)

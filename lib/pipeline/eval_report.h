@@ -21,7 +21,7 @@
 
 #include <ATen/core/Tensor.h>
 
-#include "io/json.h"
+#include "io/json_file.h"
 #include "io/plot.h"
 
 namespace mshape::pipeline {
@@ -33,7 +33,7 @@ std::string pct(double x);
 // "{:.3f}" (CSV columns; "nan" for NaN, as CSV readers expect).
 std::string f3(double x);
 // A JSON number, or null for a non-finite one (NaN is not JSON).
-io::Json num_or_null(double x);
+nlohmann::json num_or_null(double x);
 
 // Mean and median (mean of the two middle values for an even count), NaN
 // when empty; sample standard deviation (n − 1), 0 for fewer than two values.
@@ -91,7 +91,7 @@ class EvalReport {
   void line_plot(const std::string& name, const std::vector<io::PlotSeries>& series,
                  const io::PlotOptions& options) const;
   // results.json (results) and results.md (md()).
-  void save(const io::Json& results) const;
+  void save(const nlohmann::json& results) const;
 
  private:
   std::string out_;
@@ -101,6 +101,6 @@ class EvalReport {
 // The published figures of one benchmark (pipeline/paper_figures.h) as
 // results.json's "paper" block: synthetic {key: {clean, corrupted}}, the
 // others {key: mm}.
-io::Json paper_figures_json(const std::string& benchmark);
+nlohmann::json paper_figures_json(const std::string& benchmark);
 
 }  // namespace mshape::pipeline

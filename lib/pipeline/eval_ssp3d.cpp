@@ -172,14 +172,14 @@ EvalResult Ssp3dEvaluator::summarize(EvalReport& report) {
       o.data_root, N_, d_.num_subjects, inputs, o.ssp3d.group_seed, o.ssp3d.num_shuffles);
   md += "PVE-T-SC (mm):\n\n";
   MarkdownTable t2({"Max. input group size", "Method", "Ours", "Paper (predicted inputs)"});
-  io::Json table = io::Json::Array{};
+  nlohmann::json table = nlohmann::json::array();
   for (int G : o.ssp3d.group_sizes) {
     for (const char* method : {"mean", "pc"}) {
       if (G == 1 && std::string(method) == "mean") continue;
       const Cell& cell = cells[{G, method}];
       const double ours = mean_of(cell.per_shuffle_image_mean);
       const double pap = published_figure("ssp3d", std::to_string(G) + "/" + method);
-      io::Json j;
+      nlohmann::json j;
       j["max_group_size"] = G;
       j["method"] = method;
       j["pve_t_sc_mm"] = num_or_null(ours);

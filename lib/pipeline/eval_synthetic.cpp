@@ -84,8 +84,8 @@ struct SyntheticEvaluator::Scores {
   at::Tensor pc_quad_mean, pc_quad_var;  // [M,NB] PC of each body's four views
   // Per image: MPJPE-SC, PA-MPJPE (mm), global orientation error (degrees).
   std::vector<double> mpjpe_sc, pa_mpjpe, orient_deg;
-  io::Json pose_row;
-  std::vector<io::Json> coverage_rows, component_rows;
+  nlohmann::json pose_row;
+  std::vector<nlohmann::json> coverage_rows, component_rows;
   std::vector<io::PlotSeries> reliability;
 };
 
@@ -268,9 +268,10 @@ void score_pose(body::BodyModelImpl& body, const c10::Device& device, const Dist
 // Per component of β (beyond the paper): which shape directions the proxies
 // reveal. R² = 1 − MSE / variance of the true β over the set (0: no better
 // than predicting the set's mean β, 1: exact).
-std::vector<io::Json> component_rows(const Distributions& d, const at::Tensor& beta_true,
-                                     const at::Tensor& pc_quad_mean, int NB, const char* variant) {
-  std::vector<io::Json> rows;
+std::vector<nlohmann::json> component_rows(const Distributions& d, const at::Tensor& beta_true,
+                                           const at::Tensor& pc_quad_mean, int NB,
+                                           const char* variant) {
+  std::vector<nlohmann::json> rows;
   const auto bt = beta_true.to(torch::kDouble);
   const auto var_true = bt.var(0, /*unbiased=*/false);
   const auto mse1 =
@@ -283,7 +284,7 @@ std::vector<io::Json> component_rows(const Distributions& d, const at::Tensor& b
     const auto r2 = [&](const torch::Tensor& mse) {
       return num_or_null(vt > 0 ? 1.0 - mse[k].item<double>() / vt : NAN);
     };
-    io::Json r;
+    nlohmann::json r;
     r["variant"] = variant;
     r["component"] = int64_t(k + 1);
     r["true_std"] = std::sqrt(vt);
@@ -335,15 +336,15 @@ SyntheticEvaluator::Scores SyntheticEvaluator::score_variant(
                          Item{"shape_pc_quadruplets", "shape β (PC, quadruplets)", "beta PC x4",
                               z_pc}}) {
     const auto curve = eval::reliability_curve(it.z, levels);
-    io::Json r;
+    nlohmann::json r;
     r["group"] = it.key;
     r["label"] = it.label;
     r["variant"] = vk;
     r["within_1sigma"] = eval::coverage(it.z, 1.0);
     r["within_2sigma"] = eval::coverage(it.z, 2.0);
     r["mean_abs_gap"] = curve.mean_abs_gap();
-    r["expected"] = io::Json::Array(curve.expected.begin(), curve.expected.end());
-    r["observed"] = io::Json::Array(curve.observed.begin(), curve.observed.end());
+    r["expected"] = nlohmann::json(curve.expected);
+    r["observed"] = nlohmann::json(curve.observed);
     s.coverage_rows.push_back(r);
     s.reliability.push_back(
         {std::string(it.plot_label) + ", " + vk, curve.expected, curve.observed});
@@ -356,8 +357,9 @@ SyntheticEvaluator::Scores SyntheticEvaluator::score_variant(
 // Gaussians, per-component β figures (markdown appended to md; their
 // results.json rows and the reliability diagram's series).
 void SyntheticEvaluator::beyond_paper_tables(const std::vector<Scores>& scores, std::string& md,
-                                             io::Json& pose_rows, io::Json& coverage_rows,
-                                             io::Json& component_rows,
+                                             nlohmann::json& pose_rows,
+                                             nlohmann::json& coverage_rows,
+                                             nlohmann::json& component_rows,
                                              std::vector<io::PlotSeries>& rel_series) {
   md +=
       "\n## Pose, single images\n\n"
@@ -366,7 +368,7 @@ void SyntheticEvaluator::beyond_paper_tables(const std::vector<Scores>& scores, 
       "(degrees).\n\n";
   MarkdownTable tp({"Input", "MPJPE-SC (mm)", "PA-MPJPE (mm)", "orientation median (°)",
                     "orientation mean (°)"});
-  pose_rows = io::Json::Array{};
+  pose_rows = nlohmann::json::array();
   for (int v = 0; v < 2; ++v) {
     const Scores& s = scores[size_t(v)];
     pose_rows.push_back(s.pose_row);
@@ -380,14 +382,14 @@ void SyntheticEvaluator::beyond_paper_tables(const std::vector<Scores>& scores, 
       "(ideal 68.3 % and 95.4 %); gap = mean |observed − nominal| over the reliability "
       "diagram's levels (reliability.png).\n\n";
   MarkdownTable tc({"Parameters", "Input", "within 1σ", "within 2σ", "mean gap"});
-  coverage_rows = io::Json::Array{};
+  coverage_rows = nlohmann::json::array();
   rel_series = {{"ideal", {0.0, 1.0}, {0.0, 1.0}}};
   for (const Scores& s : scores) {
-    for (const io::Json& r : s.coverage_rows) {
+    for (const nlohmann::json& r : s.coverage_rows) {
       coverage_rows.push_back(r);
-      tc.row({r.at("label").as_string(), r.at("variant").as_string(),
-              pct(r.at("within_1sigma").as_number()), pct(r.at("within_2sigma").as_number()),
-              fmt::format("{:.3f}", r.at("mean_abs_gap").as_number())});
+      tc.row({r.at("label").get<std::string>(), r.at("variant").get<std::string>(),
+              pct(r.at("within_1sigma").get<double>()), pct(r.at("within_2sigma").get<double>()),
+              fmt::format("{:.3f}", r.at("mean_abs_gap").get<double>())});
     }
     rel_series.insert(rel_series.end(), s.reliability.begin(), s.reliability.end());
   }
@@ -399,12 +401,14 @@ void SyntheticEvaluator::beyond_paper_tables(const std::vector<Scores>& scores, 
       "set's mean β), and the mean predicted σ.\n\n";
   MarkdownTable tk({"Input", "β", "true σ", "RMSE single", "R² single", "mean σ single",
                     "RMSE PC x4", "R² PC x4"});
-  component_rows = io::Json::Array{};
-  const auto num = [](const io::Json& x) { return x.is_null() ? std::nan("") : x.as_number(); };
+  component_rows = nlohmann::json::array();
+  const auto num = [](const nlohmann::json& x) {
+    return x.is_null() ? std::nan("") : x.get<double>();
+  };
   for (const Scores& s : scores)
-    for (const io::Json& r : s.component_rows) {
+    for (const nlohmann::json& r : s.component_rows) {
       component_rows.push_back(r);
-      tk.row({r.at("variant").as_string(), std::to_string(r.at("component").as_int()),
+      tk.row({r.at("variant").get<std::string>(), std::to_string(r.at("component").get<int64_t>()),
               f2_or_dash(num(r.at("true_std"))), f2_or_dash(num(r.at("rmse_single"))),
               f2_or_dash(num(r.at("r2_single"))), f2_or_dash(num(r.at("mean_sigma_single"))),
               f2_or_dash(num(r.at("rmse_pc_quadruplets"))),
@@ -444,7 +448,7 @@ EvalResult SyntheticEvaluator::summarize(EvalReport& report) {
   }
 
   // Table 1 in the paper's layout.
-  io::Json table = io::Json::Array{};
+  nlohmann::json table = nlohmann::json::array();
   std::string& md = report.md();
   md += "# Synthetic evaluation set (paper Table 1)\n\n" + model_md(c_);
   md += fmt::format(
@@ -461,7 +465,7 @@ EvalResult SyntheticEvaluator::summarize(EvalReport& report) {
     const double cl = mean_of(scores[0].err.at(r.key)), co = mean_of(scores[1].err.at(r.key));
     const double pcl = published_figure("synthetic", r.key, "clean");
     const double pco = published_figure("synthetic", r.key, "corrupted");
-    io::Json j;
+    nlohmann::json j;
     j["input_groups"] = r.groups;
     j["method"] = r.method;
     j["key"] = r.key;
@@ -474,7 +478,7 @@ EvalResult SyntheticEvaluator::summarize(EvalReport& report) {
     t1.row({r.groups, r.method, mm(cl), mm(pcl), mm(co), mm(pco)});
   }
   md += t1.str();
-  io::Json pose_rows, coverage_rows, component_rows;
+  nlohmann::json pose_rows, coverage_rows, component_rows;
   std::vector<io::PlotSeries> rel_series;
   beyond_paper_tables(scores, md, pose_rows, coverage_rows, component_rows, rel_series);
   md +=
@@ -509,9 +513,9 @@ EvalResult SyntheticEvaluator::summarize(EvalReport& report) {
   res.results["shape_components"] = component_rows;
   res.results["pose_single"] = pose_rows;
   if (o.refine) {
-    io::Json refine_json;
+    nlohmann::json refine_json;
     for (int v = 0; v < 2; ++v) {
-      io::Json rj;
+      nlohmann::json rj;
       for (const auto& [k, n] : status_counts_[v]) rj["status_counts"][k] = n;
       rj["seconds"] = refine_seconds_[v];
       rj["seconds_per_image"] = refine_seconds_[v] / double(N_);

@@ -15,7 +15,7 @@
 #include <vector>
 
 #include "core/progress.h"
-#include "io/json.h"
+#include "io/json_file.h"
 #include "pipeline/eval_common.h"
 #include "pipeline/evaluator.h"
 #include "pipeline/synthetic_set.h"
@@ -43,8 +43,8 @@ class SyntheticEvaluator : public DatasetEvaluator {
   Scores score_variant(int variant, const Distributions& d, const std::vector<double>& mean_shape);
   std::vector<double> mean_shape_errors();
   static void beyond_paper_tables(const std::vector<Scores>& scores, std::string& md,
-                                  io::Json& pose_rows, io::Json& coverage_rows,
-                                  io::Json& component_rows,
+                                  nlohmann::json& pose_rows, nlohmann::json& coverage_rows,
+                                  nlohmann::json& component_rows,
                                   std::vector<io::PlotSeries>& rel_series);
 
   EvalContext c_;

@@ -70,12 +70,12 @@
 #include "core/runtime.h"
 #include "data/pw3d.h"
 #include "data/ssp3d.h"
-#include "refine/refine.h"
-#include "io/json.h"
+#include "io/json_file.h"
 #include "pipeline/distribution_predictor.h"
 #include "pipeline/predictor.h"
 #include "pipeline/synthetic_set.h"
 #include "proxy/front_end.h"
+#include "refine/refine.h"
 
 namespace mshape::pipeline {
 
@@ -185,7 +185,7 @@ struct EvalOptions {
 };
 
 struct EvalResult {
-  io::Json results;      // what results.json holds
+  nlohmann::json results;  // what results.json holds
   std::string markdown;  // what results.md holds
   std::string out_dir;
 };

@@ -13,14 +13,14 @@
 #include "common/test_support.h"
 #include "core/error.h"
 #include "core/fs.h"
-#include "testing/fixtures.h"
-#include "data/ssp3d.h"
 #include "csv_reader.h"
+#include "data/ssp3d.h"
 #include "eval_fixtures.h"
-#include "io/json.h"
+#include "io/json_file.h"
 #include "pipeline/evaluate.h"
 #include "pipeline/model_file.h"
 #include "pipeline/trainer.h"
+#include "testing/fixtures.h"
 
 namespace fs = std::filesystem;
 namespace p = mshape::pipeline;
@@ -122,7 +122,7 @@ TEST_CASE("eval synthetic: Table 1 and calibration on a generated tiny set",
   REQUIRE(table.size() == 8);
   // Every row is the mean of its groups in groups.csv (3 decimals there).
   for (size_t i = 0; i < table.size(); ++i) {
-    const std::string key = table.at(i).at("key").as_string();
+    const std::string key = table.at(i).at("key").get<std::string>();
     const auto slash = key.find('/');
     for (const char* variant : {"clean", "corrupted"}) {
       INFO(key << " " << variant);
@@ -131,33 +131,33 @@ TEST_CASE("eval synthetic: Table 1 and calibration on a generated tiny set",
                       {{"variant", variant},
                        {"groups", key.substr(0, slash)},
                        {"method", key.substr(slash + 1)}});
-      CHECK(table.at(i).at(variant).as_number() == Approx(from_csv).margin(1e-3));
+      CHECK(table.at(i).at(variant).get<double>() == Approx(from_csv).margin(1e-3));
     }
   }
   // The last row, for scale: always the mean shape (β = 0), the same for any input.
   const auto& base = table.at(7);
-  CHECK(base.at("key").as_string() == "mean_shape/-");
-  CHECK(base.at("clean").as_number() == base.at("corrupted").as_number());
+  CHECK(base.at("key").get<std::string>() == "mean_shape/-");
+  CHECK(base.at("clean").get<double>() == base.at("corrupted").get<double>());
   CHECK(base.at("paper_clean").is_null());
-  CHECK(base.at("num_groups").as_int() == 3);
+  CHECK(base.at("num_groups").get<int64_t>() == 3);
   CHECK_THAT(r.markdown, Contains("| Always the mean shape (β = 0) |"));
   // Pose of single images, clean then corrupted.
   const auto& pose = r.results.at("pose_single");
   REQUIRE(pose.size() == 2);
   for (size_t i = 0; i < pose.size(); ++i) {
     const auto& pi = pose.at(i);
-    CHECK(pi.at("variant").as_string() == (i == 0 ? "clean" : "corrupted"));
-    CHECK(pi.at("num_images").as_int() == 12);
+    CHECK(pi.at("variant").get<std::string>() == (i == 0 ? "clean" : "corrupted"));
+    CHECK(pi.at("num_images").get<int64_t>() == 12);
     // The means of the per-image figures in per_sample.csv.
     for (const char* k : {"mpjpe_sc_mm", "pa_mpjpe_mm"})
-      CHECK(pi.at(k).as_number() ==
+      CHECK(pi.at(k).get<double>() ==
             Approx(t::csv_mean(dir.sub("out/per_sample.csv"), k,
-                               {{"variant", pi.at("variant").as_string()}}))
+                               {{"variant", pi.at("variant").get<std::string>()}}))
                 .margin(1e-3));
-    CHECK(pi.at("pa_mpjpe_mm").as_number() <= pi.at("mpjpe_sc_mm").as_number() + 1e-6);
+    CHECK(pi.at("pa_mpjpe_mm").get<double>() <= pi.at("mpjpe_sc_mm").get<double>() + 1e-6);
     for (const char* k : {"orient_median_deg", "orient_mean_deg"}) {
-      CHECK(pi.at(k).as_number() >= 0);
-      CHECK(pi.at(k).as_number() <= 180);
+      CHECK(pi.at(k).get<double>() >= 0);
+      CHECK(pi.at(k).get<double>() <= 180);
     }
   }
   CHECK_THAT(r.markdown, Contains("## Pose, single images"));
@@ -167,16 +167,16 @@ TEST_CASE("eval synthetic: Table 1 and calibration on a generated tiny set",
     std::getline(in, header);
     CHECK_THAT(header, Contains(",mpjpe_sc_mm,pa_mpjpe_mm,orient_err_deg"));
   }
-  CHECK(table.at(0).at("paper_clean").as_number() == 14.4);
-  CHECK(table.at(2).at("paper_corrupted").as_number() == 12.8);
-  CHECK(table.at(0).at("num_groups").as_int() == 12);
-  CHECK(table.at(1).at("num_groups").as_int() == 3);
-  CHECK(table.at(3).at("num_groups").as_int() == 6);
+  CHECK(table.at(0).at("paper_clean").get<double>() == 14.4);
+  CHECK(table.at(2).at("paper_corrupted").get<double>() == 12.8);
+  CHECK(table.at(0).at("num_groups").get<int64_t>() == 12);
+  CHECK(table.at(1).at("num_groups").get<int64_t>() == 3);
+  CHECK(table.at(3).at("num_groups").get<int64_t>() == 6);
   const auto& cal = r.results.at("calibration");
   REQUIRE(cal.size() == 6);
   for (size_t i = 0; i < cal.size(); ++i) {
-    const double c1 = cal.at(i).at("within_1sigma").as_number();
-    const double c2 = cal.at(i).at("within_2sigma").as_number();
+    const double c1 = cal.at(i).at("within_1sigma").get<double>();
+    const double c2 = cal.at(i).at("within_2sigma").get<double>();
     CHECK(c1 >= 0);
     CHECK(c1 <= c2);
     CHECK(c2 <= 1);
@@ -186,19 +186,19 @@ TEST_CASE("eval synthetic: Table 1 and calibration on a generated tiny set",
   REQUIRE(comp.size() == 20);
   for (size_t i = 0; i < comp.size(); ++i) {
     const auto& ci = comp.at(i);
-    CHECK(ci.at("variant").as_string() == (i < 10 ? "clean" : "corrupted"));
-    CHECK(ci.at("component").as_int() == int64_t(i % 10 + 1));
-    CHECK(ci.at("true_std").as_number() > 0);
-    CHECK(ci.at("rmse_single").as_number() >= 0);
-    CHECK(ci.at("mean_sigma_single").as_number() > 0);
-    CHECK(ci.at("r2_single").as_number() <= 1);
-    CHECK(ci.at("r2_pc_quadruplets").as_number() <= 1);
+    CHECK(ci.at("variant").get<std::string>() == (i < 10 ? "clean" : "corrupted"));
+    CHECK(ci.at("component").get<int64_t>() == int64_t(i % 10 + 1));
+    CHECK(ci.at("true_std").get<double>() > 0);
+    CHECK(ci.at("rmse_single").get<double>() >= 0);
+    CHECK(ci.at("mean_sigma_single").get<double>() > 0);
+    CHECK(ci.at("r2_single").get<double>() <= 1);
+    CHECK(ci.at("r2_pc_quadruplets").get<double>() <= 1);
   }
   CHECK_THAT(r.markdown, Contains("## Shape components"));
   CHECK(count_lines(dir.sub("out/per_sample.csv")) == 1 + 2 * 12);
   CHECK_THAT(r.markdown, Contains("| Single-Input | Ours |"));
   // results.json on disk is what was returned.
-  CHECK(mshape::io::load_json(dir.sub("out/results.json")).at("table1_pve_t_sc_mm") == table);
+  CHECK(mshape::io::load_json_file(dir.sub("out/results.json")).at("table1_pve_t_sc_mm") == table);
 
   // Reusing the set: same figures (the set and the model are deterministic).
   const auto r2 = p::run_evaluation(o, dir.sub("out2"));
@@ -209,7 +209,7 @@ TEST_CASE("eval synthetic: Table 1 and calibration on a generated tiny set",
   o1.max_samples = 1;
   const auto r1 = p::run_evaluation(o1, dir.sub("out1"));
   CHECK(r1.results.at("shape_components").at(0).at("r2_single").is_null());
-  CHECK(r1.results.at("shape_components").at(0).at("rmse_single").as_number() >= 0);
+  CHECK(r1.results.at("shape_components").at(0).at("rmse_single").get<double>() >= 0);
   CHECK_THAT(r1.markdown, Contains("| clean | 1 | 0.00 |"));
 }
 
@@ -221,21 +221,21 @@ TEST_CASE("eval ssp3d: groups of N = 1..5, PC and Mean, on the rendered fixture"
   check_outputs(dir.sub("out"), true, false);
   const auto& table = r.results.at("table2_pve_t_sc_mm");
   REQUIRE(table.size() == 9);  // N = 1 (single) + N = 2..5 x {Mean, PC}
-  const double single = r.results.at("single_pve_t_sc_mm").as_number();
-  CHECK(table.at(0).at("max_group_size").as_int() == 1);
-  CHECK(table.at(0).at("pve_t_sc_mm").as_number() == Approx(single).epsilon(1e-9));
-  CHECK(table.at(0).at("paper").as_number() == 15.2);
-  CHECK(r.results.at("num_subjects").as_int() == 2);
+  const double single = r.results.at("single_pve_t_sc_mm").get<double>();
+  CHECK(table.at(0).at("max_group_size").get<int64_t>() == 1);
+  CHECK(table.at(0).at("pve_t_sc_mm").get<double>() == Approx(single).epsilon(1e-9));
+  CHECK(table.at(0).at("paper").get<double>() == 15.2);
+  CHECK(r.results.at("num_subjects").get<int64_t>() == 2);
   // The single-image figures and the N = 5 rows are the means of per_sample.csv's columns.
   const std::string csv = dir.sub("out/per_sample.csv");
   CHECK(single == Approx(t::csv_mean(csv, "pve_t_sc_single_mm")).margin(1e-3));
-  CHECK(r.results.at("single_pve_pa_mm").as_number() ==
+  CHECK(r.results.at("single_pve_pa_mm").get<double>() ==
         Approx(t::csv_mean(csv, "pve_pa_single_mm")).margin(1e-3));
-  CHECK(table.at(7).at("max_group_size").as_int() == 5);
-  CHECK(table.at(7).at("method").as_string() == "mean");
-  CHECK(table.at(7).at("pve_t_sc_mm").as_number() ==
+  CHECK(table.at(7).at("max_group_size").get<int64_t>() == 5);
+  CHECK(table.at(7).at("method").get<std::string>() == "mean");
+  CHECK(table.at(7).at("pve_t_sc_mm").get<double>() ==
         Approx(t::csv_mean(csv, "pve_t_sc_mean_n5_mm")).margin(1e-3));
-  CHECK(table.at(8).at("pve_t_sc_mm").as_number() ==
+  CHECK(table.at(8).at("pve_t_sc_mm").get<double>() ==
         Approx(t::csv_mean(csv, "pve_t_sc_pc_n5_mm")).margin(1e-3));
   CHECK(count_lines(dir.sub("out/per_sample.csv")) == 1 + 9);
 
@@ -244,21 +244,21 @@ TEST_CASE("eval ssp3d: groups of N = 1..5, PC and Mean, on the rendered fixture"
   og.gender = p::GroundTruthGender::kGendered;
   og.body_model_male = og.body_model_female = t::body_file();
   const auto rg = p::run_evaluation(og, dir.sub("out_gendered"));
-  CHECK(rg.results.at("model").at("ground_truth").as_string() == "gendered");
-  CHECK(r.results.at("model").at("ground_truth").as_string() == "neutral");
+  CHECK(rg.results.at("model").at("ground_truth").get<std::string>() == "gendered");
+  CHECK(r.results.at("model").at("ground_truth").get<std::string>() == "neutral");
   CHECK_THAT(rg.markdown, Contains("ground truth: gendered ("));
-  CHECK(r.results.at("protocol").at("proxies").as_string() == "dataset");
+  CHECK(r.results.at("protocol").at("proxies").get<std::string>() == "dataset");
   auto oa = og;  // gender = auto: gendered because both files are given
   oa.gender = p::GroundTruthGender::kAuto;
   CHECK(p::run_evaluation(oa, dir.sub("out_auto"))
             .results.at("model")
             .at("ground_truth")
-            .as_string() == "gendered");
+            .get<std::string>() == "gendered");
   const auto& tg = rg.results.at("table2_pve_t_sc_mm");
   REQUIRE(tg.size() == table.size());
   for (size_t i = 0; i < tg.size(); ++i)
-    CHECK(tg.at(i).at("pve_t_sc_mm").as_number() ==
-          Approx(table.at(i).at("pve_t_sc_mm").as_number()).epsilon(1e-5));
+    CHECK(tg.at(i).at("pve_t_sc_mm").get<double>() ==
+          Approx(table.at(i).at("pve_t_sc_mm").get<double>()).epsilon(1e-5));
   og.body_model_female.clear();
   CHECK_THAT(error_of([&] { p::run_evaluation(og, dir.sub("x")); }),
              Contains("gender=gendered needs body_model_male and body_model_female"));
@@ -267,7 +267,7 @@ TEST_CASE("eval ssp3d: groups of N = 1..5, PC and Mean, on the rendered fixture"
   auto os = o;
   os.ssp3d.num_shuffles = 3;
   const auto rs = p::run_evaluation(os, dir.sub("out_shuffles"));
-  CHECK(rs.results.at("table2_pve_t_sc_mm").at(0).at("pve_t_sc_mm").as_number() ==
+  CHECK(rs.results.at("table2_pve_t_sc_mm").at(0).at("pve_t_sc_mm").get<double>() ==
         Approx(single).epsilon(1e-9));
 }
 
@@ -280,13 +280,13 @@ TEST_CASE("eval 3dpw: 14-joint MPJPE-SC and MPJPE-PA on the rendered fixture",
   const auto r = p::run_evaluation(o, dir.sub("out"));
   check_outputs(dir.sub("out"), false, false);
   const auto& t5 = r.results.at("table5");
-  const double sc = t5.at("mpjpe_sc_mm").as_number(), pa = t5.at("mpjpe_pa_mm").as_number();
+  const double sc = t5.at("mpjpe_sc_mm").get<double>(), pa = t5.at("mpjpe_pa_mm").get<double>();
   // The means of the per-sample errors; Procrustes never does worse than scale alone.
   CHECK(sc == Approx(t::csv_mean(dir.sub("out/per_sample.csv"), "mpjpe_sc_mm")).margin(1e-3));
   CHECK(pa == Approx(t::csv_mean(dir.sub("out/per_sample.csv"), "mpjpe_pa_mm")).margin(1e-3));
   CHECK(pa <= sc + 1e-6);
-  CHECK(t5.at("paper_predicted_inputs").at("mpjpe_sc_mm").as_number() == 90.9);
-  CHECK(r.results.at("num_samples").as_int() == 5);
+  CHECK(t5.at("paper_predicted_inputs").at("mpjpe_sc_mm").get<double>() == 90.9);
+  CHECK(r.results.at("num_samples").get<int64_t>() == 5);
   CHECK(count_lines(dir.sub("out/per_sample.csv")) == 1 + 5);
 
   o.pw3d.regressor = dir.sub("J_regressor_h36m.npy");
@@ -366,17 +366,17 @@ TEST_CASE("eval ssp3d and 3dpw with detector proxies on rendered fixtures with i
   o.ssp3d.group_sizes = {1, 2};
   const auto r = p::run_evaluation(o, dir.sub("out_ssp3d"));
   const auto& prot = r.results.at("protocol");
-  CHECK(prot.at("proxies").as_string() == "detector");
-  CHECK(prot.at("front_end").as_string().find("embedded") != std::string::npos);
+  CHECK(prot.at("proxies").get<std::string>() == "detector");
+  CHECK(prot.at("front_end").get<std::string>().find("embedded") != std::string::npos);
   CHECK(prot.at("detector_failures").size() == 0);  // every rendered person is found
-  CHECK(std::isfinite(r.results.at("single_pve_t_sc_mm").as_number()));
+  CHECK(std::isfinite(r.results.at("single_pve_t_sc_mm").get<double>()));
   CHECK_THAT(r.markdown, Contains("**proxies = detector**"));
   // The same fixture with the dataset's own silhouettes and joints.
   auto od = o;
   od.proxies = p::EvalProxies::kDataset;
   const auto rd = p::run_evaluation(od, dir.sub("out_ssp3d_dataset"));
-  CHECK(rd.results.at("protocol").at("proxies").as_string() == "dataset");
-  CHECK(std::isfinite(rd.results.at("single_pve_t_sc_mm").as_number()));
+  CHECK(rd.results.at("protocol").at("proxies").get<std::string>() == "dataset");
+  CHECK(std::isfinite(rd.results.at("single_pve_t_sc_mm").get<double>()));
   CHECK_THAT(rd.markdown, Contains("**proxies = dataset**"));
   // The files front end (a user's own detector) on the same photos: keypoints
   // and masks in the photo's pixels, so it sees the whole photo.
@@ -386,23 +386,23 @@ TEST_CASE("eval ssp3d and 3dpw with detector proxies on rendered fixtures with i
       lo.root = dir.sub("ssp3d");
       return lo;
     }());
-    mshape::io::Json::Array images, anns;
+    nlohmann::json images = nlohmann::json::array(), anns = nlohmann::json::array();
     for (int64_t i = 0; i < ds.size(); ++i) {
-      mshape::io::Json im, a;
+      nlohmann::json im, a;
       im["id"] = i + 1;
       im["file_name"] = ds.fnames[size_t(i)];
       images.push_back(im);
-      mshape::io::Json::Array kp;
+      nlohmann::json kp = nlohmann::json::array();
       for (int k = 0; k < 17; ++k)
         for (int c = 0; c < 3; ++c) kp.emplace_back(double(ds.joints2d[i][k][c].item<float>()));
       a["image_id"] = i + 1;
-      a["keypoints"] = mshape::io::Json(std::move(kp));
+      a["keypoints"] = nlohmann::json(std::move(kp));
       anns.push_back(a);
     }
-    mshape::io::Json root;
-    root["images"] = mshape::io::Json(std::move(images));
-    root["annotations"] = mshape::io::Json(std::move(anns));
-    mshape::io::save_json(dir.sub("ssp3d_keypoints.json"), root);
+    nlohmann::json root;
+    root["images"] = nlohmann::json(std::move(images));
+    root["annotations"] = nlohmann::json(std::move(anns));
+    mshape::io::save_json_file(dir.sub("ssp3d_keypoints.json"), root);
   }
   auto of = o;
   of.front_end.type = mshape::proxy::FrontEndType::kFiles;
@@ -410,8 +410,9 @@ TEST_CASE("eval ssp3d and 3dpw with detector proxies on rendered fixtures with i
   of.front_end.files.masks = dir.sub("ssp3d/silhouettes");
   const auto rf = p::run_evaluation(of, dir.sub("out_ssp3d_files"));
   CHECK(rf.results.at("protocol").at("detector_failures").size() == 0);
-  CHECK(rf.results.at("protocol").at("front_end").as_string().find("files") != std::string::npos);
-  CHECK(std::isfinite(rf.results.at("single_pve_t_sc_mm").as_number()));
+  CHECK(rf.results.at("protocol").at("front_end").get<std::string>().find("files") !=
+        std::string::npos);
+  CHECK(std::isfinite(rf.results.at("single_pve_t_sc_mm").get<double>()));
 
   // 3DPW as SPIN writes it: imgname, center, scale, pose, shape, gender, no joints.
   mshape::data::Pw3dFixtureOptions po;
@@ -429,8 +430,8 @@ TEST_CASE("eval ssp3d and 3dpw with detector proxies on rendered fixtures with i
   o3.front_end.embedded.models_dir = models;
   const auto r3 = p::run_evaluation(o3, dir.sub("out_pw3d"));
   CHECK(r3.results.at("protocol").at("detector_failures").size() == 0);
-  CHECK(r3.results.at("num_samples").as_int() == 3);
-  CHECK(std::isfinite(r3.results.at("table5").at("mpjpe_sc_mm").as_number()));
+  CHECK(r3.results.at("num_samples").get<int64_t>() == 3);
+  CHECK(std::isfinite(r3.results.at("table5").at("mpjpe_sc_mm").get<double>()));
   CHECK_THAT(r3.markdown, Contains("picked by SPIN's center and scale"));
 }
 

@@ -170,37 +170,37 @@ TEST_CASE("eval synthetic with an oracle predictor: every error is 0.000", "[pip
   const auto& table = r.results.at("table1_pve_t_sc_mm");
   REQUIRE(table.size() == 8);
   for (size_t i = 0; i + 1 < table.size(); ++i) {
-    INFO(table.at(i).at("key").as_string());
-    CHECK(table.at(i).at("clean").as_number() < kZero);
-    CHECK(table.at(i).at("corrupted").as_number() < kZero);
+    INFO(table.at(i).at("key").get<std::string>());
+    CHECK(table.at(i).at("clean").get<double>() < kZero);
+    CHECK(table.at(i).at("corrupted").get<double>() < kZero);
   }
   // The mean-shape row does not depend on the predictor: as computed by hand.
   const auto& base = table.at(7);
-  REQUIRE(base.at("key").as_string() == "mean_shape/-");
+  REQUIRE(base.at("key").get<std::string>() == "mean_shape/-");
   auto body = t::load_body();
   const double hand = mean_shape_pve_by_hand(body, set.betas);
   CHECK(hand > 1.0);
-  CHECK(base.at("clean").as_number() == Approx(hand).epsilon(1e-4));
-  CHECK(base.at("corrupted").as_number() == Approx(hand).epsilon(1e-4));
+  CHECK(base.at("clean").get<double>() == Approx(hand).epsilon(1e-4));
+  CHECK(base.at("corrupted").get<double>() == Approx(hand).epsilon(1e-4));
   const auto& pose = r.results.at("pose_single");
   REQUIRE(pose.size() == 2);
   for (size_t i = 0; i < pose.size(); ++i)
     for (const char* k : {"mpjpe_sc_mm", "pa_mpjpe_mm", "orient_median_deg", "orient_mean_deg"}) {
       INFO(k);
-      CHECK(pose.at(i).at(k).as_number() < kZero);
+      CHECK(pose.at(i).at(k).get<double>() < kZero);
     }
   // The truth is at the centre of every predicted interval.
   const auto& cal = r.results.at("calibration");
-  for (size_t i = 0; i < cal.size(); ++i) CHECK(cal.at(i).at("within_1sigma").as_number() == 1.0);
+  for (size_t i = 0; i < cal.size(); ++i) CHECK(cal.at(i).at("within_1sigma").get<double>() == 1.0);
   // R² of an exact prediction is 1.
   const auto& comp = r.results.at("shape_components");
   for (size_t i = 0; i < comp.size(); ++i) {
-    CHECK(comp.at(i).at("rmse_single").as_number() < 1e-5);
-    CHECK(comp.at(i).at("r2_single").as_number() == Approx(1.0).margin(1e-6));
+    CHECK(comp.at(i).at("rmse_single").get<double>() < 1e-5);
+    CHECK(comp.at(i).at("r2_single").get<double>() == Approx(1.0).margin(1e-6));
   }
   check_csv_zero(dir.sub("out/per_sample.csv"), "_mm");
   check_csv_zero(dir.sub("out/per_sample.csv"), "_deg");
-  CHECK(r.results.at("model").at("kind").as_string() == "oracle");
+  CHECK(r.results.at("model").at("kind").get<std::string>() == "oracle");
 }
 
 TEST_CASE("eval ssp3d and 3dpw with an oracle predictor: every error is 0.000",
@@ -223,11 +223,12 @@ TEST_CASE("eval ssp3d and 3dpw with an oracle predictor: every error is 0.000",
   Oracle oracle(truth_of(d.shapes, d.poses, true));
   const auto r = p::run_evaluation(o, dir.sub("out_ssp3d"), oracle);
   CHECK(oracle.rows_given() == d.size());
-  CHECK(r.results.at("single_pve_t_sc_mm").as_number() < kZero);
-  CHECK(r.results.at("single_pve_pa_mm").as_number() < kZero);
+  CHECK(r.results.at("single_pve_t_sc_mm").get<double>() < kZero);
+  CHECK(r.results.at("single_pve_pa_mm").get<double>() < kZero);
   const auto& table = r.results.at("table2_pve_t_sc_mm");
   REQUIRE(table.size() == 9);
-  for (size_t i = 0; i < table.size(); ++i) CHECK(table.at(i).at("pve_t_sc_mm").as_number() < kZero);
+  for (size_t i = 0; i < table.size(); ++i)
+    CHECK(table.at(i).at("pve_t_sc_mm").get<double>() < kZero);
   check_csv_zero(dir.sub("out_ssp3d/per_sample.csv"), "_mm");
   check_csv_zero(dir.sub("out_ssp3d/groups.csv"), "_mm");
 
@@ -246,7 +247,7 @@ TEST_CASE("eval ssp3d and 3dpw with an oracle predictor: every error is 0.000",
   Oracle oracle3(truth_of(d3.shape, d3.pose, true));
   const auto r3 = p::run_evaluation(o3, dir.sub("out_pw3d"), oracle3);
   CHECK(oracle3.rows_given() == 5);
-  CHECK(r3.results.at("table5").at("mpjpe_sc_mm").as_number() < kZero);
-  CHECK(r3.results.at("table5").at("mpjpe_pa_mm").as_number() < kZero);
+  CHECK(r3.results.at("table5").at("mpjpe_sc_mm").get<double>() < kZero);
+  CHECK(r3.results.at("table5").at("mpjpe_pa_mm").get<double>() < kZero);
   check_csv_zero(dir.sub("out_pw3d/per_sample.csv"), "_mm");
 }
