@@ -122,10 +122,7 @@ TEST_CASE("progress bar in terminal mode renders the bar") {
 }
 
 TEST_CASE("progress bar of a resumed job times only its own items") {
-  mshape::ProgressOptions o;
-  o.mode = mshape::ProgressOptions::Mode::kLog;
-  o.log_interval_s = 1e9;
-  mshape::ProgressBar bar(1000, "resumed", o);
+  mshape::ProgressBar bar(1000, "resumed", log_mode(1e9));
   bar.skip(900);  // done by an earlier process
   const std::string line = bar.line();
   CHECK(line.find("900/1000") != std::string::npos);

@@ -8,34 +8,11 @@
 #include "data/proxy.h"
 #include "data/ssp3d.h"
 
+#include "common/proxy_heatmaps.h"
 #include "test_util.h"
 
 using namespace mshape;
 using namespace mshape::data;
-
-namespace {
-
-// Peak (u, v) of heatmap k in the continuous frame (pixel centre = +0.5).
-void peak(const encoding::Proxy& p, int k, double* u, double* v, float* value) {
-  const int R = p.resolution;
-  const float* hm = p.data.data() + size_t(1 + k) * R * R;
-  int best = 0;
-  for (int i = 1; i < R * R; ++i)
-    if (hm[i] > hm[best]) best = i;
-  *u = best % R + 0.5;
-  *v = best / R + 0.5;
-  *value = hm[best];
-}
-
-float heat_sum(const encoding::Proxy& p, int k) {
-  const int R = p.resolution;
-  const float* hm = p.data.data() + size_t(1 + k) * R * R;
-  double s = 0;
-  for (int i = 0; i < R * R; ++i) s += hm[i];
-  return float(s);
-}
-
-}  // namespace
 
 TEST_CASE("proxy: from the SSP-3D fixture's own silhouettes and joints", "[data][proxy]") {
   test::TempDir dir;
@@ -65,7 +42,7 @@ TEST_CASE("proxy: from the SSP-3D fixture's own silhouettes and joints", "[data]
       const double ev = (j[3 * k + 1] - row) * 256.0 / side + 128.0;
       if (j[3 * k + 2] < 0.025f) {
         CHECK(p.visible[size_t(k)] == 0);
-        CHECK(heat_sum(p, k) == 0.f);
+        CHECK(test::heatmap_sum(p, k) == 0.f);
         ++dropped;
         continue;
       }
@@ -73,7 +50,7 @@ TEST_CASE("proxy: from the SSP-3D fixture's own silhouettes and joints", "[data]
       ++drawn;
       double u, v;
       float val;
-      peak(p, k, &u, &v, &val);
+      test::heatmap_peak(p, k, &u, &v, &val);
       CHECK(std::abs(u - eu) <= 1.0);
       CHECK(std::abs(v - ev) <= 1.0);
     }

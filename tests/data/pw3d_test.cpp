@@ -19,12 +19,7 @@ using Catch::Matchers::Contains;
 namespace {
 
 std::string load_error(const Pw3dOptions& o) {
-  try {
-    load_pw3d(o);
-  } catch (const Error& e) {
-    return e.what();
-  }
-  return "";
+  return test::error_of<Error>([&] { load_pw3d(o); });
 }
 
 }  // namespace

@@ -49,12 +49,7 @@ struct EditedCopy {
 std::string load_error(const std::string& root) {
   Ssp3dOptions o;
   o.root = root;
-  try {
-    load_ssp3d(o);
-  } catch (const Error& e) {
-    return e.what();
-  }
-  return "";
+  return test::error_of<Error>([&] { load_ssp3d(o); });
 }
 
 }  // namespace

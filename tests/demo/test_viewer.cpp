@@ -182,6 +182,20 @@ std::string joined(const std::vector<std::string>& lines) {
   return s.empty() ? " (none)" : s;
 }
 
+// The browser tests' viewer: test_meshes() written with the real three.js into
+// tmp/out, whose path it returns, with *opt (three_dir set); *exe the chromium to
+// open it with. "" (the test has nothing to run) where three.js or chromium is missing.
+std::string write_browser_viewer(const TempDir& tmp, std::string* exe, ViewerOptions* opt) {
+  const std::string three = three_dir();
+  if (three.empty()) return "";
+  *exe = chromium();
+  if (exe->empty()) return "";
+  const std::string out = tmp.sub("out");
+  opt->three_dir = three;
+  REQUIRE(mshape::demo::write_viewer(out, test_meshes(), test_body().faces, *opt));
+  return out;
+}
+
 }  // namespace
 
 TEST_CASE(
@@ -326,15 +340,11 @@ TEST_CASE(
     "viewer: the page in headless chromium has no console error and draws the mesh, and "
     "the toggle, the list and a drag change the picture",
     "[viewer][browser]") {
-  const std::string three = three_dir();
-  if (three.empty()) return;
-  const std::string exe = chromium();
-  if (exe.empty()) return;
+  std::string exe;
   TempDir tmp("mshape_test_viewer");
-  const std::string out = tmp.sub("out");
   ViewerOptions opt;
-  opt.three_dir = three;
-  REQUIRE(mshape::demo::write_viewer(out, test_meshes(), test_body().faces, opt));
+  const std::string out = write_browser_viewer(tmp, &exe, &opt);
+  if (out.empty()) return;
   const std::string page = write_page(out);
   // Screenshots for a person to look at: MSHAPE_VIEWER_SHOTS=<folder>.
   const char* shots_env = std::getenv("MSHAPE_VIEWER_SHOTS");
@@ -427,15 +437,11 @@ TEST_CASE(
     "viewer: a page whose three.js is missing reports errors and says so (the browser check "
     "is not vacuous)",
     "[viewer][browser]") {
-  const std::string three = three_dir();
-  if (three.empty()) return;
-  const std::string exe = chromium();
-  if (exe.empty()) return;
+  std::string exe;
   TempDir tmp("mshape_test_viewer");
-  const std::string out = tmp.sub("out");
   ViewerOptions opt;
-  opt.three_dir = three;
-  REQUIRE(mshape::demo::write_viewer(out, test_meshes(), test_body().faces, opt));
+  const std::string out = write_browser_viewer(tmp, &exe, &opt);
+  if (out.empty()) return;
   fs::remove(out + "/viewer/three.min.js");
   const std::string page = write_page(out);
   mshape::test::HeadlessBrowser browser(exe, 800, 600, 60);

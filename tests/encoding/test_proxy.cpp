@@ -14,32 +14,10 @@
 
 #include "encoding/proxy.h"
 
+#include "common/proxy_heatmaps.h"
+
 using namespace mshape::encoding;
 using Catch::Matchers::Contains;
-
-namespace {
-
-// Peak (u, v) of heatmap k in the continuous frame (pixel centre = +0.5).
-void peak(const Proxy& p, int k, double* u, double* v, float* value) {
-  const int R = p.resolution;
-  const float* hm = p.data.data() + size_t(1 + k) * R * R;
-  int best = 0;
-  for (int i = 1; i < R * R; ++i)
-    if (hm[i] > hm[best]) best = i;
-  *u = best % R + 0.5;
-  *v = best / R + 0.5;
-  *value = hm[best];
-}
-
-float heat_sum(const Proxy& p, int k) {
-  const int R = p.resolution;
-  const float* hm = p.data.data() + size_t(1 + k) * R * R;
-  double s = 0;
-  for (int i = 0; i < R * R; ++i) s += hm[i];
-  return float(s);
-}
-
-}  // namespace
 
 TEST_CASE("encoding: heatmaps peak at the cropped joints, low confidence zeroed", "[encoding]") {
   // A 400x300 (W x H) source with a person box; joints spread over the box.
@@ -67,13 +45,13 @@ TEST_CASE("encoding: heatmaps peak at the cropped joints, low confidence zeroed"
     CHECK(p.joints[size_t(2 * k + 1)] == Approx(ev).margin(1e-3));
     if (k == 4 || k == 16) {
       CHECK(p.visible[size_t(k)] == 0);
-      CHECK(heat_sum(p, k) == 0.f);
+      CHECK(mshape::test::heatmap_sum(p, k) == 0.f);
       continue;
     }
     CHECK(p.visible[size_t(k)] == 1);
     double u, v;
     float val;
-    peak(p, k, &u, &v, &val);
+    mshape::test::heatmap_peak(p, k, &u, &v, &val);
     CHECK(std::abs(u - eu) <= 1.0);
     CHECK(std::abs(v - ev) <= 1.0);
     CHECK(val > 0.9f);
@@ -98,7 +76,7 @@ TEST_CASE("encoding: heatmaps peak at the cropped joints, low confidence zeroed"
   CHECK(area_q * 4 == Approx(area_p).epsilon(0.05));
   double u, v;
   float val;
-  peak(q, 0, &u, &v, &val);
+  mshape::test::heatmap_peak(q, 0, &u, &v, &val);
   CHECK(std::abs(u - q.joints[0]) <= 1.0);
   CHECK(std::abs(v - q.joints[1]) <= 1.0);
   const at::Tensor t = stack_proxies({p, p});

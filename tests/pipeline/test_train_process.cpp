@@ -74,15 +74,19 @@ int64_t latest_step(const std::string& run) {
   return std::stoll(name.substr(5, 8));  // step_XXXXXXXX.pt
 }
 
+// True, with a WARN, where this build has no multi-process training to test.
+bool no_gloo() {
+  if (p::distributed_available()) return false;
+  WARN("SKIPPED: this build has no c10d Gloo (pip LibTorch; cmake/torch_features.cmake), so no "
+       "multi-process training to test");
+  return true;
+}
+
 }  // namespace
 
 TEST_CASE("two ranks on localhost train like one process on both streams",
           "[pipeline][distributed]") {
-  if (!p::distributed_available()) {
-    WARN("SKIPPED: this build has no c10d Gloo (pip LibTorch; cmake/torch_features.cmake), so no "
-         "multi-process training to test");
-    return;
-  }
+  if (no_gloo()) return;
   auto o = tiny(4);
   o.val_every = 0;
   o.val_samples = 2;
@@ -136,11 +140,7 @@ TEST_CASE("two ranks on localhost train like one process on both streams",
 
 TEST_CASE("a rank that cannot reach the others fails with a clear message",
           "[pipeline][distributed]") {
-  if (!p::distributed_available()) {
-    WARN("SKIPPED: this build has no c10d Gloo (pip LibTorch; cmake/torch_features.cmake), so no "
-         "multi-process training to test");
-    return;
-  }
+  if (no_gloo()) return;
   auto o = tiny(2);
   const auto dir = temp_dir("dist_alone");
   const std::string cfg = config_file(o, temp_dir("dist_alone_cfg"));
