@@ -22,6 +22,7 @@
 #include "demo/samples.h"
 #include "demo/session.h"
 #include "io/config.h"
+#include "common/process_temp_dir.h"
 #include "io/json_file.h"
 #include "model/combine.h"
 #include "pipeline/model_file.h"
@@ -34,11 +35,7 @@ namespace fs = std::filesystem;
 namespace {
 
 fs::path temp_dir(const std::string& name) {
-  const auto d = fs::temp_directory_path() /
-                 ("mshape_test_outliers_" + name + "_" + std::to_string(::getpid()));
-  fs::remove_all(d);
-  fs::create_directories(d);
-  return d;
+  return mshape::test::process_temp_dir("mshape_test_outliers", name);
 }
 
 std::string default_checkpoint() {

@@ -18,6 +18,7 @@
 #include "body/model_data.h"
 #include "bodybuild/open_model.h"
 #include "common/detector_models.h"
+#include "common/process_temp_dir.h"
 #include "demo/samples.h"
 #include "demo/session.h"
 #include "io/config.h"
@@ -29,14 +30,8 @@ namespace fs = std::filesystem;
 
 namespace {
 
-// Per process: ctest runs the test cases of this executable in parallel
-// processes, and each builds its own fixture.
 fs::path temp_dir(const std::string& name) {
-  const auto d = fs::temp_directory_path() /
-                 ("mshape_test_session_" + name + "_" + std::to_string(::getpid()));
-  fs::remove_all(d);
-  fs::create_directories(d);
-  return d;
+  return mshape::test::process_temp_dir("mshape_test_session", name);
 }
 
 struct Fixture {
