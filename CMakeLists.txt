@@ -27,7 +27,7 @@ find_package(JPEG REQUIRED)
 find_package(Threads REQUIRED)
 find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs)
 find_package(CLI11 CONFIG REQUIRED)          # apps' command lines (core/cli.h)
-find_package(nlohmann_json 3.10 REQUIRED)    # JSON files (io/json.h)
+find_package(nlohmann_json 3.10 REQUIRED)    # JSON files (io/json_file.h)
 # npz archives (io/npy_format.cpp). Through pkg-config: Debian's libzip CMake
 # config also imports the zipcmp/zipmerge/ziptool programs, which libzip-dev
 # does not ship, and fails without them.

@@ -1,9 +1,9 @@
 #!/usr/bin/env bash
 # Builds and runs a libFuzzer target under ASan+UBSan, single process, 2 GB RSS cap.
-#   scripts/fuzz.sh [npy|json] [seconds]      (defaults: npy, 660)
-# npy fuzzes lib/io/npy_format.cpp (parse_npy/parse_npz); json fuzzes
-# lib/io/json.cpp. Builds straight from the torch-free sources with clang (a few
-# seconds); the same targets exist in CMake:
+#   scripts/fuzz.sh [npy] [seconds]      (defaults: npy, 660)
+# npy fuzzes lib/io/npy_format.cpp (parse_npy/parse_npz), the parsing that is
+# still ours (JSON is nlohmann's). Builds straight from the torch-free sources
+# with clang (a few seconds); the same target exists in CMake:
 #   CC=clang CXX=clang++ cmake -S . -B build-fuzz -DMSHAPE_FUZZ=ON && cmake --build build-fuzz --target fuzz_npy
 # Findings (crash-*, timeout-*, oom-*) land in tests/fuzz/findings/ (git-ignored);
 # new interesting inputs go to build-fuzz/corpus_<target>, never to the committed seeds.
@@ -13,8 +13,7 @@ target=${1:-npy}
 secs=${2:-660}
 case "$target" in
   npy) srcs="lib/io/npy_format.cpp"; seeds=tests/fuzz/corpus ;;
-  json) srcs="lib/io/json.cpp lib/core/fs.cpp"; seeds=tests/fuzz/corpus_json ;;
-  *) echo "usage: $0 [npy|json] [seconds]" >&2; exit 2 ;;
+  *) echo "usage: $0 [npy] [seconds]" >&2; exit 2 ;;
 esac
 out=build-fuzz
 mkdir -p "$out/corpus_$target" tests/fuzz/findings

@@ -22,7 +22,7 @@ PACKAGES=(
   libopencv-dev           # images: core, imgproc, imgcodecs
   libjpeg-dev libpng-dev  # integrity checks of JPEG/PNG input (io/image.cpp)
   libcli11-dev            # command-line parsing (core/cli.h)
-  nlohmann-json3-dev      # JSON files (io/json.h)
+  nlohmann-json3-dev      # JSON files (io/json_file.h)
   libzip-dev              # npz (zip) archives (io/npy_format.cpp)
   python3-numpy python3-scipy   # only for scripts/convert_smpl_pkl.py (never at run time)
   chromium                # headless browser for the demo's 3D viewer test (tests/demo/test_viewer.cpp)

@@ -6,7 +6,6 @@ mshape_library(io TORCH
     npy_tensor.cpp
     image.cpp
     image_check.cpp
-    json.cpp
     json_file.cpp
     config.cpp
     plot.cpp

@@ -8,9 +8,3 @@ target_include_directories(fuzz_npy PRIVATE ${PROJECT_SOURCE_DIR}/lib)
 target_link_libraries(fuzz_npy PRIVATE libzip::zip)
 target_compile_options(fuzz_npy PRIVATE ${MSHAPE_WARNINGS} -g -fsanitize=fuzzer)
 target_link_options(fuzz_npy PRIVATE -fsanitize=fuzzer)
-
-add_executable(fuzz_json fuzz_json.cpp ${PROJECT_SOURCE_DIR}/lib/io/json.cpp
-  ${PROJECT_SOURCE_DIR}/lib/core/fs.cpp)
-target_include_directories(fuzz_json PRIVATE ${PROJECT_SOURCE_DIR}/lib)
-target_compile_options(fuzz_json PRIVATE ${MSHAPE_WARNINGS} -g -fsanitize=fuzzer)
-target_link_options(fuzz_json PRIVATE -fsanitize=fuzzer)
