@@ -13,6 +13,22 @@
 
 namespace mshape::body {
 
+namespace {
+
+// The joints a full-mesh output derives from its vertices and skeleton joints:
+// COCO-17 (face points from vertices, body points from joints) where the model
+// has them, and one [B,J_k,3] set per extra regressor ([J_k, V] each).
+void add_derived_joints(BodyOutput* out, bool has_coco, const at::Tensor& coco_face_ids,
+                        const at::Tensor& coco_body_ids, const std::vector<at::Tensor>& extra) {
+  if (has_coco)
+    out->coco_joints = torch::cat(
+        {out->vertices.index_select(1, coco_face_ids), out->joints.index_select(1, coco_body_ids)},
+        1);
+  for (const auto& r : extra) out->extra_joints.push_back(torch::matmul(r, out->vertices));
+}
+
+}  // namespace
+
 void BodyModelOptions::check() const {
   MSHAPE_CHECK(num_betas > 0, "num_betas: must be positive, got ", num_betas);
 }
@@ -215,11 +231,7 @@ BodyOutput BodyModelImpl::forward(const at::Tensor& betas, const at::Tensor& bod
     out.vertices = out.vertices + transl.unsqueeze(1);
     out.joints = out.joints + transl.unsqueeze(1);
   }
-  if (has_coco_)
-    out.coco_joints = torch::cat(
-        {out.vertices.index_select(1, coco_face_ids_), out.joints.index_select(1, coco_body_ids_)},
-        1);
-  for (const auto& r : extra_) out.extra_joints.push_back(torch::matmul(r, out.vertices));
+  add_derived_joints(&out, has_coco_, coco_face_ids_, coco_body_ids_, extra_);
   return out;
 }
 
@@ -265,11 +277,7 @@ BodyOutput BodyModelImpl::tpose(const at::Tensor& betas) {
       weight_sums_;
   out.joints =
       torch::addmm(joint_template_.view({1, -1}), betas, joint_blend_).view({b, kNumJoints, 3});
-  if (has_coco_)
-    out.coco_joints = torch::cat(
-        {out.vertices.index_select(1, coco_face_ids_), out.joints.index_select(1, coco_body_ids_)},
-        1);
-  for (const auto& r : extra_) out.extra_joints.push_back(torch::matmul(r, out.vertices));
+  add_derived_joints(&out, has_coco_, coco_face_ids_, coco_body_ids_, extra_);
   return out;
 }
 
