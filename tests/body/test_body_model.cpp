@@ -76,14 +76,20 @@ mshape::io::NpyArray arr(const torch::Tensor& t) {
   return mshape::io::NpyArray::from_tensor(t.contiguous());
 }
 
+// The reference model in float64 without COCO joints, as the smplx comparisons need it.
+b::BodyModel reference_model_f64(bool fused) {
+  b::BodyModel model(b::load_body_model(kReference), no_coco(fused));
+  model->to(torch::kFloat64);
+  return model;
+}
+
 }  // namespace
 
 TEST_CASE("BodyModel matches smplx lbs() in float64", "[body]") {
   const auto& ref = reference();
   for (bool fused : {true, false}) {
     INFO("fused kernels " << fused);
-    b::BodyModel model(b::load_body_model(kReference), no_coco(fused));
-    model->to(torch::kFloat64);
+    b::BodyModel model = reference_model_f64(fused);
     auto out = model(ref.betas, ref.pose.narrow(1, 3, 69), ref.pose.narrow(1, 0, 3));
     CHECK(out.vertices.sizes() == torch::IntArrayRef({6, 600, 3}));
     CHECK(out.joints.sizes() == torch::IntArrayRef({6, 24, 3}));
@@ -120,8 +126,7 @@ TEST_CASE("BodyModel gradients match the reference", "[body]") {
   const auto& ref = reference();
   for (bool fused : {true, false}) {
     INFO("fused kernels " << fused);
-    b::BodyModel model(b::load_body_model(kReference), no_coco(fused));
-    model->to(torch::kFloat64);
+    b::BodyModel model = reference_model_f64(fused);
     auto betas = ref.betas.clone().requires_grad_(true);
     auto body_pose = ref.pose.narrow(1, 3, 69).clone().requires_grad_(true);
     auto orient = ref.pose.narrow(1, 0, 3).clone().requires_grad_(true);

@@ -37,11 +37,17 @@ int count_on(const std::vector<uint8_t>& v) {
   return n;
 }
 
+// make_frame() with its visibility computed (radius 8, 50 pixels, at 256²).
+s::SampleFrame visible_frame() {
+  s::SampleFrame f = make_frame();
+  s::compute_visibility(f, 8, 50);
+  return f;
+}
+
 }  // namespace
 
 TEST_CASE("synth: augmentations at probability 0 change nothing", "[synth]") {
-  s::SampleFrame f = make_frame();
-  s::compute_visibility(f, 8, 50);
+  s::SampleFrame f = visible_frame();
   const s::SampleFrame before = f;
   mshape::Rng rng(1);
   s::occlude_parts(f, 0.0, rng);
@@ -166,8 +172,7 @@ TEST_CASE("synth: half-image occlusion zeroes one half", "[synth]") {
 }
 
 TEST_CASE("synth: joint removal, noise and L/R swap act on what they should", "[synth]") {
-  s::SampleFrame f = make_frame();
-  s::compute_visibility(f, 8, 50);
+  s::SampleFrame f = visible_frame();
   const s::SampleFrame before = f;
   mshape::Rng rng(4);
   s::remove_joints(f, 1.0, rng);
