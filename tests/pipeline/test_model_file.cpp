@@ -12,6 +12,7 @@
 #include "pipeline/model_file.h"
 #include "pipeline/predictor.h"
 #include "pipeline/trainer.h"
+#include "trainer_fixtures.h"
 
 namespace fs = std::filesystem;
 namespace p = mshape::pipeline;
@@ -30,21 +31,14 @@ torch::Tensor forward_all(mshape::model::DistributionNetwork& net, const torch::
 
 using mshape::test::error_of;
 
-// A 2-step training run (width 8, 32²) shared by the checkpoint tests.
+// A 2-step training run (the trainer tests' tiny(): width 8, 32², a checkpoint at step 2)
+// on the eval fixtures' body model, without validation, shared by the checkpoint tests.
 const std::string& train_run() {
   static const std::string dir = [] {
-    p::TrainOptions o;
+    p::TrainOptions o = mshape::test::tiny(2);
     o.body_model = t::body_file();
-    o.runtime.threads = 1;
-    o.runtime.device = "cpu";
-    o.network.encoder.width = 8;
-    o.synth.encoding.resolution = 32;
-    o.batch_size = 2;
-    o.steps = 2;
-    o.checkpoint_every = 2;
     o.val_every = 0;
     o.val_samples = 2;
-    o.loss.num_samples = 2;
     const std::string d = t::shared_dir().sub("run");
     p::train(o, d, false);
     return d;
