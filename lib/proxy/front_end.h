@@ -76,8 +76,8 @@ struct EmbeddedOptions {
   // max(W, H) of the edge is left out too. Both chosen by `bench keypoints`
   // (docs/detectors.md, "Which joints reach the proxy"); 0 turns a rule off.
   // FrontEndResult::keypoints keeps the raw scores.
-  double score_threshold = 0.0;
-  double edge_margin = 0.0;
+  double score_threshold = 0.3;
+  double edge_margin = 0.01;
   void visit(OptionsVisitor& v) {
     v.field("models_dir", models_dir);
     v.field("keypoint_model", keypoint_model);

@@ -254,8 +254,9 @@ TEST_CASE("embedded front end: low scores and detections on the photo's edge sta
   REQUIRE(cut < tile.rows);
   const cv::Mat photo = tile(cv::Rect(0, 0, tile.cols, cut)).clone();
 
+  CHECK(o.embedded.score_threshold == 0.3);  // the defaults (docs/detectors.md)
+  CHECK(o.embedded.edge_margin == 0.01);
   o.embedded.edge_margin = 0.03;
-  o.embedded.score_threshold = 0.3;
   const auto r = make_front_end(o, enc)->process(photo, "cut.png");
   const double margin = 0.03 * std::max(photo.cols, photo.rows);
   int kept = 0;
@@ -270,7 +271,7 @@ TEST_CASE("embedded front end: low scores and detections on the photo's edge sta
   // Knees and ankles are outside the cut photo: none reaches the proxy.
   for (int j : {13, 14, 15, 16}) CHECK(r.proxy.visible[size_t(j)] == 0);
 
-  // Both rules off (the defaults): the same detections, more joints drawn.
+  // Both rules off: the same detections, more joints drawn.
   o.embedded.edge_margin = 0;
   o.embedded.score_threshold = 0;
   const auto off = make_front_end(o, enc)->process(photo, "cut.png");
