@@ -13,6 +13,7 @@
 #include "body/model_data.h"
 #include "common/test_support.h"
 #include "model/head.h"
+#include "pipeline/evaluate.h"
 #include "pipeline/model_file.h"
 #include "testing/figure_model.h"
 
@@ -67,6 +68,26 @@ inline const std::string& model_file() {
     return f;
   }();
   return path;
+}
+
+// Options of the end-to-end evaluation tests: one CPU thread, 3 synthetic
+// bodies at 64², the capsule figure as the body model (no SMPL model, hence
+// allow_body_model_mismatch) and the datasets' own proxies (the guard and the
+// detector protocol have tests of their own). The checkpoint is the caller's.
+inline EvalOptions small_eval_options(EvalDataset dataset, const std::string& root) {
+  EvalOptions o;
+  o.runtime.threads = 1;
+  o.runtime.device = "cpu";
+  o.runtime.log_level = "warn";
+  o.dataset = dataset;
+  o.data_root = root;
+  o.body_model = body_file();
+  o.synthetic.num_bodies = 3;
+  o.synthetic.threads = 1;
+  o.synthetic.synth.encoding.resolution = 64;
+  o.allow_body_model_mismatch = true;
+  o.proxies = EvalProxies::kDataset;
+  return o;
 }
 
 }  // namespace mshape::pipeline::test

@@ -30,21 +30,9 @@ using Catch::Contains;
 namespace {
 
 p::EvalOptions base_options(const std::string& dataset, const std::string& root) {
-  p::EvalOptions o;
-  o.runtime.threads = 1;
-  o.runtime.device = "cpu";
-  o.runtime.log_level = "warn";
-  o.dataset = mshape::parse_enum<p::EvalDataset>(dataset, "dataset");
-  o.data_root = root;
+  p::EvalOptions o =
+      t::small_eval_options(mshape::parse_enum<p::EvalDataset>(dataset, "dataset"), root);
   o.checkpoint = t::model_file();
-  o.body_model = t::body_file();
-  o.synthetic.num_bodies = 3;
-  o.synthetic.threads = 1;
-  o.synthetic.synth.encoding.resolution = 64;
-  // The capsule figure is no SMPL model, and these tests score the dataset's
-  // own proxies; the guard and the detector protocol have their own tests.
-  o.allow_body_model_mismatch = true;
-  o.proxies = p::EvalProxies::kDataset;
   return o;
 }
 

@@ -77,19 +77,7 @@ p::Distributions truth_of(const at::Tensor& betas, const at::Tensor& pose72, boo
 }
 
 p::EvalOptions options(p::EvalDataset dataset, const std::string& root) {
-  p::EvalOptions o;
-  o.runtime.threads = 1;
-  o.runtime.device = "cpu";
-  o.runtime.log_level = "warn";
-  o.dataset = dataset;
-  o.data_root = root;
-  o.body_model = t::body_file();
-  o.synthetic.num_bodies = 3;
-  o.synthetic.threads = 1;
-  o.synthetic.synth.encoding.resolution = 64;
-  o.allow_body_model_mismatch = true;
-  o.proxies = p::EvalProxies::kDataset;
-  return o;
+  return t::small_eval_options(dataset, root);
 }
 
 // PVE-T-SC (mm) of the mean shape against betas, by hand: per body, centre
