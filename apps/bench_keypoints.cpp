@@ -178,17 +178,29 @@ Score score(const std::vector<Joint>& joints, double t, double margin) {
   return s;
 }
 
+// Joint j of `shot` as the front end detected it in `fe`.
+Joint measure(const Shot& shot, const mshape::proxy::FrontEndResult& fe, int j) {
+  Joint jt;
+  const float x = fe.keypoints[3 * j], y = fe.keypoints[3 * j + 1];
+  jt.score = fe.keypoints[3 * j + 2];
+  jt.truth = shot.truth[j];
+  jt.error = float(std::hypot(x - shot.joints[3 * j], y - shot.joints[3 * j + 1]) /
+                   shot.person_height);
+  jt.border = float(std::min({double(x), double(y), shot.rgb.cols - double(x),
+                              shot.rgb.rows - double(y)}) /
+                    double(std::max(shot.rgb.cols, shot.rgb.rows)));
+  return jt;
+}
+
 void draw(const Shot& shot, const mshape::proxy::FrontEndResult& fe, const std::string& path) {
   cv::Mat img = shot.rgb.clone();
   for (int j = 0; j < 17; ++j) {
-    const float x = fe.keypoints[3 * j], y = fe.keypoints[3 * j + 1], sc = fe.keypoints[3 * j + 2];
-    const float dx = x - shot.joints[3 * j], dy = y - shot.joints[3 * j + 1];
-    const bool bad = shot.truth[j] == kOutOfFrame ||
-                     std::sqrt(dx * dx + dy * dy) > 0.1 * shot.person_height;
-    const cv::Scalar c = sc < 0.025 ? cv::Scalar(150, 150, 150)
-                         : bad      ? cv::Scalar(230, 30, 30)
-                                    : cv::Scalar(30, 200, 30);
-    cv::circle(img, cv::Point(int(x), int(y)), 4, c, -1, cv::LINE_AA);
+    const Joint jt = measure(shot, fe, j);
+    const cv::Scalar c = jt.score < 0.025 ? cv::Scalar(150, 150, 150)
+                         : wrong(jt)      ? cv::Scalar(230, 30, 30)
+                                          : cv::Scalar(30, 200, 30);
+    cv::circle(img, cv::Point(int(fe.keypoints[3 * j]), int(fe.keypoints[3 * j + 1])), 4, c, -1,
+               cv::LINE_AA);
   }
   mshape::io::save_png(path, img);
 }
@@ -221,6 +233,10 @@ int bench_keypoints_main(const std::vector<std::string>& args) {
     mshape::body::BodyModel body(bo);
     mshape::proxy::FrontEndOptions fo;
     fo.embedded.models_dir = models;
+    // The raw detections are measured: the rules this bench chooses
+    // (score_threshold, edge_margin) must not decide who is found.
+    fo.embedded.score_threshold = 0;
+    fo.embedded.edge_margin = 0;
     // The keypoints do not depend on the proxy's encoding; the default one.
     const auto fe = mshape::proxy::make_front_end(fo, mshape::encoding::ProxyEncoding{});
     const mshape::synth::PoseSampler sampler;
@@ -239,19 +255,7 @@ int bench_keypoints_main(const std::vector<std::string>& args) {
         continue;  // counted by persons < images
       }
       ++persons;
-      const double side = double(std::max(shot.rgb.cols, shot.rgb.rows));
-      for (int j = 0; j < 17; ++j) {
-        Joint jt;
-        const float x = res.keypoints[3 * j], y = res.keypoints[3 * j + 1];
-        jt.score = res.keypoints[3 * j + 2];
-        jt.truth = shot.truth[j];
-        jt.error = float(std::hypot(x - shot.joints[3 * j], y - shot.joints[3 * j + 1]) /
-                         shot.person_height);
-        jt.border = float(std::min({double(x), double(y), shot.rgb.cols - double(x),
-                                    shot.rgb.rows - double(y)}) /
-                          side);
-        joints.push_back(jt);
-      }
+      for (int j = 0; j < 17; ++j) joints.push_back(measure(shot, res, j));
       if (!out_dir.empty() && i < 24)
         draw(shot, res, out_dir + "/render_" + std::to_string(i) + ".png");
     }
