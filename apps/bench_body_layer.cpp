@@ -2,7 +2,7 @@
 
 #include <spdlog/spdlog.h>
 #include <torch/cuda.h>
-#include <torch/torch.h>
+#include "core/torch_api.h"
 
 #include <algorithm>
 #include <cmath>

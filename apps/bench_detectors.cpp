@@ -1,6 +1,6 @@
 #include "bench_detectors.h"
 
-#include <torch/torch.h>
+#include "core/torch_api.h"
 
 #include <spdlog/spdlog.h>
 

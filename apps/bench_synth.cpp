@@ -12,7 +12,7 @@
 #include "bench_common.h"
 
 #include <spdlog/spdlog.h>
-#include <torch/torch.h>
+#include "core/torch_api.h"
 
 #include <cstdio>
 #include <filesystem>

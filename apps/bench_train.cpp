@@ -15,7 +15,8 @@
 
 #include <spdlog/spdlog.h>
 #include <torch/cuda.h>
-#include <torch/torch.h>
+#include "core/torch_api.h"
+#include <torch/optim/adam.h>
 
 #include <algorithm>
 #include <cstdio>

@@ -5,7 +5,7 @@
 //
 //   render_body_pictures [--model PATH] [--out-dir DIR] [--size N]
 // A missing --model file is built first (as build_body_model would).
-#include <torch/torch.h>
+#include "core/torch_api.h"
 
 #include <spdlog/spdlog.h>
 

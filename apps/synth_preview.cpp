@@ -12,7 +12,7 @@
 // the body pose θ), plus DIR/pose_grid.txt with each tile's family.
 // --pose-std N: DIR/pose_std.csv, the std of each of the 72 pose dimensions
 // over N samples of the sampler (docs/synthetic_data.md "Spread floor").
-#include <torch/torch.h>
+#include "core/torch_api.h"
 
 #include <spdlog/spdlog.h>
 

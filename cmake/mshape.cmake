@@ -13,12 +13,15 @@ if(MSHAPE_FUZZ)
 endif()
 
 # One precompiled header shared by every torch-using target (REUSE_FROM), so
-# torch/torch.h is parsed once per build instead of once per translation unit.
+# the torch API is parsed once per build instead of once per translation unit.
+# It holds lib/core/torch_api.h, not <torch/torch.h>: GCC redoes a PCH's
+# pending template instantiations in every TU, ~8.5 s each for torch/torch.h
+# against ~3 s for torch_api.h (see that header).
 if(MSHAPE_USE_PCH)
   add_library(mshape_pch OBJECT ${PROJECT_SOURCE_DIR}/cmake/pch.cpp)
   target_link_libraries(mshape_pch PUBLIC torch)
   target_compile_options(mshape_pch PRIVATE ${MSHAPE_WARNINGS})
-  target_precompile_headers(mshape_pch PRIVATE <torch/torch.h> <vector> <string> <memory>)
+  target_precompile_headers(mshape_pch PRIVATE ${PROJECT_SOURCE_DIR}/lib/core/torch_api.h <vector> <string> <memory>)
 endif()
 
 function(mshape_use_pch target)

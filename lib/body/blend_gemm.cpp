@@ -1,7 +1,8 @@
 #include "body/blend_gemm.h"
 
 #include <ATen/Parallel.h>
-#include <torch/torch.h>
+#include "core/torch_api.h"
+#include <torch/autograd.h>
 
 #include <algorithm>
 

@@ -1,7 +1,7 @@
 #include "body/body_model.h"
 
 #include <spdlog/spdlog.h>
-#include <torch/torch.h>
+#include "core/torch_api.h"
 
 #include <algorithm>
 #include <set>

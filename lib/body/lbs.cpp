@@ -1,7 +1,8 @@
 #include "body/lbs.h"
 
 #include <ATen/Parallel.h>
-#include <torch/torch.h>
+#include "core/torch_api.h"
+#include <torch/autograd.h>
 
 #include "body/skin_grad.h"
 #include "body/skin_kernel.h"

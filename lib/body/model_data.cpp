@@ -1,7 +1,7 @@
 #include "body/model_data.h"
 
 #include <spdlog/spdlog.h>
-#include <torch/torch.h>
+#include "core/torch_api.h"
 
 #include "core/error.h"
 #include "io/npy.h"

@@ -2,7 +2,7 @@
 
 #include <sys/stat.h>
 
-#include <torch/torch.h>
+#include "core/torch_api.h"
 
 #include "core/error.h"
 

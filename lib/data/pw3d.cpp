@@ -3,7 +3,7 @@
 #include <cctype>
 
 #include <spdlog/spdlog.h>
-#include <torch/torch.h>
+#include "core/torch_api.h"
 
 #include "core/error.h"
 #include "data/npz_check.h"

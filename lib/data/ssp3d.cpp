@@ -6,7 +6,7 @@
 #include <map>
 
 #include <spdlog/spdlog.h>
-#include <torch/torch.h>
+#include "core/torch_api.h"
 
 #include "core/error.h"
 #include "core/random.h"

@@ -1,6 +1,6 @@
 #include "demo/demo.h"
 
-#include <torch/torch.h>
+#include "core/torch_api.h"
 
 #include <ATen/CPUGeneratorImpl.h>
 

@@ -1,6 +1,6 @@
 #include "demo/fit.h"
 
-#include <torch/torch.h>
+#include "core/torch_api.h"
 
 #include <cmath>
 #include <limits>

@@ -1,6 +1,6 @@
 #include "demo/session.h"
 
-#include <torch/torch.h>
+#include "core/torch_api.h"
 
 #include <spdlog/spdlog.h>
 

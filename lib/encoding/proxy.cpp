@@ -4,7 +4,7 @@
 #include <cmath>
 #include <cstring>
 
-#include <torch/torch.h>
+#include "core/torch_api.h"
 #include <opencv2/imgproc.hpp>
 
 #include "core/error.h"

@@ -1,6 +1,6 @@
 #include "eval/metrics.h"
 
-#include <torch/torch.h>
+#include "core/torch_api.h"
 
 namespace mshape::eval {
 

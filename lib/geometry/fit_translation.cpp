@@ -1,6 +1,6 @@
 #include "geometry/fit_translation.h"
 
-#include <torch/torch.h>
+#include "core/torch_api.h"
 
 #include <algorithm>
 

@@ -1,6 +1,6 @@
 #include "geometry/rotation.h"
 
-#include <torch/torch.h>
+#include "core/torch_api.h"
 
 namespace mshape::geometry {
 

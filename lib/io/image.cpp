@@ -2,7 +2,7 @@
 
 #include "io/image.h"
 
-#include <torch/torch.h>
+#include "core/torch_api.h"
 
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>

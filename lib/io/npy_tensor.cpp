@@ -2,7 +2,7 @@
 // points (load/save). Kept apart from npy_format.cpp so the parser builds
 // without libtorch (for the fuzzer).
 
-#include <torch/torch.h>
+#include "core/torch_api.h"
 
 #include <cstring>
 

@@ -1,6 +1,6 @@
 #include "model/encoder.h"
 
-#include <torch/torch.h>
+#include "core/torch_api.h"
 
 #include "core/error.h"
 

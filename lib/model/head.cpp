@@ -1,6 +1,6 @@
 #include "model/head.h"
 
-#include <torch/torch.h>
+#include "core/torch_api.h"
 
 #include "core/error.h"
 #include "geometry/rotation.h"

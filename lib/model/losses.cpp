@@ -1,6 +1,6 @@
 #include "model/losses.h"
 
-#include <torch/torch.h>
+#include "core/torch_api.h"
 
 #include <cmath>
 

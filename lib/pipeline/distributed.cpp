@@ -1,7 +1,7 @@
 #include "pipeline/distributed.h"
 
 #include <spdlog/spdlog.h>
-#include <torch/torch.h>
+#include "core/torch_api.h"
 #if MSHAPE_HAVE_GLOO
 #include <torch/csrc/distributed/c10d/ProcessGroupGloo.hpp>
 #include <torch/csrc/distributed/c10d/TCPStore.hpp>

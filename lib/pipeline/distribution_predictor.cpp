@@ -1,6 +1,6 @@
 #include "pipeline/distribution_predictor.h"
 
-#include <torch/torch.h>
+#include "core/torch_api.h"
 
 #include <algorithm>
 #include <vector>

@@ -1,7 +1,7 @@
 #include "pipeline/eval_report.h"
 
 #include <spdlog/fmt/fmt.h>
-#include <torch/torch.h>
+#include "core/torch_api.h"
 
 #include <algorithm>
 #include <cmath>

@@ -1,7 +1,7 @@
 #include "pipeline/model_file.h"
 
 #include <spdlog/spdlog.h>
-#include <torch/torch.h>
+#include "core/torch_api.h"
 
 #include <filesystem>
 #include <sstream>

@@ -1,6 +1,6 @@
 #include "pipeline/objective.h"
 
-#include <torch/torch.h>
+#include "core/torch_api.h"
 
 #include "eval/metrics.h"
 #include "geometry/projection.h"

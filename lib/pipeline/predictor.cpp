@@ -1,7 +1,8 @@
 #include "pipeline/predictor.h"
 
 #include <spdlog/spdlog.h>
-#include <torch/torch.h>
+#include "core/torch_api.h"
+#include <torch/nn/functional/upsampling.h>
 
 #include <filesystem>
 

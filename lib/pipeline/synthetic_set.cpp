@@ -1,7 +1,7 @@
 #include "pipeline/synthetic_set.h"
 
 #include <spdlog/spdlog.h>
-#include <torch/torch.h>
+#include "core/torch_api.h"
 
 #include <cmath>
 #include <filesystem>

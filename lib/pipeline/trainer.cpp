@@ -1,7 +1,9 @@
 #include "pipeline/trainer.h"
 
 #include <spdlog/spdlog.h>
-#include <torch/torch.h>
+#include "core/torch_api.h"
+#include <torch/nn/utils/clip_grad.h>
+#include <torch/optim/adam.h>
 
 #include <algorithm>
 #include <atomic>

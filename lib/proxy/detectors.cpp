@@ -1,6 +1,6 @@
 #include "proxy/detectors.h"
 
-#include <torch/torch.h>
+#include "core/torch_api.h"
 
 #include <opencv2/imgproc.hpp>
 

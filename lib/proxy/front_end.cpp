@@ -1,6 +1,6 @@
 #include "proxy/front_end.h"
 
-#include <torch/torch.h>
+#include "core/torch_api.h"
 
 #include <spdlog/spdlog.h>
 #include <opencv2/imgproc.hpp>

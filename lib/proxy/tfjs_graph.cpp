@@ -4,7 +4,7 @@
 // tfjs_ops.cpp.
 #include "proxy/tfjs_graph.h"
 
-#include <torch/torch.h>
+#include "core/torch_api.h"
 
 #include <spdlog/spdlog.h>
 

@@ -2,7 +2,7 @@
 // binary shards -> TfjsGraph::Impl's node list, topologically sorted, with
 // constant sub-graphs folded and constant filters in torch layout. The only
 // part of the executor that reads JSON.
-#include <torch/torch.h>
+#include "core/torch_api.h"
 
 #include <spdlog/spdlog.h>
 

@@ -1,6 +1,6 @@
 // The op kernels of the TFJS executor: TensorFlow semantics on torch ops
 // (see proxy/tfjs_graph.h for the padding, filter and resize rules).
-#include <torch/torch.h>
+#include "core/torch_api.h"
 
 #include <algorithm>
 #include <limits>

@@ -1,6 +1,9 @@
 #include "refine/refine.h"
 
-#include <torch/torch.h>
+#include "core/torch_api.h"
+#include <torch/autograd.h>
+#include <torch/nn/functional/vision.h>
+#include <torch/optim/adam.h>
 
 #include <spdlog/spdlog.h>
 

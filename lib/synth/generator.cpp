@@ -1,6 +1,6 @@
 #include "synth/generator.h"
 
-#include <torch/torch.h>
+#include "core/torch_api.h"
 
 #include <algorithm>
 #include <cmath>

@@ -1,6 +1,6 @@
 #include "testing/figure_model.h"
 
-#include <torch/torch.h>
+#include "core/torch_api.h"
 
 #include <algorithm>
 #include <array>

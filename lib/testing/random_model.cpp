@@ -1,6 +1,6 @@
 #include "testing/random_model.h"
 
-#include <torch/torch.h>
+#include "core/torch_api.h"
 
 #include "core/error.h"
 

@@ -1,4 +1,6 @@
-#include <torch/torch.h>
+#include "core/torch_api.h"
+#include <torch/autograd.h>
+#include <torch/cuda.h>
 #include <catch2/catch.hpp>
 
 #include <unistd.h>

@@ -1,7 +1,7 @@
 // The body layer on CUDA (plain torch ops) against the CPU (fused kernels):
 // float32 values and gradients to 1e-5. Skipped loudly without a GPU.
 
-#include <torch/torch.h>
+#include "core/torch_api.h"
 #include <catch2/catch.hpp>
 
 #include "body/body_model.h"

@@ -1,7 +1,7 @@
 // Open body model: mesh validity, shape space, joints, skinning and posing
 // through the project's own loader and LBS layer. The model is built in
 // process (a few seconds), once per test executable run.
-#include <torch/torch.h>
+#include "core/torch_api.h"
 
 #include <Eigen/Dense>
 #include <catch2/catch.hpp>

@@ -6,7 +6,7 @@
 //   exact_proxy(...)    the exact evidence of a body through a
 //                       weak-perspective camera, in the demo's fit convention
 
-#include <torch/torch.h>
+#include "core/torch_api.h"
 
 #include <unistd.h>
 

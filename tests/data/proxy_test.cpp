@@ -2,7 +2,7 @@
 
 #include <cmath>
 
-#include <torch/torch.h>
+#include "core/torch_api.h"
 
 #include "testing/fixtures.h"
 #include "data/proxy.h"

@@ -3,7 +3,7 @@
 #include <algorithm>
 #include <filesystem>
 
-#include <torch/torch.h>
+#include "core/torch_api.h"
 
 #include "core/error.h"
 #include "testing/fixtures.h"

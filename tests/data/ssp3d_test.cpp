@@ -5,7 +5,7 @@
 #include <map>
 #include <set>
 
-#include <torch/torch.h>
+#include "core/torch_api.h"
 
 #include "core/error.h"
 #include "testing/fixtures.h"

@@ -4,7 +4,7 @@
 // non-zero only when no image is usable.
 #include <catch2/catch.hpp>
 
-#include <torch/torch.h>
+#include "core/torch_api.h"
 
 #include <unistd.h>
 

@@ -1,7 +1,7 @@
 // The demo on CUDA ([cuda], skipped loudly without a GPU): the session accepts
 // runtime.device=cuda and gives the CPU session's predictions.
 
-#include <torch/torch.h>
+#include "core/torch_api.h"
 #include <catch2/catch.hpp>
 
 #include <filesystem>

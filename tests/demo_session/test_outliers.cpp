@@ -7,7 +7,7 @@
 //   build/tests/tests_demo_session "[.outlier_stats]"
 #include <catch2/catch.hpp>
 
-#include <torch/torch.h>
+#include "core/torch_api.h"
 
 #include <unistd.h>
 

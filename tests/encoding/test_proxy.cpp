@@ -8,7 +8,7 @@
 #include <string>
 #include <vector>
 
-#include <torch/torch.h>
+#include "core/torch_api.h"
 #include <opencv2/core.hpp>
 #include <opencv2/imgproc.hpp>
 

@@ -4,7 +4,8 @@
 // autograd gradient of sum(v * f(x)) with central differences in every input
 // element.
 
-#include <torch/torch.h>
+#include "core/torch_api.h"
+#include <torch/autograd.h>
 
 #include <functional>
 #include <string>

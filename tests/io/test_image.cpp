@@ -1,6 +1,6 @@
 // Image loading (gray, alpha, 16-bit, EXIF orientation, bad files) and PNG saving.
 
-#include <torch/torch.h>
+#include "core/torch_api.h"
 
 #include <catch2/catch.hpp>
 #include <algorithm>

@@ -2,7 +2,7 @@
 // format versions, our npz layer on libzip (stored/deflated/data-descriptor zips), strings, the
 // shared reference file, and malformed input (every truncation point).
 
-#include <torch/torch.h>
+#include "core/torch_api.h"
 #include <zlib.h>
 
 #include <catch2/catch.hpp>

@@ -3,7 +3,7 @@
 // head's outputs in float32, close to the float32 network's, and gradients
 // that reach every parameter.
 
-#include <torch/torch.h>
+#include "core/torch_api.h"
 #include <catch2/catch.hpp>
 
 #include "core/error.h"

@@ -1,4 +1,5 @@
-#include <torch/torch.h>
+#include "core/torch_api.h"
+#include <torch/optim/adam.h>
 #include <catch2/catch.hpp>
 
 #include <cmath>

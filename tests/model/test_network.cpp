@@ -1,7 +1,7 @@
 #include <thread>
 #include <vector>
 
-#include <torch/torch.h>
+#include "core/torch_api.h"
 #include <catch2/catch.hpp>
 
 #include "model/head.h"

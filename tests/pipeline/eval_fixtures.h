@@ -3,7 +3,7 @@
 // model file and a randomly initialised small network saved as a model file.
 
 #include <stdlib.h>
-#include <torch/torch.h>
+#include "core/torch_api.h"
 #include <unistd.h>
 
 #include <filesystem>

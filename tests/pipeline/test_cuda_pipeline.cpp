@@ -1,7 +1,8 @@
 // The training step, the Predictor and the eval app on CUDA against the CPU.
 // Skipped loudly without a GPU ([cuda]; tests/common/cuda.h).
 
-#include <torch/torch.h>
+#include "core/torch_api.h"
+#include <torch/optim/adam.h>
 #include <catch2/catch.hpp>
 
 #include <cstdio>

@@ -3,7 +3,7 @@
 // error must come out zero, and the mean-shape baseline row must equal a
 // computation by hand.
 
-#include <torch/torch.h>
+#include "core/torch_api.h"
 #include <catch2/catch.hpp>
 
 #include <cmath>

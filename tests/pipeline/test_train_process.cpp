@@ -1,7 +1,7 @@
 // The train app as a process: two ranks over Gloo on localhost, and a run
 // killed with SIGKILL then resumed.
 
-#include <torch/torch.h>
+#include "core/torch_api.h"
 #include <catch2/catch.hpp>
 
 #include <signal.h>

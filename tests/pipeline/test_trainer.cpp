@@ -1,4 +1,4 @@
-#include <torch/torch.h>
+#include "core/torch_api.h"
 #include <catch2/catch.hpp>
 
 #include <unistd.h>

@@ -2,7 +2,7 @@
 // Shared fixtures of the trainer tests: a tiny figure body model, tiny
 // training options, checkpoint readers.
 
-#include <torch/torch.h>
+#include "core/torch_api.h"
 #include <unistd.h>
 
 #include <filesystem>

@@ -7,7 +7,7 @@
 #include <filesystem>
 #include <memory>
 
-#include <torch/torch.h>
+#include "core/torch_api.h"
 #include <opencv2/core.hpp>
 
 #include <unistd.h>

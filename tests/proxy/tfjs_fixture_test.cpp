@@ -5,7 +5,7 @@
 #include <cmath>
 #include <filesystem>
 
-#include <torch/torch.h>
+#include "core/torch_api.h"
 #include <opencv2/imgcodecs.hpp>
 
 #include "common/detector_models.h"

@@ -9,7 +9,7 @@
 
 #include <unistd.h>
 
-#include <torch/torch.h>
+#include "core/torch_api.h"
 
 #include "core/error.h"
 #include "io/json_file.h"

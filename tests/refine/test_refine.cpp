@@ -5,7 +5,7 @@
 
 #include <catch2/catch.hpp>
 
-#include <torch/torch.h>
+#include "core/torch_api.h"
 
 #include <unistd.h>
 

@@ -2,7 +2,7 @@
 // The capsule figure (testing/figure_model.h) as a float32 CPU BodyModel with
 // V vertices: the small body most synth tests run on.
 
-#include <torch/torch.h>
+#include "core/torch_api.h"
 
 #include <cstdint>
 

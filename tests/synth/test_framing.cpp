@@ -3,7 +3,7 @@
 // and the pin that both options' defaults keep today's generator output.
 #include <catch2/catch.hpp>
 
-#include <torch/torch.h>
+#include "core/torch_api.h"
 
 #include <algorithm>
 #include <cmath>

@@ -2,7 +2,7 @@
 // in-test), at low resolution so the suite stays quick.
 #include <catch2/catch.hpp>
 
-#include <torch/torch.h>
+#include "core/torch_api.h"
 
 #include <cmath>
 #include <cstdlib>

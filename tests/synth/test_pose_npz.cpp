@@ -3,7 +3,7 @@
 // the body frame the generator uses (synth/pose.h, global_orient_frame).
 #include <catch2/catch.hpp>
 
-#include <torch/torch.h>
+#include "core/torch_api.h"
 
 #include <cmath>
 
