@@ -16,7 +16,7 @@ endif()
 option(MSHAPE_BUILD_TESTS "Build the unit tests" ON)
 option(MSHAPE_BUILD_APPS "Build the applications" ON)
 option(MSHAPE_FUZZ "Build libFuzzer targets (needs clang; enables ASan+UBSan)" OFF)
-option(MSHAPE_USE_PCH "Precompile torch/torch.h" ON)
+option(MSHAPE_USE_PCH "Precompile the torch API (lib/core/torch_api.h)" ON)
 
 find_package(Torch REQUIRED)
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
