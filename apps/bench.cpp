@@ -17,6 +17,7 @@
 #include "bench_proxy.h"
 #include "bench_demo.h"
 #include "bench_keypoints.h"
+#include "bench_masks.h"
 #include "bench_synth.h"
 #include "bench_train.h"
 #include "core/error.h"
@@ -38,6 +39,7 @@ const Subcommand kSubcommands[] = {
     {"demo", "demo end to end: images/s with a per-stage breakdown", bench_demo_main},
     {"keypoints", "front end's keypoint scores against true visibility (renders)",
      bench_keypoints_main},
+    {"masks", "front end's person masks against exact silhouettes (renders)", bench_masks_main},
 };
 
 void print_usage(FILE* to) {

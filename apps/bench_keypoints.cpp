@@ -6,22 +6,12 @@
 //   bench keypoints [--images 200] [--seed 0] [--truncate 0.5] [--models DIR]
 //                   [--body PATH] [--threads 2] [--out DIR]
 //
-// Each image: a body of random shape (β ~ N(0, 1), clipped to ±2) in a pose
-// of the synthetic pose sampler (every family), turned to a random heading,
-// rendered as the embedded sample group is (demo/samples.h: clothes, wall and
-// floor, Lambert shading). With probability --truncate the photo is cut
-// through the body, as in a half-length portrait: the rows below 40-85 % of
-// the person's height are dropped (and, for a quarter of those, one side
-// beyond 60-90 % of the width), so some joints lie outside the photo. The
-// truth of each of the 17 COCO joints:
-//   out_of_frame  its projection is outside the photo;
-//   hidden        in the photo, but its own body part (synth::kCocoJointParts,
-//                 the rule of training's visibility_own_part) covers under 17 %
-//                 of a window of radius 3.75 % of the person's height around
-//                 it: the joint is behind another part of the body;
-//   visible       otherwise.
-// The window is the training rule's (radius 8 px, 50 pixels at 256² with the
-// person ~213 px tall) in units of the person's height.
+// Each image: a render of apps/bench_renders.h (random body, pose and
+// heading; half of them cut through the body), with the truth of each of the
+// 17 COCO joints: visible, hidden (behind another part of the body) or out of
+// frame (bench_renders.h says how each is decided). The hidden rule's window
+// is the training rule's (radius 8 px, 50 pixels at 256² with the person
+// ~213 px tall) in units of the person's height.
 //
 // Output (key=value lines, as the other benches):
 //   keypoints images=... persons=... joints=... visible=... hidden=... out_of_frame=...
@@ -34,13 +24,17 @@
 //     the same after also dropping kept joints whose detection lies within
 //     margin x max(W, H) of the photo's edge (MoveNet cannot place a joint
 //     outside its input, so an out-of-frame joint lands on the edge).
+//   rule t=... margin=... truth=<class> n=... kept=... error_p10=... error_median=... error_p90=...
+//     what the front end's default rule (score_threshold, edge_margin) keeps
+//     of each class, and the kept joints' error (fraction of the height).
 // --out DIR writes the first 24 photos with the detections drawn (green:
 // kept at t = 0.025 and visible, red: kept and wrong, grey: dropped).
 
 #include "bench_keypoints.h"
 #include "bench_common.h"
+#include "bench_renders.h"
 
-#include <torch/torch.h>
+#include "core/torch_api.h"
 
 #include <algorithm>
 #include <array>
@@ -68,8 +62,12 @@
 
 namespace {
 
-enum Truth { kVisible = 0, kHidden = 1, kOutOfFrame = 2 };
-constexpr const char* kTruthNames[3] = {"visible", "hidden", "out_of_frame"};
+using mshape::bench::kOutOfFrame;
+using mshape::bench::kTruthNames;
+using mshape::bench::kVisible;
+using mshape::bench::make_shot;
+using mshape::bench::Shot;
+using mshape::bench::Truth;
 
 struct Joint {
   float score = 0;
@@ -77,63 +75,6 @@ struct Joint {
   float error = 0;   // detection to truth, fraction of the person's height
   float border = 0;  // detection to the nearest photo edge, fraction of max(W, H)
 };
-
-struct Shot {
-  cv::Mat rgb;
-  std::array<float, 17 * 3> joints{};  // (x, y, -) in the cut photo's pixels
-  std::array<Truth, 17> truth{};
-  double person_height = 0;  // pixels, the whole (uncut) body
-};
-
-// The render, cut as described in the header, with the truth of every joint.
-Shot make_shot(mshape::body::BodyModelImpl& body, const mshape::synth::PoseSampler& sampler,
-               double truncate_prob, mshape::Rng& rng) {
-  mshape::demo::PhotoShot ps;
-  ps.name = "shot";
-  ps.pose.assign(72, 0.f);
-  sampler.sample(rng, ps.pose.data());
-  // Upright, any heading, a little lean: a person standing in front of a
-  // camera, as the photos users bring.
-  mshape::synth::yaw_pitch_roll_to_axis_angle(rng.uniform(-M_PI, M_PI), rng.uniform(-0.15, 0.15),
-                                              rng.uniform(-0.1, 0.1), ps.pose.data());
-  for (auto& b : ps.betas) b = float(std::clamp(rng.normal(), -2.0, 2.0));
-  const auto r = mshape::demo::render_photo(body, ps);
-  const cv::Rect box = cv::boundingRect(r.mask);
-  cv::Rect keep(0, 0, r.rgb.cols, r.rgb.rows);
-  if (box.area() > 0 && rng.bernoulli(truncate_prob)) {
-    keep.height = std::max(64, int(box.y + rng.uniform(0.40, 0.85) * box.height));
-    if (rng.bernoulli(0.25)) {
-      const int w = std::max(64, int(rng.uniform(0.6, 0.9) * r.rgb.cols));
-      keep.x = rng.bernoulli(0.5) ? 0 : r.rgb.cols - w;
-      keep.width = w;
-    }
-    keep &= cv::Rect(0, 0, r.rgb.cols, r.rgb.rows);
-  }
-  Shot s;
-  s.rgb = r.rgb(keep).clone();
-  s.person_height = std::max(1, box.height);
-  const int radius = std::max(2, int(std::lround(0.0375 * s.person_height)));
-  const double min_pixels = 0.17 * (2 * radius + 1) * (2 * radius + 1);
-  for (int j = 0; j < 17; ++j) {
-    const float u = r.joints[3 * j] - float(keep.x), v = r.joints[3 * j + 1] - float(keep.y);
-    s.joints[3 * j] = u;
-    s.joints[3 * j + 1] = v;
-    if (!(u >= 0 && v >= 0 && u < keep.width && v < keep.height)) {
-      s.truth[j] = kOutOfFrame;
-      continue;
-    }
-    int own = 0;
-    const int cu = int(u) + keep.x, cv0 = int(v) + keep.y;
-    for (int y = std::max(keep.y, cv0 - radius); y <= std::min(keep.br().y - 1, cv0 + radius); ++y)
-      for (int x = std::max(keep.x, cu - radius); x <= std::min(keep.br().x - 1, cu + radius);
-           ++x) {
-        const int32_t p = r.parts.at<int32_t>(y, x);
-        for (int q : mshape::synth::kCocoJointParts[size_t(j)]) own += q >= 0 && p == q;
-      }
-    s.truth[j] = own >= min_pixels ? kVisible : kHidden;
-  }
-  return s;
-}
 
 struct Quantiles {
   double p10 = NAN, median = NAN, p90 = NAN;
@@ -290,6 +231,28 @@ int bench_keypoints_main(const std::vector<std::string>& args) {
             m, t, (long long)s.near, (long long)s.near_wrong, (long long)s.kept, s.precision,
             s.recall, s.f1, (long long)s.wrong);
       }
+    // What the front end's default rule leaves, per truth class: the share
+    // kept and the kept joints' detection error (fractions of the person's
+    // height), the figures the training's joint-removal and joint-noise
+    // augmentations should reproduce (docs/detectors.md).
+    const mshape::proxy::EmbeddedOptions rule;
+    for (int c = 0; c < 3; ++c) {
+      int64_t n = 0, kept = 0;
+      std::vector<float> errors;
+      for (const auto& j : joints) {
+        if (j.truth != c) continue;
+        ++n;
+        if (j.score < rule.score_threshold || j.border < rule.edge_margin) continue;
+        ++kept;
+        errors.push_back(j.error);
+      }
+      const auto q = quantiles(errors);
+      std::printf(
+          "rule t=%.3f margin=%.3f truth=%s n=%lld kept=%.3f error_p10=%.4f error_median=%.4f "
+          "error_p90=%.4f\n",
+          rule.score_threshold, rule.edge_margin, kTruthNames[c], (long long)n,
+          n ? double(kept) / double(n) : 0.0, q.p10, q.median, q.p90);
+    }
     return 0;
   } catch (const std::exception& e) {
     std::fprintf(stderr, "bench keypoints: %s\n", e.what());

@@ -64,6 +64,48 @@ constexpr std::array<std::array<int, 3>, kNumCoco> kCocoJointParts = {{
 }};
 // clang-format on
 
+// Segmentation errors of a real front end, reproduced on the exact
+// silhouette (issue #14 point 6; measured by `bench masks`, docs/detectors.md
+// "How the embedded masks differ from exact ones"). Input-side only: the
+// targets (joints, ω) and the part map are unchanged. Sizes are fractions of
+// the person's height h (the silhouette's bounding-box height before the
+// occlusions), so they mean the same at every proxy resolution and framing.
+// All probabilities 0 (the default) = off, and the chain draws no random
+// number for this step: the generator's output is the same as without it.
+// The other defaults are the embedded front end's errors on renders at 96²
+// (`bench masks --resolution 96`); configs/cpu_masks.yaml turns them on with
+// the measured probabilities (boundary 1, holes 0.07, blobs 0.03).
+struct MaskErrorOptions {
+  // Boundary: with probability boundary_prob the silhouette (its soft
+  // coverage when supersampled) is blurred by a Gaussian of σ =
+  // U(sigma_min, sigma_max) * h and re-thresholded at τ = U(threshold_min,
+  // threshold_max): τ < 0.5 grows the mask by a smooth margin and fills
+  // narrow gaps (between the legs, arm and torso), τ > 0.5 shrinks it and
+  // thins or drops thin parts (wrists, hands, feet). threshold_noise > 0
+  // adds to τ a smooth random field (std threshold_noise, correlation length
+  // 0.03 h), so one edge goes out here and in there, as a segmenter's does.
+  double boundary_prob = 0;
+  double sigma_min = 0.005;
+  double sigma_max = 0.009;
+  double threshold_min = 0.42;
+  double threshold_max = 0.55;
+  double threshold_noise = 0.09;
+  // Holes: with probability hole_prob, 1..max_holes discs of radius U(0.5, 1)
+  // * hole_size * h, each centred on a silhouette pixel, are removed.
+  double hole_prob = 0;
+  int max_holes = 1;
+  double hole_size = 0.1;
+  // Blobs: with probability blob_prob, 1..max_blobs discs of radius U(0.5, 1)
+  // * blob_size * h, each centred on a boundary pixel of the silhouette, are
+  // added (background merged into the person).
+  double blob_prob = 0;
+  int max_blobs = 1;
+  double blob_size = 0.08;
+  bool active() const { return boundary_prob > 0 || hole_prob > 0 || blob_prob > 0; }
+  void visit(OptionsVisitor& v);
+  void check() const;
+};
+
 struct AugmentOptions {
   double part_occlusion_prob = 0.1;   // per part, each of the 24: remove its pixels
   double occlusion_box_prob = 0.5;    // one box per sample
@@ -77,6 +119,14 @@ struct AugmentOptions {
   // Rule (3) counts only the joint's own parts' pixels (self-occlusion);
   // false = any silhouette pixel (the paper's generator, the checkpoint's data).
   bool visibility_own_part = false;
+  // With visibility_own_part: a joint hidden behind the body itself (rule (3)
+  // fails on its own parts but holds on the whole silhouette) is still drawn
+  // into the input heatmaps with this probability, at its true position plus
+  // the joint noise, as the front end's detector guesses such joints
+  // (`bench keypoints`: 87.5 % of them kept at its default rule, median error
+  // 0.028 of the height); its target ω stays 0. 0 = never (draws nothing).
+  double self_hidden_input_prob = 0;
+  MaskErrorOptions mask;  // segmentation errors (default off)
   void visit(OptionsVisitor& v);
   void check() const;
 };
@@ -100,6 +150,9 @@ struct SampleFrame {
   std::array<uint8_t, kNumCoco> visible{};         // ω targets
   std::array<float, kNumCoco * 2> input_joints{};  // drawn into heatmaps
   std::array<uint8_t, kNumCoco> input_visible{};
+  // Joints that rule (3) hides on their own parts only (visibility_own_part):
+  // behind another part of the body, not behind an occluder.
+  std::array<uint8_t, kNumCoco> self_hidden{};
   std::vector<Rect> occluders;  // rectangles zeroed so far
   std::array<uint8_t, kNumParts> removed_parts{};
   std::array<uint8_t, kNumCoco> removed_joints{};
@@ -130,14 +183,29 @@ void apply_occluder(SampleFrame& s, const Rect& r);
 void compute_visibility(SampleFrame& s, int radius256, double min_pixels256, bool own_part = false);
 // 2D joint removal: each joint with probability p becomes invisible (rule 4).
 void remove_joints(SampleFrame& s, double prob, Rng& rng);
+// Self-hidden joints in the input: each joint with s.self_hidden set (and
+// not removed by joint removal) gets input_visible = 1 with probability p;
+// targets unchanged. Draws nothing when p <= 0.
+void draw_self_hidden(SampleFrame& s, double prob, Rng& rng);
 // Joint noise: input joints += U(-a, a) * scale() per coordinate.
 void joint_noise(SampleFrame& s, double amplitude256, Rng& rng);
 // L/R swap: each pair with probability p exchanges its input joints and input
 // visibilities; targets unchanged.
 void lr_swap(SampleFrame& s, double prob, Rng& rng);
 
+// Segmentation errors (MaskErrorOptions above) on the silhouette and its
+// coverage; `person_height` is h in pixels (≤ 0 or an empty silhouette: no
+// change). Draws nothing from `rng` when !o.active(); otherwise one Bernoulli
+// per kind, then that kind's parameters only if it fires.
+void mask_errors(SampleFrame& s, const MaskErrorOptions& o, double person_height, Rng& rng);
+// Height in pixels of the silhouette's bounding box (0 if empty).
+int silhouette_height(const SampleFrame& s);
+
 // Runs the whole chain in the paper's order: part occlusion, occlusion box,
-// half-image occlusion, visibility, joint removal, joint noise, L/R swap.
+// half-image occlusion, visibility, joint removal, (self-hidden joints drawn,
+// beyond the paper), joint noise, L/R swap;
+// then, beyond the paper, the segmentation errors (last, so that the other
+// steps' random streams do not depend on them).
 void augment(SampleFrame& s, const AugmentOptions& opt, Rng& rng);
 
 // The proxy of a corrupted sample (its silhouette or coverage, input joints

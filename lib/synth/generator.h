@@ -126,7 +126,8 @@ struct SynthOptions {
 
 // The options of clean samples (the trainer's clean validation set; the
 // clean variant of pipeline/synthetic_set.h): `o` without 3D vertex noise,
-// crops and proxy augmentations, so ω comes from the in-frame and silhouette
+// crops and proxy augmentations (segmentation errors and self-hidden joints
+// in the input included), so ω comes from the in-frame and silhouette
 // rules only. Sample i of a generator with clean_options(o) has the β, pose
 // and camera translation of sample i with `o` (those draws come first in the
 // sample's stream); only the corruptions differ.

@@ -2,10 +2,12 @@
 // nothing; visibility rules; heatmaps on the joints.
 #include <catch2/catch.hpp>
 
+#include <algorithm>
 #include <cmath>
 #include <vector>
 
 #include "core/random.h"
+#include "io/config.h"
 #include "synth/augment.h"
 
 namespace s = mshape::synth;
@@ -283,4 +285,160 @@ TEST_CASE("synth: augmentation options are validated", "[synth]") {
   CHECK(d.joint_removal_prob == 0.1);
   CHECK(d.joint_noise == 8.0);
   CHECK(d.lr_swap_prob == 0.1);
+}
+
+// Segmentation errors (synth::mask_errors, MaskErrorOptions): what each kind
+// does to the make_frame() rectangle (h = its 192-pixel height).
+namespace {
+
+bool subset(const std::vector<uint8_t>& a, const std::vector<uint8_t>& b) {  // a ⊆ b
+  for (size_t i = 0; i < a.size(); ++i)
+    if (a[i] && !b[i]) return false;
+  return true;
+}
+
+}  // namespace
+
+TEST_CASE("synth: segmentation errors are off by default and then draw nothing", "[synth]") {
+  s::SampleFrame f = visible_frame();
+  const s::SampleFrame before = f;
+  const s::MaskErrorOptions o;
+  CHECK_FALSE(o.active());
+  mshape::Rng rng(3), untouched(3);
+  s::mask_errors(f, o, 192, rng);
+  CHECK(f.silhouette == before.silhouette);
+  CHECK(rng.next_u64() == untouched.next_u64());
+  CHECK(s::silhouette_height(f) == 192);
+}
+
+TEST_CASE("synth: blurred boundaries grow the mask below τ = 0.5 and shrink it above",
+          "[synth]") {
+  for (double tau : {0.2, 0.8}) {
+    s::SampleFrame f = visible_frame();
+    const s::SampleFrame before = f;
+    s::MaskErrorOptions o;
+    o.boundary_prob = 1;
+    o.sigma_min = 0.02;
+    o.sigma_max = 0.05;
+    o.threshold_min = o.threshold_max = tau;
+    o.threshold_noise = 0;  // one τ everywhere: the mask only grows or only shrinks
+    mshape::Rng rng(5);
+    s::mask_errors(f, o, 192, rng);
+    const int n0 = count_on(before.silhouette), n1 = count_on(f.silhouette);
+    if (tau < 0.5) {
+      CHECK(subset(before.silhouette, f.silhouette));
+      CHECK(n1 > n0);
+    } else {
+      CHECK(subset(f.silhouette, before.silhouette));
+      CHECK(n1 < n0);
+    }
+    // Input side only.
+    CHECK(f.parts == before.parts);
+    CHECK(f.joints == before.joints);
+    CHECK(f.visible == before.visible);
+  }
+}
+
+TEST_CASE("synth: segmentation errors keep a supersampled coverage consistent", "[synth]") {
+  s::SampleFrame f = visible_frame();
+  f.coverage.assign(f.silhouette.begin(), f.silhouette.end());
+  s::MaskErrorOptions o;
+  o.boundary_prob = o.hole_prob = o.blob_prob = 1;
+  mshape::Rng rng(7);
+  s::mask_errors(f, o, 192, rng);
+  for (size_t i = 0; i < f.coverage.size(); ++i) {
+    REQUIRE(f.coverage[i] >= 0.f);
+    REQUIRE(f.coverage[i] <= 1.f);
+    REQUIRE((f.coverage[i] >= 0.5f) == (f.silhouette[i] != 0));
+  }
+}
+
+TEST_CASE("synth: holes remove discs inside the person, blobs add discs on its edge", "[synth]") {
+  const double h = 192;
+  {
+    s::SampleFrame f = visible_frame();
+    const s::SampleFrame before = f;
+    s::MaskErrorOptions o;
+    o.hole_prob = 1;
+    o.max_holes = 3;
+    o.hole_size = 0.05;
+    mshape::Rng rng(11);
+    s::mask_errors(f, o, h, rng);
+    CHECK(subset(f.silhouette, before.silhouette));
+    const int removed = count_on(before.silhouette) - count_on(f.silhouette);
+    // At least one disc of radius >= 0.025 h (~4.8 px: > 50 pixels), at most
+    // three of radius 0.05 h.
+    CHECK(removed > 50);
+    CHECK(removed <= int(3 * M_PI * std::pow(0.05 * h + 1, 2)));
+  }
+  {
+    s::SampleFrame f = visible_frame();
+    const s::SampleFrame before = f;
+    s::MaskErrorOptions o;
+    o.blob_prob = 1;
+    o.blob_size = 0.05;
+    mshape::Rng rng(13);
+    s::mask_errors(f, o, h, rng);
+    CHECK(subset(before.silhouette, f.silhouette));
+    CHECK(count_on(f.silhouette) > count_on(before.silhouette));
+    // Every added pixel lies within one blob radius of the rectangle
+    // [64,192) x [32,224).
+    const int W = f.width;
+    for (int y = 0; y < W; ++y)
+      for (int x = 0; x < W; ++x) {
+        if (!f.silhouette[size_t(y) * W + x] || before.silhouette[size_t(y) * W + x]) continue;
+        const double dx = std::max({64 - x, 0, x - 191}), dy = std::max({32 - y, 0, y - 223});
+        REQUIRE(std::hypot(dx, dy) <= 0.05 * h + 1.5);
+      }
+  }
+}
+
+TEST_CASE("synth: the chain's other outputs do not depend on the segmentation errors",
+          "[synth]") {
+  s::AugmentOptions plain, noisy;
+  noisy.mask.boundary_prob = noisy.mask.hole_prob = noisy.mask.blob_prob = 1;
+  s::SampleFrame a = make_frame(), b = make_frame();
+  mshape::Rng ra(17), rb(17);
+  s::augment(a, plain, ra);
+  s::augment(b, noisy, rb);
+  CHECK(a.joints == b.joints);
+  CHECK(a.visible == b.visible);
+  CHECK(a.input_joints == b.input_joints);
+  CHECK(a.input_visible == b.input_visible);
+  CHECK(a.parts == b.parts);
+  CHECK(a.silhouette != b.silhouette);
+}
+
+TEST_CASE("synth: segmentation-error options are validated", "[synth]") {
+  s::MaskErrorOptions o;
+  CHECK_NOTHROW(o.check());
+  o.hole_prob = 1.5;
+  CHECK_THROWS_WITH(o.check(), Catch::Contains("hole_prob"));
+  o = s::MaskErrorOptions{};
+  o.threshold_min = 0.8;
+  o.threshold_max = 0.6;
+  CHECK_THROWS_WITH(o.check(), Catch::Contains("threshold_min"));
+  o = s::MaskErrorOptions{};
+  o.sigma_min = -0.1;
+  CHECK_THROWS(o.check());
+  o = s::MaskErrorOptions{};
+  o.sigma_min = 0.02;
+  o.sigma_max = 0.01;
+  CHECK_THROWS_WITH(o.check(), Catch::Contains("sigma_min"));
+  o = s::MaskErrorOptions{};
+  o.max_blobs = 0;
+  CHECK_THROWS(o.check());
+  o = s::MaskErrorOptions{};
+  o.blob_size = 0;
+  CHECK_THROWS(o.check());
+}
+
+TEST_CASE("synth: segmentation-error options are config keys under augment.mask", "[synth]") {
+  s::AugmentOptions o;
+  mshape::io::load_config(o, "", {"mask.blob_prob=0.25", "mask.max_holes=4"});
+  CHECK(o.mask.blob_prob == 0.25);
+  CHECK(o.mask.max_holes == 4);
+  CHECK(o.mask.active());
+  CHECK_THROWS_WITH(mshape::io::load_config(o, "", {"mask.hole_prob=2"}),
+                    Catch::Contains("mask.hole_prob"));
 }

@@ -255,7 +255,33 @@ TEST_CASE("synth: self-occlusion visibility hides the far arm in a side view", "
     // Only ω (and the heatmaps of the joints it hides) change.
     CHECK(a.frame.silhouette == c.frame.silhouette);
     CHECK(a.frame.joints == c.frame.joints);
+    // The far arm's joints are self-hidden (behind the torso, not an
+    // occluder); with self_hidden_input_prob 1 they are drawn into the input,
+    // as the front end's detector guesses them, and their targets stay hidden.
+    CHECK(c.frame.self_hidden[far_elbow] == 1);
+    CHECK(c.frame.self_hidden[far_wrist] == 1);
+    CHECK(c.frame.self_hidden[near_elbow] == 0);
+    CHECK(c.frame.input_visible[far_elbow] == 0);
+    s::SynthOptions d = n;
+    d.augment.self_hidden_input_prob = 1;
+    s::SynthGenerator drawn(d, figure_model(6890), poses);
+    const auto e = drawn.generate_records(0, 1)[0];
+    CHECK(e.frame.visible == c.frame.visible);
+    CHECK(e.frame.input_visible[far_elbow] == 1);
+    CHECK(e.frame.input_visible[far_wrist] == 1);
+    for (int k = 0; k < 17; ++k)
+      if (!c.frame.self_hidden[k]) CHECK(e.frame.input_visible[k] == c.frame.input_visible[k]);
   }
+}
+
+TEST_CASE("synth: self_hidden_input_prob needs the own-part rule", "[synth]") {
+  s::AugmentOptions o;
+  o.self_hidden_input_prob = 0.5;
+  CHECK_THROWS_WITH(o.check(), Catch::Contains("visibility_own_part"));
+  o.visibility_own_part = true;
+  CHECK_NOTHROW(o.check());
+  o.self_hidden_input_prob = 1.5;
+  CHECK_THROWS_WITH(o.check(), Catch::Contains("self_hidden_input_prob"));
 }
 
 // The figures of docs/synthetic_data.md ("Framing", "Visibility ω"): hidden,
