@@ -1,5 +1,6 @@
 #include "bench_common.h"
 
+#include <algorithm>
 #include <cstdio>
 #include <fstream>
 
@@ -47,6 +48,24 @@ std::vector<int> parse_int_list(const std::string& s) {
     pos = e + 1;
   }
   return v;
+}
+
+Quantiles quantiles(std::vector<double> v) {
+  Quantiles q;
+  if (v.empty()) return q;
+  std::sort(v.begin(), v.end());
+  auto at = [&](double f) { return v[size_t(f * double(v.size() - 1) + 0.5)]; };
+  q.p10 = at(0.1);
+  q.median = at(0.5);
+  q.p90 = at(0.9);
+  double sum = 0;
+  for (double x : v) sum += x;
+  q.mean = sum / double(v.size());
+  return q;
+}
+
+Quantiles quantiles(const std::vector<float>& v) {
+  return quantiles(std::vector<double>(v.begin(), v.end()));
 }
 
 }  // namespace mshape::bench

@@ -2,6 +2,7 @@
 // machine's load and CPU for the "# machine" line, split a comma-separated number list.
 #pragma once
 
+#include <cmath>
 #include <string>
 #include <vector>
 
@@ -19,6 +20,13 @@ std::string load_average();
 
 // The "model name" of /proc/cpuinfo's first processor, or "unknown".
 std::string cpu_model();
+
+// p10 / median / p90 by nearest rank, and the mean, of a list of figures (NaN for an empty one).
+struct Quantiles {
+  double p10 = NAN, median = NAN, mean = NAN, p90 = NAN;
+};
+Quantiles quantiles(std::vector<double> values);
+Quantiles quantiles(const std::vector<float>& values);
 
 // "1,32,256" -> {1, 32, 256}; empty items are skipped. std::stoi's exception on a non-number.
 std::vector<int> parse_int_list(const std::string& s);

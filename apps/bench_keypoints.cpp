@@ -76,19 +76,7 @@ struct Joint {
   float border = 0;  // detection to the nearest photo edge, fraction of max(W, H)
 };
 
-struct Quantiles {
-  double p10 = NAN, median = NAN, p90 = NAN;
-};
-Quantiles quantiles(std::vector<float> v) {
-  Quantiles q;
-  if (v.empty()) return q;
-  std::sort(v.begin(), v.end());
-  auto at = [&](double f) { return double(v[size_t(f * double(v.size() - 1) + 0.5)]); };
-  q.p10 = at(0.1);
-  q.median = at(0.5);
-  q.p90 = at(0.9);
-  return q;
-}
+using mshape::bench::quantiles;
 
 bool wrong(const Joint& j) { return j.truth == kOutOfFrame || j.error > 0.10f; }
 
@@ -152,28 +140,17 @@ int bench_keypoints_main(const std::vector<std::string>& args) {
   mshape::Cli cli("bench keypoints",
                   "Embedded front end: keypoint scores against the true visibility of each joint "
                   "on renders (joint threshold and edge rule).");
-  int images = 200, threads = 2;
-  int64_t seed = 0;
-  double truncate = 0.5;
-  std::string models = "data/models/detectors", body_path = mshape::body::kDefaultBodyModelPath,
-              out_dir;
-  cli.add_option("--images", images, "renders (default 200)");
-  cli.add_option("--seed", seed, "seed of bodies, poses, headings and cuts");
-  cli.add_option("--truncate", truncate, "probability of cutting the photo through the body");
-  cli.add_option("--models", models, "detector model folder")->type_name("DIR");
-  cli.add_option("--body", body_path, "SMPL-format body model npz")->type_name("PATH");
-  cli.add_option("--threads", threads, "torch threads (default 2)");
-  cli.add_option("--out", out_dir, "write the first 24 photos with detections")->type_name("DIR");
+  mshape::bench::RenderBenchOptions ro;
+  ro.add_to(cli, "write the first 24 photos with detections");
   if (const int rc = mshape::bench::parse_args(cli, args, "bench keypoints"); rc >= 0) return rc;
   try {
-    MSHAPE_CHECK(images >= 1, "bench keypoints: --images must be >= 1, got ", images);
-    MSHAPE_CHECK(truncate >= 0 && truncate <= 1, "bench keypoints: --truncate must be in [0,1]");
-    threads = mshape::set_num_threads(threads);
+    ro.check();
+    ro.threads = mshape::set_num_threads(ro.threads);
     mshape::body::BodyModelOptions bo;
-    bo.model_path = body_path;
+    bo.model_path = ro.body_path;
     mshape::body::BodyModel body(bo);
     mshape::proxy::FrontEndOptions fo;
-    fo.embedded.models_dir = models;
+    fo.embedded.models_dir = ro.models;
     // The raw detections are measured: the rules this bench chooses
     // (score_threshold, edge_margin) must not decide who is found.
     fo.embedded.score_threshold = 0;
@@ -181,13 +158,13 @@ int bench_keypoints_main(const std::vector<std::string>& args) {
     // The keypoints do not depend on the proxy's encoding; the default one.
     const auto fe = mshape::proxy::make_front_end(fo, mshape::encoding::ProxyEncoding{});
     const mshape::synth::PoseSampler sampler;
-    if (!out_dir.empty()) std::filesystem::create_directories(out_dir);
+    if (!ro.out_dir.empty()) std::filesystem::create_directories(ro.out_dir);
 
     std::vector<Joint> joints;
     int persons = 0, cut = 0;
-    for (int i = 0; i < images; ++i) {
-      mshape::Rng rng(uint64_t(seed), mshape::stream_id("bench_keypoints"), uint64_t(i));
-      const Shot shot = make_shot(*body, sampler, truncate, rng);
+    for (int i = 0; i < ro.images; ++i) {
+      mshape::Rng rng(uint64_t(ro.seed), mshape::stream_id("bench_keypoints"), uint64_t(i));
+      const Shot shot = make_shot(*body, sampler, ro.truncate, rng);
       cut += shot.rgb.rows < 480 || shot.rgb.cols < 360;
       mshape::proxy::FrontEndResult res;
       try {
@@ -197,8 +174,8 @@ int bench_keypoints_main(const std::vector<std::string>& args) {
       }
       ++persons;
       for (int j = 0; j < 17; ++j) joints.push_back(measure(shot, res, j));
-      if (!out_dir.empty() && i < 24)
-        draw(shot, res, out_dir + "/render_" + std::to_string(i) + ".png");
+      if (!ro.out_dir.empty() && i < 24)
+        draw(shot, res, ro.out_dir + "/render_" + std::to_string(i) + ".png");
     }
     int64_t counts[3] = {0, 0, 0};
     std::vector<float> scores[3];
@@ -206,11 +183,11 @@ int bench_keypoints_main(const std::vector<std::string>& args) {
       ++counts[j.truth];
       scores[j.truth].push_back(j.score);
     }
-    std::printf("# machine: cores=%d threads=%d\n", mshape::hardware_threads(), threads);
+    std::printf("# machine: cores=%d threads=%d\n", mshape::hardware_threads(), ro.threads);
     std::printf(
         "keypoints images=%d cut=%d persons=%d joints=%zu visible=%lld hidden=%lld "
         "out_of_frame=%lld\n",
-        images, cut, persons, joints.size(), (long long)counts[0], (long long)counts[1],
+        ro.images, cut, persons, joints.size(), (long long)counts[0], (long long)counts[1],
         (long long)counts[2]);
     for (int c = 0; c < 3; ++c) {
       const auto q = quantiles(scores[c]);

@@ -207,22 +207,7 @@ cv::Mat simulate(const mshape::bench::Shot& shot, const mshape::synth::MaskError
   return out;
 }
 
-struct Quantiles {
-  double p10 = NAN, median = NAN, mean = NAN, p90 = NAN;
-};
-Quantiles quantiles(std::vector<double> v) {
-  Quantiles q;
-  if (v.empty()) return q;
-  std::sort(v.begin(), v.end());
-  auto at = [&](double f) { return v[size_t(f * double(v.size() - 1) + 0.5)]; };
-  q.p10 = at(0.1);
-  q.median = at(0.5);
-  q.p90 = at(0.9);
-  double sum = 0;
-  for (double x : v) sum += x;
-  q.mean = sum / double(v.size());
-  return q;
-}
+using mshape::bench::quantiles;
 
 }  // namespace
 
@@ -231,20 +216,11 @@ int bench_masks_main(const std::vector<std::string>& args) {
                   "Embedded front end: person masks against the exact silhouettes of renders "
                   "(IoU and where the errors are), or the training's segmentation-error "
                   "augmentation on the same renders (--simulate).");
-  int images = 200, threads = 2, resolution = 0;
-  int64_t seed = 0;
-  double truncate = 0.5;
+  int resolution = 0;
   bool sim = false;
   std::vector<std::string> mask_sets;
-  std::string models = "data/models/detectors", body_path = mshape::body::kDefaultBodyModelPath,
-              out_dir;
-  cli.add_option("--images", images, "renders (default 200)");
-  cli.add_option("--seed", seed, "seed of bodies, poses, headings, cuts and the simulation");
-  cli.add_option("--truncate", truncate, "probability of cutting the photo through the body");
-  cli.add_option("--models", models, "detector model folder")->type_name("DIR");
-  cli.add_option("--body", body_path, "SMPL-format body model npz")->type_name("PATH");
-  cli.add_option("--threads", threads, "torch threads (default 2)");
-  cli.add_option("--out", out_dir, "write the first 24 comparisons as PNGs")->type_name("DIR");
+  mshape::bench::RenderBenchOptions ro;
+  ro.add_to(cli, "write the first 24 comparisons as PNGs");
   cli.add_option("--resolution", resolution,
                  "measure at the proxy's scale: the person's square box x 1.2 resampled to R x R "
                  "(default 0: the photo's pixels)");
@@ -254,34 +230,33 @@ int bench_masks_main(const std::vector<std::string>& args) {
       ->type_name("KEY=VALUE");
   if (const int rc = mshape::bench::parse_args(cli, args, "bench masks"); rc >= 0) return rc;
   try {
-    MSHAPE_CHECK(images >= 1, "--images must be >= 1, got ", images);
-    MSHAPE_CHECK(truncate >= 0 && truncate <= 1, "--truncate must be in [0,1]");
+    ro.check();
     MSHAPE_CHECK(sim || mask_sets.empty(), "--set-mask needs --simulate");
     MSHAPE_CHECK(resolution == 0 || (resolution >= 16 && resolution <= 4096),
                  "--resolution must be 0 or in [16,4096], got ", resolution);
-    threads = mshape::set_num_threads(threads);
+    ro.threads = mshape::set_num_threads(ro.threads);
     mshape::synth::MaskErrorOptions mask_options;
     if (sim) mshape::io::load_config(mask_options, "", mask_sets);
     mshape::body::BodyModelOptions bo;
-    bo.model_path = body_path;
+    bo.model_path = ro.body_path;
     mshape::body::BodyModel body(bo);
     std::unique_ptr<mshape::proxy::ProxyFrontEnd> fe;
     if (!sim) {
       mshape::proxy::FrontEndOptions fo;
-      fo.embedded.models_dir = models;
+      fo.embedded.models_dir = ro.models;
       // The masks do not depend on the proxy's encoding; the default one.
       fe = mshape::proxy::make_front_end(fo, mshape::encoding::ProxyEncoding{});
     }
     const mshape::synth::PoseSampler sampler;
-    if (!out_dir.empty()) std::filesystem::create_directories(out_dir);
+    if (!ro.out_dir.empty()) std::filesystem::create_directories(ro.out_dir);
     Totals totals;
     int persons = 0;
-    for (int i = 0; i < images; ++i) {
-      mshape::Rng rng(uint64_t(seed), mshape::stream_id("bench_keypoints"), uint64_t(i));
-      const mshape::bench::Shot shot = mshape::bench::make_shot(*body, sampler, truncate, rng);
+    for (int i = 0; i < ro.images; ++i) {
+      mshape::Rng rng(uint64_t(ro.seed), mshape::stream_id("bench_keypoints"), uint64_t(i));
+      const mshape::bench::Shot shot = mshape::bench::make_shot(*body, sampler, ro.truncate, rng);
       cv::Mat predicted;
       if (sim) {
-        mshape::Rng sim_rng(uint64_t(seed), mshape::stream_id("bench_masks_simulate"), uint64_t(i));
+        mshape::Rng sim_rng(uint64_t(ro.seed), mshape::stream_id("bench_masks_simulate"), uint64_t(i));
         predicted = simulate(shot, mask_options, sim_rng);
       } else {
         try {
@@ -292,10 +267,10 @@ int bench_masks_main(const std::vector<std::string>& args) {
       }
       ++persons;
       measure(shot, predicted, resolution, totals,
-              !out_dir.empty() && i < 24 ? out_dir + "/mask_" + std::to_string(i) + ".png" : "");
+              !ro.out_dir.empty() && i < 24 ? ro.out_dir + "/mask_" + std::to_string(i) + ".png" : "");
     }
-    std::printf("# machine: cores=%d threads=%d\n", mshape::hardware_threads(), threads);
-    std::printf("masks images=%d persons=%d source=%s\n", images, persons,
+    std::printf("# machine: cores=%d threads=%d\n", mshape::hardware_threads(), ro.threads);
+    std::printf("masks images=%d persons=%d source=%s\n", ro.images, persons,
                 sim ? "simulated" : "front_end");
     std::vector<double> iou, shift;
     for (const auto& s : totals.images) {

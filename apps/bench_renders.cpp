@@ -5,10 +5,26 @@
 
 #include <opencv2/imgproc.hpp>
 
+#include "core/error.h"
 #include "demo/samples.h"
 #include "synth/augment.h"
 
 namespace mshape::bench {
+
+void RenderBenchOptions::add_to(Cli& cli, const std::string& out_help) {
+  cli.add_option("--images", images, "renders (default 200)");
+  cli.add_option("--seed", seed, "seed of bodies, poses, headings and cuts");
+  cli.add_option("--truncate", truncate, "probability of cutting the photo through the body");
+  cli.add_option("--models", models, "detector model folder")->type_name("DIR");
+  cli.add_option("--body", body_path, "SMPL-format body model npz")->type_name("PATH");
+  cli.add_option("--threads", threads, "torch threads (default 2)");
+  cli.add_option("--out", out_dir, out_help)->type_name("DIR");
+}
+
+void RenderBenchOptions::check() const {
+  MSHAPE_CHECK(images >= 1, "--images must be >= 1, got ", images);
+  MSHAPE_CHECK(truncate >= 0 && truncate <= 1, "--truncate must be in [0,1], got ", truncate);
+}
 
 // The render, cut as described in the header, with the truth of every joint.
 Shot make_shot(body::BodyModelImpl& body, const synth::PoseSampler& sampler, double truncate_prob,

@@ -9,10 +9,14 @@
 // for a quarter of those, one side beyond 60-90 % of the width).
 
 #include <array>
+#include <cstdint>
+#include <string>
 
 #include <opencv2/core.hpp>
 
 #include "body/body_model.h"
+#include "body/default_model.h"
+#include "core/cli.h"
 #include "core/random.h"
 #include "synth/pose.h"
 
@@ -35,6 +39,22 @@ struct Shot {
   std::array<float, 17 * 3> joints{};  // (x, y, -) in the cut photo's pixels
   std::array<Truth, 17> truth{};
   double person_height = 0;  // pixels, the whole (uncut) body
+};
+
+// The command-line options of both render benches.
+struct RenderBenchOptions {
+  int images = 200;
+  int64_t seed = 0;       // bodies, poses, headings and cuts: image i uses Rng(seed, "bench_keypoints", i)
+  double truncate = 0.5;  // probability of cutting a photo through the body
+  std::string models = "data/models/detectors";
+  std::string body_path = body::kDefaultBodyModelPath;
+  int threads = 2;
+  std::string out_dir;
+  // Adds --images, --seed, --truncate, --models, --body, --threads and --out
+  // (described by `out_help`) to `cli`.
+  void add_to(Cli& cli, const std::string& out_help);
+  // Throws mshape::Error naming the option: --images < 1, --truncate outside [0,1].
+  void check() const;
 };
 
 // One render drawn from `rng`.

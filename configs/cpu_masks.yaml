@@ -3,7 +3,7 @@
 # silhouettes, what `bench masks --resolution 96` measured of the selfie
 # segmenter's masks on 200 photo-like renders (IoU median 0.972, p10 0.926;
 # ragged edges ±1 proxy pixel on every image, holes on 7 %, background blobs on
-# 2 %). The sizes (sigma_*, threshold_*, hole_size, blob_size) are the
+# 2 %). The sizes (sigma_*, threshold_*, holes.size, blobs.size) are the
 # MaskErrorOptions defaults; only the probabilities are set here. Measured:
 # docs/detectors.md "How the embedded masks differ from exact ones".
 #   build/bin/train --config configs/cpu_masks.yaml --out runs/cpu_masks
@@ -12,5 +12,5 @@ synth:
   augment:
     mask:
       boundary_prob: 1.0
-      hole_prob: 0.07
-      blob_prob: 0.03
+      holes: {prob: 0.07}
+      blobs: {prob: 0.03}

@@ -18,6 +18,19 @@ void check_prob(double p, const char* key) {
 
 }  // namespace
 
+void MaskDiscOptions::visit(OptionsVisitor& v) {
+  v.field("prob", prob);
+  v.field("max_count", max_count);
+  v.field("size", size);
+}
+
+void MaskDiscOptions::check() const {
+  check_prob(prob, "prob");
+  MSHAPE_CHECK(max_count >= 1, "max_count: must be >= 1, got ", max_count);
+  MSHAPE_CHECK(size > 0 && size <= 0.5,
+               "size: must be in (0,0.5] (a fraction of the person's height), got ", size);
+}
+
 void MaskErrorOptions::visit(OptionsVisitor& v) {
   v.field("boundary_prob", boundary_prob);
   v.field("sigma_min", sigma_min);
@@ -25,18 +38,14 @@ void MaskErrorOptions::visit(OptionsVisitor& v) {
   v.field("threshold_min", threshold_min);
   v.field("threshold_max", threshold_max);
   v.field("threshold_noise", threshold_noise);
-  v.field("hole_prob", hole_prob);
-  v.field("max_holes", max_holes);
-  v.field("hole_size", hole_size);
-  v.field("blob_prob", blob_prob);
-  v.field("max_blobs", max_blobs);
-  v.field("blob_size", blob_size);
+  v.field("holes", holes);
+  v.field("blobs", blobs);
 }
 
+// Direct calls (SynthOptions::check) check the discs here; a config reader
+// checks them again under their own key path (holes.prob, ...).
 void MaskErrorOptions::check() const {
   check_prob(boundary_prob, "boundary_prob");
-  check_prob(hole_prob, "hole_prob");
-  check_prob(blob_prob, "blob_prob");
   MSHAPE_CHECK(sigma_min >= 0 && sigma_min <= sigma_max && sigma_max <= 0.2,
                "sigma_min, sigma_max: need 0 <= min <= max <= 0.2 (fractions of the person's "
                "height), got ",
@@ -46,12 +55,8 @@ void MaskErrorOptions::check() const {
                threshold_max);
   MSHAPE_CHECK(threshold_noise >= 0 && threshold_noise <= 0.5,
                "threshold_noise: must be in [0,0.5], got ", threshold_noise);
-  MSHAPE_CHECK(max_holes >= 1, "max_holes: must be >= 1, got ", max_holes);
-  MSHAPE_CHECK(max_blobs >= 1, "max_blobs: must be >= 1, got ", max_blobs);
-  MSHAPE_CHECK(hole_size > 0 && hole_size <= 0.5,
-               "hole_size: must be in (0,0.5] (a fraction of the person's height), got ", hole_size);
-  MSHAPE_CHECK(blob_size > 0 && blob_size <= 0.5,
-               "blob_size: must be in (0,0.5] (a fraction of the person's height), got ", blob_size);
+  holes.check();
+  blobs.check();
 }
 
 void AugmentOptions::visit(OptionsVisitor& v) {
@@ -296,8 +301,8 @@ std::vector<int> silhouette_pixels(const cv::Mat& soft, bool boundary_only) {
 void mask_errors(SampleFrame& s, const MaskErrorOptions& o, double h, Rng& rng) {
   if (!o.active()) return;
   const bool boundary = rng.bernoulli(o.boundary_prob);
-  const bool holes = rng.bernoulli(o.hole_prob);
-  const bool blobs = rng.bernoulli(o.blob_prob);
+  const bool holes = rng.bernoulli(o.holes.prob);
+  const bool blobs = rng.bernoulli(o.blobs.prob);
   if (!boundary && !holes && !blobs) return;
   // The soft mask the segmenter would threshold: the supersampled coverage
   // when there is one (its 0.5 contour is the silhouette's), else the 0/1 mask.
@@ -329,18 +334,18 @@ void mask_errors(SampleFrame& s, const MaskErrorOptions& o, double h, Rng& rng) 
       b = b < t ? 0.5f * b / t : 0.5f + 0.5f * (b - t) / (1 - t);
     }
   }
-  auto discs = [&](int max_count, double size, float value, bool boundary_only) {
-    const int n = int(rng.randint(1, int64_t(max_count) + 1));
+  auto discs = [&](const MaskDiscOptions& d, float value, bool boundary_only) {
+    const int n = int(rng.randint(1, int64_t(d.max_count) + 1));
     const std::vector<int> candidates = silhouette_pixels(soft, boundary_only);
     for (int k = 0; k < n; ++k) {
       const cv::Point c = random_pixel(candidates, rng);
-      const double radius = rng.uniform(0.5, 1.0) * size * h;
+      const double radius = rng.uniform(0.5, 1.0) * d.size * h;
       if (c.x < 0 || h <= 0) continue;
       cv::circle(soft, c, std::max(1, int(std::lround(radius))), cv::Scalar(value), cv::FILLED);
     }
   };
-  if (holes) discs(o.max_holes, o.hole_size, 0.f, false);
-  if (blobs) discs(o.max_blobs, o.blob_size, 1.f, true);
+  if (holes) discs(o.holes, 0.f, false);
+  if (blobs) discs(o.blobs, 1.f, true);
   for (size_t i = 0; i < s.silhouette.size(); ++i) {
     const float c = std::clamp(soft.at<float>(int(i)), 0.f, 1.f);
     s.silhouette[i] = c >= 0.5f ? 1 : 0;

@@ -64,6 +64,16 @@ constexpr std::array<std::array<int, 3>, kNumCoco> kCocoJointParts = {{
 }};
 // clang-format on
 
+// Discs drawn on a mask (MaskErrorOptions' holes and blobs): with
+// probability `prob`, 1..max_count discs of radius U(0.5, 1) * size * h.
+struct MaskDiscOptions {
+  double prob = 0;
+  int max_count = 1;
+  double size = 0.1;  // a fraction of the person's height h
+  void visit(OptionsVisitor& v);
+  void check() const;
+};
+
 // Segmentation errors of a real front end, reproduced on the exact
 // silhouette (issue #14 point 6; measured by `bench masks`, docs/detectors.md
 // "How the embedded masks differ from exact ones"). Input-side only: the
@@ -90,18 +100,12 @@ struct MaskErrorOptions {
   double threshold_min = 0.42;
   double threshold_max = 0.55;
   double threshold_noise = 0.09;
-  // Holes: with probability hole_prob, 1..max_holes discs of radius U(0.5, 1)
-  // * hole_size * h, each centred on a silhouette pixel, are removed.
-  double hole_prob = 0;
-  int max_holes = 1;
-  double hole_size = 0.1;
-  // Blobs: with probability blob_prob, 1..max_blobs discs of radius U(0.5, 1)
-  // * blob_size * h, each centred on a boundary pixel of the silhouette, are
-  // added (background merged into the person).
-  double blob_prob = 0;
-  int max_blobs = 1;
-  double blob_size = 0.08;
-  bool active() const { return boundary_prob > 0 || hole_prob > 0 || blob_prob > 0; }
+  // Holes: discs centred on silhouette pixels, removed.
+  MaskDiscOptions holes{0, 1, 0.1};
+  // Blobs: discs centred on boundary pixels of the silhouette, added
+  // (background merged into the person).
+  MaskDiscOptions blobs{0, 1, 0.08};
+  bool active() const { return boundary_prob > 0 || holes.prob > 0 || blobs.prob > 0; }
   void visit(OptionsVisitor& v);
   void check() const;
 };

@@ -193,7 +193,7 @@ SynthOptions clean_options(SynthOptions o) {
   o.augment.joint_noise = 0;
   o.augment.lr_swap_prob = 0;
   o.augment.self_hidden_input_prob = 0;
-  o.augment.mask.boundary_prob = o.augment.mask.hole_prob = o.augment.mask.blob_prob = 0;
+  o.augment.mask.boundary_prob = o.augment.mask.holes.prob = o.augment.mask.blobs.prob = 0;
   return o;
 }
 

@@ -343,7 +343,7 @@ TEST_CASE("synth: segmentation errors keep a supersampled coverage consistent", 
   s::SampleFrame f = visible_frame();
   f.coverage.assign(f.silhouette.begin(), f.silhouette.end());
   s::MaskErrorOptions o;
-  o.boundary_prob = o.hole_prob = o.blob_prob = 1;
+  o.boundary_prob = o.holes.prob = o.blobs.prob = 1;
   mshape::Rng rng(7);
   s::mask_errors(f, o, 192, rng);
   for (size_t i = 0; i < f.coverage.size(); ++i) {
@@ -355,48 +355,44 @@ TEST_CASE("synth: segmentation errors keep a supersampled coverage consistent", 
 
 TEST_CASE("synth: holes remove discs inside the person, blobs add discs on its edge", "[synth]") {
   const double h = 192;
-  {
-    s::SampleFrame f = visible_frame();
-    const s::SampleFrame before = f;
+  // make_frame()'s rectangle after mask_errors with only `holes` or `blobs` set.
+  auto apply = [h](const s::MaskDiscOptions& holes, const s::MaskDiscOptions& blobs,
+                   uint64_t seed) {
+    s::SampleFrame f = make_frame();
     s::MaskErrorOptions o;
-    o.hole_prob = 1;
-    o.max_holes = 3;
-    o.hole_size = 0.05;
-    mshape::Rng rng(11);
+    o.holes = holes;
+    o.blobs = blobs;
+    mshape::Rng rng(seed);
     s::mask_errors(f, o, h, rng);
-    CHECK(subset(f.silhouette, before.silhouette));
-    const int removed = count_on(before.silhouette) - count_on(f.silhouette);
-    // At least one disc of radius >= 0.025 h (~4.8 px: > 50 pixels), at most
-    // three of radius 0.05 h.
-    CHECK(removed > 50);
-    CHECK(removed <= int(3 * M_PI * std::pow(0.05 * h + 1, 2)));
-  }
-  {
-    s::SampleFrame f = visible_frame();
-    const s::SampleFrame before = f;
-    s::MaskErrorOptions o;
-    o.blob_prob = 1;
-    o.blob_size = 0.05;
-    mshape::Rng rng(13);
-    s::mask_errors(f, o, h, rng);
-    CHECK(subset(before.silhouette, f.silhouette));
-    CHECK(count_on(f.silhouette) > count_on(before.silhouette));
-    // Every added pixel lies within one blob radius of the rectangle
-    // [64,192) x [32,224).
-    const int W = f.width;
-    for (int y = 0; y < W; ++y)
-      for (int x = 0; x < W; ++x) {
-        if (!f.silhouette[size_t(y) * W + x] || before.silhouette[size_t(y) * W + x]) continue;
-        const double dx = std::max({64 - x, 0, x - 191}), dy = std::max({32 - y, 0, y - 223});
-        REQUIRE(std::hypot(dx, dy) <= 0.05 * h + 1.5);
-      }
-  }
+    return f;
+  };
+  const s::SampleFrame before = make_frame();
+  const s::SampleFrame holed = apply({1, 3, 0.05}, {}, 11);
+  CHECK(subset(holed.silhouette, before.silhouette));
+  const int removed = count_on(before.silhouette) - count_on(holed.silhouette);
+  // At least one disc of radius >= 0.025 h (~4.8 px: > 50 pixels), at most
+  // three of radius 0.05 h.
+  CHECK(removed > 50);
+  CHECK(removed <= int(3 * M_PI * std::pow(0.05 * h + 1, 2)));
+
+  const s::SampleFrame blobbed = apply({}, {1, 1, 0.05}, 13);
+  CHECK(subset(before.silhouette, blobbed.silhouette));
+  CHECK(count_on(blobbed.silhouette) > count_on(before.silhouette));
+  // Every added pixel lies within one blob radius of the rectangle
+  // [64,192) x [32,224).
+  const int W = blobbed.width;
+  for (int y = 0; y < W; ++y)
+    for (int x = 0; x < W; ++x) {
+      if (!blobbed.silhouette[size_t(y) * W + x] || before.silhouette[size_t(y) * W + x]) continue;
+      const double dx = std::max({64 - x, 0, x - 191}), dy = std::max({32 - y, 0, y - 223});
+      REQUIRE(std::hypot(dx, dy) <= 0.05 * h + 1.5);
+    }
 }
 
 TEST_CASE("synth: the chain's other outputs do not depend on the segmentation errors",
           "[synth]") {
   s::AugmentOptions plain, noisy;
-  noisy.mask.boundary_prob = noisy.mask.hole_prob = noisy.mask.blob_prob = 1;
+  noisy.mask.boundary_prob = noisy.mask.holes.prob = noisy.mask.blobs.prob = 1;
   s::SampleFrame a = make_frame(), b = make_frame();
   mshape::Rng ra(17), rb(17);
   s::augment(a, plain, ra);
@@ -412,8 +408,8 @@ TEST_CASE("synth: the chain's other outputs do not depend on the segmentation er
 TEST_CASE("synth: segmentation-error options are validated", "[synth]") {
   s::MaskErrorOptions o;
   CHECK_NOTHROW(o.check());
-  o.hole_prob = 1.5;
-  CHECK_THROWS_WITH(o.check(), Catch::Contains("hole_prob"));
+  o.holes.prob = 1.5;
+  CHECK_THROWS_WITH(o.check(), Catch::Contains("prob"));
   o = s::MaskErrorOptions{};
   o.threshold_min = 0.8;
   o.threshold_max = 0.6;
@@ -426,19 +422,21 @@ TEST_CASE("synth: segmentation-error options are validated", "[synth]") {
   o.sigma_max = 0.01;
   CHECK_THROWS_WITH(o.check(), Catch::Contains("sigma_min"));
   o = s::MaskErrorOptions{};
-  o.max_blobs = 0;
+  o.blobs.max_count = 0;
   CHECK_THROWS(o.check());
   o = s::MaskErrorOptions{};
-  o.blob_size = 0;
+  o.blobs.size = 0;
   CHECK_THROWS(o.check());
 }
 
 TEST_CASE("synth: segmentation-error options are config keys under augment.mask", "[synth]") {
   s::AugmentOptions o;
-  mshape::io::load_config(o, "", {"mask.blob_prob=0.25", "mask.max_holes=4"});
-  CHECK(o.mask.blob_prob == 0.25);
-  CHECK(o.mask.max_holes == 4);
+  mshape::io::load_config(o, "", {"mask.blobs.prob=0.25", "mask.holes.max_count=4"});
+  CHECK(o.mask.blobs.prob == 0.25);
+  CHECK(o.mask.holes.max_count == 4);
+  CHECK(o.mask.holes.size == 0.1);  // the measured defaults of each disc kind
+  CHECK(o.mask.blobs.size == 0.08);
   CHECK(o.mask.active());
-  CHECK_THROWS_WITH(mshape::io::load_config(o, "", {"mask.hole_prob=2"}),
-                    Catch::Contains("mask.hole_prob"));
+  CHECK_THROWS_WITH(mshape::io::load_config(o, "", {"mask.holes.prob=2"}),
+                    Catch::Contains("mask.holes.prob"));
 }
