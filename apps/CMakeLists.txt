@@ -5,7 +5,7 @@
 # (the open-model builder) and mshape::testing (fixtures, figure body).
 mshape_app(build_body_model SOURCES build_body_model.cpp DEPS mshape::bodybuild)
 mshape_app(render_body_pictures SOURCES render_body_pictures.cpp DEPS mshape::bodybuild mshape::render)
-mshape_app(synth_preview SOURCES synth_preview.cpp DEPS mshape::synth mshape::io mshape::testing)
+mshape_app(synth_preview SOURCES synth_preview.cpp DEPS mshape::pipeline mshape::testing)
 mshape_app(train SOURCES train.cpp DEPS mshape::pipeline)
 mshape_app(bench SOURCES bench.cpp bench_common.cpp bench_body.cpp bench_synth.cpp bench_train.cpp bench_proxy.cpp bench_demo.cpp bench_keypoints.cpp bench_masks.cpp bench_renders.cpp
     bench_body_layer.cpp bench_detectors.cpp

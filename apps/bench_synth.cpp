@@ -21,6 +21,7 @@
 #include <string>
 #include <vector>
 
+#include "body/default_model.h"
 #include "core/cli.h"
 #include "core/error.h"
 #include "core/threads.h"
@@ -97,7 +98,7 @@ int bench_synth_main(const std::vector<std::string>& args) {
   for (const std::string& m : split(models)) {
     std::string spec = m;
     if (m == "open") {
-      spec = "data/body_models/open_body_neutral.npz";
+      spec = mshape::body::kDefaultBodyModelPath;
       if (!std::filesystem::exists(spec)) {
         spdlog::warn("bench synth: {} not built (run build_body_model); skipped", spec);
         continue;

@@ -12,6 +12,9 @@
 // the body pose θ), plus DIR/pose_grid.txt with each tile's family.
 // --pose-std N: DIR/pose_std.csv, the std of each of the 72 pose dimensions
 // over N samples of the sampler (docs/synthetic_data.md "Spread floor").
+// --config takes a training config (configs/*.yaml): only its body_model and
+// synth keys are used, so `--config configs/cpu_masks.yaml` shows what that
+// recipe trains on.
 #include "core/torch_api.h"
 
 #include <spdlog/spdlog.h>
@@ -34,26 +37,15 @@
 #include "core/error.h"
 #include "core/log.h"
 #include "core/options.h"
+#include "body/default_model.h"
 #include "io/config.h"
+#include "pipeline/trainer.h"
 #include "io/image.h"
 #include "synth/generator.h"
 #include "synth/preview.h"
 #include "testing/figure_model.h"
 
 namespace {
-
-// Same as body::kDefaultBodyModelPath (written by build_body_model).
-constexpr const char* kOpenBodyModelPath = "data/body_models/open_body_neutral.npz";
-
-struct PreviewConfig {
-  std::string body_model;  // empty: the open body model if built, else the capsule figure
-  mshape::synth::SynthOptions synth;
-  void visit(mshape::OptionsVisitor& v) {
-    v.field("body_model", body_model);
-    v.field("synth", synth);
-  }
-  void check() const {}
-};
 
 namespace s = mshape::synth;
 
@@ -144,18 +136,21 @@ int main(int argc, char** argv) {
   cli.add_option("--poses", poses, "write pose_grid.png of this many sampler poses instead");
   cli.add_option("--tile", tile, "pose grid tile size in pixels");
   cli.add_option("--pose-std", pose_std, "write pose_std.csv over this many sampler poses instead");
-  mshape::add_config_options(cli, &config, &sets, "YAML config with keys body_model and synth",
+  mshape::add_config_options(cli, &config, &sets, "training config (its body_model and synth keys are used)",
                              "--set synth.resolution=128");
   cli.add_option("--body-model", body_model, "SMPL-format npz, or 'figure'")->type_name("PATH");
   cli.add_option("--log-level", level, "trace, debug, info, warn, error")->type_name("LEVEL");
   cli.parse_or_exit(argc, argv);
   try {
     mshape::init_logging({level, ""});
-    PreviewConfig cfg;
+    mshape::pipeline::TrainOptions cfg;
     mshape::io::load_config(cfg, config, sets);
     if (!body_model.empty()) cfg.body_model = body_model;
-    if (cfg.body_model.empty()) {
-      cfg.body_model = std::filesystem::exists(kOpenBodyModelPath) ? kOpenBodyModelPath : "figure";
+    // The default model not built yet (setup.sh builds it): the capsule figure.
+    if (cfg.body_model == mshape::body::kDefaultBodyModelPath &&
+        !std::filesystem::exists(cfg.body_model)) {
+      spdlog::warn("{} not built yet: previewing the capsule figure", cfg.body_model);
+      cfg.body_model = "figure";
     }
     MSHAPE_CHECK(n > 0 && cols > 0, "synth_preview: --n and --cols must be > 0");
     MSHAPE_CHECK(poses >= 0 && pose_std >= 0 && tile > 0,

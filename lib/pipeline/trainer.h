@@ -35,6 +35,7 @@
 #include <cstdint>
 #include <string>
 
+#include "body/default_model.h"
 #include "core/options.h"
 #include "core/runtime.h"
 #include "model/head.h"
@@ -73,7 +74,7 @@ struct OptimOptions {
 
 struct TrainOptions {
   RuntimeOptions runtime;
-  std::string body_model = "data/body_models/open_body_neutral.npz";  // SMPL-format npz
+  std::string body_model = body::kDefaultBodyModelPath;  // SMPL-format npz
   // Start from these weights instead of a random initialisation (fine-tuning,
   // e.g. at a higher resolution): a model file, a training checkpoint or a run
   // folder (pipeline/model_file.h). The architecture must match `network`;
