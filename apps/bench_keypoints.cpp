@@ -113,11 +113,11 @@ Joint measure(const Shot& shot, const mshape::proxy::FrontEndResult& fe, int j) 
   const float x = fe.keypoints[3 * j], y = fe.keypoints[3 * j + 1];
   jt.score = fe.keypoints[3 * j + 2];
   jt.truth = shot.truth[j];
-  jt.error = float(std::hypot(x - shot.joints[3 * j], y - shot.joints[3 * j + 1]) /
-                   shot.person_height);
-  jt.border = float(std::min({double(x), double(y), shot.rgb.cols - double(x),
-                              shot.rgb.rows - double(y)}) /
-                    double(std::max(shot.rgb.cols, shot.rgb.rows)));
+  jt.error =
+      float(std::hypot(x - shot.joints[3 * j], y - shot.joints[3 * j + 1]) / shot.person_height);
+  jt.border =
+      float(std::min({double(x), double(y), shot.rgb.cols - double(x), shot.rgb.rows - double(y)}) /
+            double(std::max(shot.rgb.cols, shot.rgb.rows)));
   return jt;
 }
 

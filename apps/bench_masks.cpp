@@ -179,7 +179,8 @@ void measure(const mshape::bench::Shot& shot0, const cv::Mat& predicted0, int re
   if (area == 0) return;
   ImageStats s;
   s.iou = uni ? double(inter) / double(uni) : 0;
-  for (int c = 0; c < kClasses; ++c) s.error[size_t(c)] = 100.0 * double(count[size_t(c)]) / double(area);
+  for (int c = 0; c < kClasses; ++c)
+    s.error[size_t(c)] = 100.0 * double(count[size_t(c)]) / double(area);
   s.shift = perimeter ? double(count[1] - count[0]) / double(perimeter) / h : 0;
   totals.images.push_back(s);
   for (size_t g = 0; g < groups.size(); ++g) {
@@ -199,11 +200,13 @@ cv::Mat simulate(const mshape::bench::Shot& shot, const mshape::synth::MaskError
   f.width = shot.mask.cols;
   f.height = shot.mask.rows;
   f.silhouette.resize(size_t(f.width) * f.height);
-  for (int i = 0; i < f.width * f.height; ++i) f.silhouette[size_t(i)] = shot.mask.at<uint8_t>(i) > 0;
+  for (int i = 0; i < f.width * f.height; ++i)
+    f.silhouette[size_t(i)] = shot.mask.at<uint8_t>(i) > 0;
   f.parts.assign(f.silhouette.size(), -1);
   mshape::synth::mask_errors(f, o, shot.person_height, rng);
   cv::Mat out(shot.mask.size(), CV_8UC1);
-  for (int i = 0; i < f.width * f.height; ++i) out.at<uint8_t>(i) = f.silhouette[size_t(i)] ? 255 : 0;
+  for (int i = 0; i < f.width * f.height; ++i)
+    out.at<uint8_t>(i) = f.silhouette[size_t(i)] ? 255 : 0;
   return out;
 }
 
@@ -256,7 +259,8 @@ int bench_masks_main(const std::vector<std::string>& args) {
       const mshape::bench::Shot shot = mshape::bench::make_shot(*body, sampler, ro.truncate, rng);
       cv::Mat predicted;
       if (sim) {
-        mshape::Rng sim_rng(uint64_t(ro.seed), mshape::stream_id("bench_masks_simulate"), uint64_t(i));
+        mshape::Rng sim_rng(uint64_t(ro.seed), mshape::stream_id("bench_masks_simulate"),
+                            uint64_t(i));
         predicted = simulate(shot, mask_options, sim_rng);
       } else {
         try {
@@ -266,8 +270,9 @@ int bench_masks_main(const std::vector<std::string>& args) {
         }
       }
       ++persons;
-      measure(shot, predicted, resolution, totals,
-              !ro.out_dir.empty() && i < 24 ? ro.out_dir + "/mask_" + std::to_string(i) + ".png" : "");
+      measure(
+          shot, predicted, resolution, totals,
+          !ro.out_dir.empty() && i < 24 ? ro.out_dir + "/mask_" + std::to_string(i) + ".png" : "");
     }
     std::printf("# machine: cores=%d threads=%d\n", mshape::hardware_threads(), ro.threads);
     std::printf("masks images=%d persons=%d source=%s\n", ro.images, persons,
@@ -295,8 +300,7 @@ int bench_masks_main(const std::vector<std::string>& args) {
     std::printf("shift p10=%.4f median=%.4f p90=%.4f\n", qs.p10, qs.median, qs.p90);
     for (const auto& g : part_groups()) {
       const auto& t = totals.parts[g.name];
-      std::printf("part name=%s missed=%.3f\n", g.name,
-                  t[1] ? double(t[0]) / double(t[1]) : 0.0);
+      std::printf("part name=%s missed=%.3f\n", g.name, t[1] ? double(t[0]) / double(t[1]) : 0.0);
     }
     return 0;
   } catch (const std::exception& e) {

@@ -44,7 +44,8 @@ struct Shot {
 // The command-line options of both render benches.
 struct RenderBenchOptions {
   int images = 200;
-  int64_t seed = 0;       // bodies, poses, headings and cuts: image i uses Rng(seed, "bench_keypoints", i)
+  int64_t seed =
+      0;  // bodies, poses, headings and cuts: image i uses Rng(seed, "bench_keypoints", i)
   double truncate = 0.5;  // probability of cutting a photo through the body
   std::string models = "data/models/detectors";
   std::string body_path = body::kDefaultBodyModelPath;

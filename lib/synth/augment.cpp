@@ -80,8 +80,7 @@ void AugmentOptions::check() const {
   check_prob(half_image_prob, "half_image_prob");
   check_prob(joint_removal_prob, "joint_removal_prob");
   check_prob(lr_swap_prob, "lr_swap_prob");
-  MSHAPE_CHECK(occlusion_box_size > 0, "occlusion_box_size: must be > 0, got ",
-               occlusion_box_size);
+  MSHAPE_CHECK(occlusion_box_size > 0, "occlusion_box_size: must be > 0, got ", occlusion_box_size);
   MSHAPE_CHECK(joint_noise >= 0, "joint_noise: must be >= 0, got ", joint_noise);
   MSHAPE_CHECK(visibility_radius >= 0, "visibility_radius: must be >= 0");
   MSHAPE_CHECK(visibility_min_pixels >= 0, "visibility_min_pixels: must be >= 0");
@@ -270,8 +269,8 @@ int silhouette_height(const SampleFrame& s) {
 
 namespace {
 
-// Centres for discs: a uniform pick among the pixels where `pick` holds
-// (none: (-1, -1)). One randint per call whatever the mask holds.
+// Centres for discs: a uniform pick among `candidates` (pixels packed as
+// (y << 16) | x; none: (-1, -1)). One randint per call whatever they hold.
 cv::Point random_pixel(const std::vector<int>& candidates, Rng& rng) {
   const int64_t i = rng.randint(0, 1 << 30);
   if (candidates.empty()) return {-1, -1};
@@ -316,7 +315,9 @@ void mask_errors(SampleFrame& s, const MaskErrorOptions& o, double h, Rng& rng) 
     // field; thresholding it away from 0.5 moves the edge by ~σ·Φ⁻¹(1-τ) and
     // erodes or fills details narrower than σ. The remap keeps the result
     // soft, with τ sent to 0.5 (the silhouette's contour).
-    if (sigma >= 0.25) cv::GaussianBlur(soft, soft, cv::Size(0, 0), sigma, sigma, cv::BORDER_CONSTANT);
+    if (sigma >= 0.25) {
+      cv::GaussianBlur(soft, soft, cv::Size(0, 0), sigma, sigma, cv::BORDER_CONSTANT);
+    }
     cv::Mat taus(soft.size(), CV_32FC1, cv::Scalar(tau));
     if (o.threshold_noise > 0) {
       cv::Mat field(soft.size(), CV_32FC1);
