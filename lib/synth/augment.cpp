@@ -302,7 +302,7 @@ void mask_errors(SampleFrame& s, const MaskErrorOptions& o, double h, Rng& rng) 
   const bool boundary = rng.bernoulli(o.boundary_prob);
   const bool holes = rng.bernoulli(o.holes.prob);
   const bool blobs = rng.bernoulli(o.blobs.prob);
-  if (!boundary && !holes && !blobs) return;
+  if ((!boundary && !holes && !blobs) || h <= 0) return;
   // The soft mask the segmenter would threshold: the supersampled coverage
   // when there is one (its 0.5 contour is the silhouette's), else the 0/1 mask.
   cv::Mat soft(s.height, s.width, CV_32FC1);

@@ -309,6 +309,11 @@ TEST_CASE("synth: segmentation errors are off by default and then draw nothing",
   CHECK(f.silhouette == before.silhouette);
   CHECK(rng.next_u64() == untouched.next_u64());
   CHECK(s::silhouette_height(f) == 192);
+  // No person height (an empty silhouette): nothing to scale the errors by.
+  s::MaskErrorOptions all;
+  all.boundary_prob = all.holes.prob = all.blobs.prob = 1;
+  s::mask_errors(f, all, 0, rng);
+  CHECK(f.silhouette == before.silhouette);
 }
 
 TEST_CASE("synth: blurred boundaries grow the mask below τ = 0.5 and shrink it above",
