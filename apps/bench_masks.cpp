@@ -15,7 +15,7 @@
 // T through synth::mask_errors with synth.augment.mask options set by
 // --set-mask, e.g. --set-mask boundary_prob=1). h is the person's height in
 // pixels. With --resolution R both masks are first taken to the proxy's scale
-// (the person's square box x 1.2 resampled to R x R, thresholded at 0.5), where
+// (the front end's crop of the person's box x 1.2 and make_proxy's resampling), where
 // errors below a proxy pixel vanish as they do for the network. Every error
 // pixel is put in one class:
 //   boundary_fn / boundary_fp  missed / extra pixels within 0.02 h of T's
@@ -64,6 +64,8 @@
 #include "core/random.h"
 #include "core/threads.h"
 #include "encoding/encoding.h"
+#include "encoding/framing.h"
+#include "encoding/proxy.h"
 #include "io/config.h"
 #include "io/image.h"
 #include "proxy/front_end.h"
@@ -103,23 +105,19 @@ struct Totals {
   std::map<std::string, std::array<int64_t, 2>> parts;  // name -> (missed, total)
 };
 
-// A mask as the proxy sees it: the square around the exact mask's bounding
-// box x 1.2 (the framing rule's bbox_scale), resampled to R x R by pixel area
-// and thresholded at 0.5 (nearest for the part labels).
-cv::Mat to_proxy(const cv::Mat& m, const cv::Rect& box, int R, int interpolation) {
-  const double side = 1.2 * std::max(box.width, box.height), s = R / side;
-  const double cx = box.x + 0.5 * box.width, cy = box.y + 0.5 * box.height;
-  cv::Mat a = (cv::Mat_<double>(2, 3) << s, 0, 0.5 * R - s * cx, 0, s, 0.5 * R - s * cy);
-  cv::Mat src = m, out;
-  if (interpolation == cv::INTER_AREA) m.convertTo(src, CV_32F, 1.0 / 255);
-  // warpAffine has no area mode: supersample by 4, then average 4 x 4 blocks.
-  if (interpolation == cv::INTER_AREA) {
-    cv::Mat big, a4 = a * 4;
-    cv::warpAffine(src, big, a4, cv::Size(4 * R, 4 * R), cv::INTER_LINEAR, cv::BORDER_CONSTANT, 0);
-    cv::resize(big, out, cv::Size(R, R), 0, 0, cv::INTER_AREA);
-    return out >= 0.5f;
-  }
-  cv::warpAffine(src, out, a, cv::Size(R, R), cv::INTER_NEAREST, cv::BORDER_CONSTANT, -1);
+// A mask as the proxy sees it: the front end's crop of the exact mask's box
+// (encoding::person_crop, bbox_scale 1.2) and make_proxy's resampling (0/1
+// float, bilinear, 0.5 threshold; part labels nearest, shifted by one so that
+// the zero fill outside the photo stays "no part").
+cv::Mat to_proxy_mask(const cv::Mat& m, const mshape::encoding::CropTransform& crop) {
+  cv::Mat binary = m > 0;
+  binary.convertTo(binary, CV_32F, 1.0 / 255);
+  return mshape::encoding::warp_crop(binary, crop) >= 0.5f;
+}
+cv::Mat to_proxy_parts(const cv::Mat& parts, const mshape::encoding::CropTransform& crop) {
+  cv::Mat shifted, out;
+  parts.convertTo(shifted, CV_32F, 1.0, 1.0);
+  mshape::encoding::warp_crop(shifted, crop, /*nearest=*/true).convertTo(out, CV_32S, 1.0, -1.0);
   return out;
 }
 
@@ -131,12 +129,15 @@ void measure(const mshape::bench::Shot& shot0, const cv::Mat& predicted0, int re
   shot.mask = shot0.mask;
   shot.parts = shot0.parts;
   if (resolution > 0) {
-    const cv::Rect box = cv::boundingRect(shot0.mask);
-    if (box.area() == 0) return;
-    shot.mask = to_proxy(shot0.mask, box, resolution, cv::INTER_AREA);
-    shot.parts = to_proxy(shot0.parts, box, resolution, cv::INTER_NEAREST);
-    predicted = to_proxy(predicted0, box, resolution, cv::INTER_AREA);
-    shot.person_height = shot0.person_height * resolution / (1.2 * std::max(box.width, box.height));
+    mshape::encoding::PersonBox box;
+    if (!mshape::encoding::person_box(shot0.mask.data, shot0.mask.cols, shot0.mask.rows,
+                                      shot0.mask.step, nullptr, 0, &box))
+      return;
+    const auto crop = mshape::encoding::person_crop(box, 1.2, resolution);
+    shot.mask = to_proxy_mask(shot0.mask, crop);
+    shot.parts = to_proxy_parts(shot0.parts, crop);
+    predicted = to_proxy_mask(predicted0, crop);
+    shot.person_height = shot0.person_height * crop.scale;
   }
   const cv::Mat t = shot.mask > 0, p = predicted > 0;
   const double h = std::max(1.0, shot.person_height), band = 0.02 * h;
