@@ -3,16 +3,27 @@
 # packages (never committed; data/photos/ is git-ignored):
 #   opencv-doc       -> examples/data/messi5.jpg   (full body, football pitch)
 #   python3-skimage  -> skimage/data/astronaut.png (upper body, Eileen Collins, NASA: public domain)
+#   opencv-doc       -> examples/data/basketball1.png (grey, indoors: one man full body, a
+#                       second cut by the right edge; a Middlebury optical-flow frame)
+#   python3-skimage  -> skimage/data/camera.png    (grey, "cameraman": a man bent over a
+#                       tripod, cut at the thighs; MIT, no known restrictions)
+# The two grey photos are harder cases (no colour, truncation, a second person, a bent
+# torso) used beside the first two to rank checkpoints (docs/training.md).
 # Uses `apt-get download` (no root, nothing installed) and `dpkg-deb -x`.
 #
-#   bash scripts/fetch_photos.sh            # -> data/photos/{messi5.jpg,astronaut.png}
+#   bash scripts/fetch_photos.sh   # -> data/photos/{messi5.jpg,astronaut.png,basketball1.png,camera.png}
 #   build/bin/demo --images data/photos --out out/photos
+# A folder is one group, taken as ONE person (its shape is fused); for a
+# result per photo, give each photo a folder of its own.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 OUT=${OUT:-data/photos}
 mkdir -p "$OUT"
-if [ -f "$OUT/messi5.jpg" ] && [ -f "$OUT/astronaut.png" ]; then
-  echo "[fetch_photos] $OUT already has messi5.jpg and astronaut.png"
+NAMES="messi5.jpg astronaut.png basketball1.png camera.png"
+have_all=1
+for n in $NAMES; do [ -f "$OUT/$n" ] || have_all=0; done
+if [ "$have_all" = 1 ]; then
+  echo "[fetch_photos] $OUT already has $NAMES"
   exit 0
 fi
 WORK=$(mktemp -d)
@@ -36,6 +47,7 @@ find_one() {
   fi
   echo "$f"
 }
-cp "$(find_one messi5.jpg)" "$OUT/messi5.jpg.tmp" && mv "$OUT/messi5.jpg.tmp" "$OUT/messi5.jpg"
-cp "$(find_one astronaut.png)" "$OUT/astronaut.png.tmp" && mv "$OUT/astronaut.png.tmp" "$OUT/astronaut.png"
-echo "[fetch_photos] wrote $OUT/messi5.jpg and $OUT/astronaut.png"
+for n in $NAMES; do
+  cp "$(find_one "$n")" "$OUT/$n.tmp" && mv "$OUT/$n.tmp" "$OUT/$n"
+done
+echo "[fetch_photos] wrote $NAMES to $OUT"
