@@ -11,6 +11,7 @@
 #include "eval/calibration.h"
 #include "eval/metrics.h"
 #include "geometry/rotation.h"
+#include "io/config.h"
 #include "model/combine.h"
 #include "pipeline/paper_figures.h"
 #include "refine/refine.h"
@@ -100,6 +101,32 @@ SyntheticEvaluator::SyntheticEvaluator(const EvalContext& context) : c_(context)
     so.synth.num_betas = NB_;
     auto body = load_body(c_.predictor.body_model_path(), NB_, "body_model");
     write_synthetic_set(root_, so, body, c_.predictor.body_model_path());
+  } else if (fs::exists(root_ + "/generation.yaml")) {
+    // An existing set is scored as it is on disk. Say so when it was made
+    // with other synthetic.* keys than this run's, which would otherwise be
+    // silently ignored (threads and num_bodies change no image: max_samples
+    // takes a subset).
+    SyntheticSetOptions stored, wanted = o.synthetic;
+    wanted.synth.num_betas = NB_;
+    try {
+      io::load_config(stored, root_ + "/generation.yaml");
+      stored.threads = wanted.threads;
+      stored.num_bodies = wanted.num_bodies;
+      // Sets from before the wild pose families list 5 weights: the missing
+      // ones are 0, the same sampler.
+      for (auto* w : {&stored.synth.pose_sampler.family_weights,
+                      &wanted.synth.pose_sampler.family_weights})
+        w->resize(synth::kNumPoseFamilies, 0.0);
+      if (io::config_hash(stored) != io::config_hash(wanted))
+        spdlog::warn(
+            "synthetic set: {} was made with other synthetic.* options than this run's; it is "
+            "scored as it is on disk (its generation.yaml); delete the folder or pass another "
+            "--data-root to make one with these options",
+            root_);
+    } catch (const std::exception& e) {
+      spdlog::warn("synthetic set: {}/generation.yaml: cannot compare options ({})", root_,
+                   e.what());
+    }
   }
   set_ = load_synthetic_set(root_);
   auto& body = c_.predictor.body();

@@ -115,6 +115,7 @@ void write_synthetic_set(const std::string& dir, const SyntheticSetOptions& opti
   uint8_t* sil_p[2] = {sil[0].data_ptr<uint8_t>(), sil[1].data_ptr<uint8_t>()};
   const auto& co = so.camera;
   const auto& cr = so.crop;
+  const auto& fr = so.framing;
   render::RasterOptions ropt;
   ropt.store_barycentrics = false;
   const int chunk = 64;  // bodies per batched body forward
@@ -163,14 +164,18 @@ void write_synthetic_set(const std::string& dir, const SyntheticSetOptions& opti
       // Camera and crop draws of the training generator (synth/camera_draw.h).
       synth::CameraDraw draw = synth::draw_camera(co, cr, rng);
       if (!options.crop_corrupted) draw.mode = 0;
+      // synth.framing: the jitter is drawn only when it is on, so sets made
+      // without it keep their streams (the generator's order).
+      double jitter[3] = {0, 0, 0};
+      if (fr.enabled) {
+        jitter[0] = rng.uniform(-fr.scale_jitter, fr.scale_jitter);
+        jitter[1] = rng.uniform(-fr.centre_jitter, fr.centre_jitter) * (R / 256.0);
+        jitter[2] = rng.uniform(-fr.centre_jitter, fr.centre_jitter) * (R / 256.0);
+      }
       const double* t = draw.t;
       const int mode = draw.mode;
       float joints_cam[kJ * 3];
       render::cam_from_body(coco_p + i * kJ * 3, kJ, t, joints_cam);
-      synth::CameraDraw clean_draw = draw;
-      clean_draw.mode = 0;
-      const render::Camera clean_cam = synth::crop_camera(clean_draw, co, R, joints_cam);
-      const render::Camera cam = synth::crop_camera(draw, co, R, joints_cam);
       const int64_t bv = int64_t(b) * kNumViews + v;
       for (int k = 0; k < 3; ++k) cam_t_p[bv * 3 + k] = float(t[k]);
       mode_p[bv] = mode;
@@ -181,6 +186,22 @@ void write_synthetic_set(const std::string& dir, const SyntheticSetOptions& opti
         for (float& x : noisy) x = float(x + so.vertex_noise * rng.uniform(-1.0, 1.0));
       render::cam_from_body(vcam.data(), V, t, vcam.data());
       render::cam_from_body(noisy.data(), V, t, noisy.data());
+
+      synth::CameraDraw clean_draw = draw;
+      clean_draw.mode = 0;
+      render::Camera clean_cam = synth::crop_camera(clean_draw, co, R, joints_cam);
+      render::Camera cam = synth::crop_camera(draw, co, R, joints_cam);
+      if (fr.enabled) {
+        // Both variants framed by the clean mesh's person box (the front
+        // end's rule, as in training); the corrupted one then gets the crops.
+        render::Camera framed;
+        encoding::CropTransform framing;
+        if (synth::person_box_camera(co, R, fr.bbox_scale, vcam.data(), V, faces.data(), F,
+                                     joints_cam, jitter, &framed, &framing)) {
+          clean_cam = synth::crop_camera(clean_draw, framed, joints_cam);
+          cam = synth::crop_camera(draw, framed, joints_cam);
+        }
+      }
       render::Fragments frags;
       for (int variant = 0; variant < 2; ++variant) {
         const render::Camera& c = variant == 0 ? clean_cam : cam;

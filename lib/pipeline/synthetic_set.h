@@ -8,7 +8,10 @@
 // noise, no crop, no corruption; ω from the in-frame and silhouette rules)
 // and corrupted (the training augmentations of lib/synth: 3D vertex noise,
 // the training crops when crop_corrupted, then synth::augment's occlusions,
-// joint removal, noise and L/R swaps).
+// joint removal, noise and L/R swaps). With synth.framing.enabled both
+// variants are first framed as the front end frames a photo (the clean mesh's
+// person box x bbox_scale with the framing jitter, synth::person_box_camera,
+// as the training generator does); off (default), the camera draw frames them.
 //
 // Deterministic: view v of body b draws from Rng(seed', "synthetic_set/view",
 // 4b + v) and β from Rng(seed', "synthetic_set/body", b), seed' =

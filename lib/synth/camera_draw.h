@@ -3,7 +3,10 @@
 // shared by the training generator and the on-disk synthetic evaluation set
 // (pipeline/synthetic_set.h) so that both draw the same cameras and crops.
 
+#include <cstdint>
+
 #include "core/random.h"
+#include "encoding/framing.h"
 #include "render/camera.h"
 #include "synth/generator.h"
 
@@ -31,5 +34,23 @@ render::Camera crop_camera(const CameraDraw& d, const CameraSamplingOptions& co,
 // framed focal length and recentres on joint_e as above.
 render::Camera crop_camera(const CameraDraw& d, const render::Camera& framed,
                            const float* joints_cam);
+
+// synth.framing's person-box camera (generator.h step 4), the front end's
+// framing rule on a render: the base R x R camera of `co` (focal length scaled
+// by R / 256) is grown into a canvas that holds the whole mesh, the mesh
+// `verts_cam` [V*3] (camera frame, metres; faces [F*3]) is rasterised on it,
+// and encoding::person_box of its silhouette and the in-image COCO joints
+// `joints_cam` [17*3] (camera frame, metres) gives the box; its crop is
+// encoding::person_crop(box, bbox_scale, R, jitter[0] (scale), jitter[1],
+// jitter[2] (centre, crop px)). On success `*framed` is the R x R camera that
+// sees that crop and `*framing` the crop itself; returns false (outputs
+// untouched) when nothing of the body is in front of the camera. Apply the
+// paper's crops after it with crop_camera(d, *framed, joints_cam). Used by the
+// generator and the synthetic evaluation set (pipeline/synthetic_set.h), so
+// both frame alike. Thread-safe (per-thread scratch).
+bool person_box_camera(const CameraSamplingOptions& co, int R, double bbox_scale,
+                       const float* verts_cam, int64_t V, const int32_t* faces, int64_t F,
+                       const float* joints_cam, const double jitter[3], render::Camera* framed,
+                       encoding::CropTransform* framing);
 
 }  // namespace mshape::synth

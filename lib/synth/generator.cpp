@@ -294,65 +294,6 @@ void SynthGenerator::run(int64_t first, int64_t count, int num_threads, SynthBat
   const FramingOptions& fr = opt_.framing;
   const bool framing_on = fr.enabled;
 
-  // synth.framing (step 4, before the paper's crops): the camera draw's R x R
-  // image, extended to hold the whole mesh, is rendered once; the box of its
-  // silhouette and in-image COCO joints x (bbox_scale + jitter) is the crop
-  // (encoding::person_crop, the front end's step 5), which becomes the framed
-  // camera; the paper's crops then act on it (crop_camera's framed overload).
-  // The extra render costs about one more rasterisation per sample.
-  auto framed_camera = [&](const CameraDraw& d, const float* vcam_p, const float* joints_cam,
-                           const double* jit, encoding::CropTransform* framing) {
-    const render::Camera base = render::Camera::centred(co.focal_length * scale, R, R);
-    // Canvas: the base image, grown by whole pixels where the mesh leaves it
-    // (so the box is not clipped), at most 2R beyond each side.
-    double umin = 0, vmin = 0, umax = R, vmax = R;
-    for (size_t k = 0; k < faces_.size(); ++k) {
-      const float* p = vcam_p + 3 * size_t(faces_[k]);
-      if (!(p[2] > 1e-3f)) continue;
-      double u, v;
-      base.project(p[0], p[1], p[2], &u, &v);
-      umin = std::min(umin, u), umax = std::max(umax, u);
-      vmin = std::min(vmin, v), vmax = std::max(vmax, v);
-    }
-    const int ox = umin < 0 ? std::max(-2 * R, int(std::floor(umin)) - 1) : 0;
-    const int oy = vmin < 0 ? std::max(-2 * R, int(std::floor(vmin)) - 1) : 0;
-    const int x_end = umax >= R ? std::min(3 * R, int(std::ceil(umax)) + 1) : R;
-    const int y_end = vmax >= R ? std::min(3 * R, int(std::ceil(vmax)) + 1) : R;
-    render::Camera canvas = base;
-    canvas.cx = base.cx - ox;
-    canvas.cy = base.cy - oy;
-    canvas.width = x_end - ox;
-    canvas.height = y_end - oy;
-    thread_local render::Fragments cf;
-    thread_local std::vector<uint8_t> mask;
-    render::rasterize(canvas, vcam_p, V, faces_.data(), num_faces(), ropt, cf);
-    mask.resize(size_t(canvas.width) * canvas.height);
-    for (size_t p = 0; p < mask.size(); ++p) mask[p] = cf.face_id[p] >= 0 ? 1 : 0;
-    // The COCO joints as a detector would report them (score 1; all 17, as
-    // detectors place hidden joints too); person_box keeps those in the image.
-    float kp[kNumCoco * 3];
-    for (int k = 0; k < kNumCoco; ++k) {
-      const float* j = joints_cam + 3 * k;
-      double u = std::numeric_limits<double>::quiet_NaN(), v = u;
-      if (j[2] > 1e-3f) canvas.project(j[0], j[1], j[2], &u, &v);
-      kp[3 * k] = float(u);
-      kp[3 * k + 1] = float(v);
-      kp[3 * k + 2] = 1.f;
-    }
-    encoding::PersonBox box;
-    if (!encoding::person_box(mask.data(), canvas.width, canvas.height, size_t(canvas.width), kp,
-                              0.5, &box))
-      return crop_camera(d, co, R, joints_cam);              // nothing in front of the camera
-    box.x0 += ox, box.x1 += ox, box.y0 += oy, box.y1 += oy;  // canvas -> base pixels
-    *framing = encoding::person_crop(box, fr.bbox_scale, R, jit[0], jit[1], jit[2]);
-    render::Camera framed = base;
-    framed.fx = framing->scale * base.fx;
-    framed.fy = framing->scale * base.fy;
-    framed.cx = framing->scale * base.cx + framing->offset_x;
-    framed.cy = framing->scale * base.cy + framing->offset_y;
-    return crop_camera(d, framed, joints_cam);
-  };
-
   // 3.-7. Per sample.
   render::parallel_for(count, num_threads, [&](int64_t i) {
     Rng& rng = rngs[i];
@@ -386,7 +327,12 @@ void SynthGenerator::run(int64_t first, int64_t count, int num_threads, SynthBat
     // (default) changes nothing here and draws nothing from the stream.
     encoding::CropTransform framing;
     framing.resolution = R;
-    if (framing_on) cam = framed_camera(draw, vcam.data(), joints_cam, jitter, &framing);
+    if (framing_on) {
+      render::Camera framed;
+      if (person_box_camera(co, R, fr.bbox_scale, vcam.data(), V, faces_.data(), num_faces(),
+                            joints_cam, jitter, &framed, &framing))
+        cam = crop_camera(draw, framed, joints_cam);
+    }
     const int ss = opt_.encoding.supersample;
     render::Camera cam_r = cam;
     if (ss > 1) {
@@ -561,6 +507,69 @@ render::Camera crop_camera(const CameraDraw& d, const render::Camera& framed,
     }
   }
   return cam;
+}
+
+// synth.framing (step 4, before the paper's crops): the camera draw's R x R
+// image, extended to hold the whole mesh, is rendered once; the box of its
+// silhouette and in-image COCO joints x (bbox_scale + jitter) is the crop
+// (encoding::person_crop, the front end's step 5), which becomes the framed
+// camera; the paper's crops then act on it (crop_camera's framed overload).
+// The extra render costs about one more rasterisation per sample.
+bool person_box_camera(const CameraSamplingOptions& co, int R, double bbox_scale,
+                       const float* verts_cam, int64_t V, const int32_t* faces, int64_t F,
+                       const float* joints_cam, const double jitter[3], render::Camera* framed,
+                       encoding::CropTransform* framing) {
+  const render::Camera base = render::Camera::centred(co.focal_length * (R / 256.0), R, R);
+  // Canvas: the base image, grown by whole pixels where the mesh leaves it
+  // (so the box is not clipped), at most 2R beyond each side.
+  double umin = 0, vmin = 0, umax = R, vmax = R;
+  for (int64_t k = 0; k < 3 * F; ++k) {
+    const float* p = verts_cam + 3 * size_t(faces[k]);
+    if (!(p[2] > 1e-3f)) continue;
+    double u, v;
+    base.project(p[0], p[1], p[2], &u, &v);
+    umin = std::min(umin, u), umax = std::max(umax, u);
+    vmin = std::min(vmin, v), vmax = std::max(vmax, v);
+  }
+  const int ox = umin < 0 ? std::max(-2 * R, int(std::floor(umin)) - 1) : 0;
+  const int oy = vmin < 0 ? std::max(-2 * R, int(std::floor(vmin)) - 1) : 0;
+  const int x_end = umax >= R ? std::min(3 * R, int(std::ceil(umax)) + 1) : R;
+  const int y_end = vmax >= R ? std::min(3 * R, int(std::ceil(vmax)) + 1) : R;
+  render::Camera canvas = base;
+  canvas.cx = base.cx - ox;
+  canvas.cy = base.cy - oy;
+  canvas.width = x_end - ox;
+  canvas.height = y_end - oy;
+  render::RasterOptions ropt;
+  ropt.store_barycentrics = false;
+  thread_local render::Fragments cf;
+  thread_local std::vector<uint8_t> mask;
+  render::rasterize(canvas, verts_cam, V, faces, F, ropt, cf);
+  mask.resize(size_t(canvas.width) * canvas.height);
+  for (size_t p = 0; p < mask.size(); ++p) mask[p] = cf.face_id[p] >= 0 ? 1 : 0;
+  // The COCO joints as a detector would report them (score 1; all 17, as
+  // detectors place hidden joints too); person_box keeps those in the image.
+  float kp[kNumCoco * 3];
+  for (int k = 0; k < kNumCoco; ++k) {
+    const float* j = joints_cam + 3 * k;
+    double u = std::numeric_limits<double>::quiet_NaN(), v = u;
+    if (j[2] > 1e-3f) canvas.project(j[0], j[1], j[2], &u, &v);
+    kp[3 * k] = float(u);
+    kp[3 * k + 1] = float(v);
+    kp[3 * k + 2] = 1.f;
+  }
+  encoding::PersonBox box;
+  if (!encoding::person_box(mask.data(), canvas.width, canvas.height, size_t(canvas.width), kp, 0.5,
+                            &box))
+    return false;                                          // nothing in front of the camera
+  box.x0 += ox, box.x1 += ox, box.y0 += oy, box.y1 += oy;  // canvas -> base pixels
+  *framing = encoding::person_crop(box, bbox_scale, R, jitter[0], jitter[1], jitter[2]);
+  *framed = base;
+  framed->fx = framing->scale * base.fx;
+  framed->fy = framing->scale * base.fy;
+  framed->cx = framing->scale * base.cx + framing->offset_x;
+  framed->cy = framing->scale * base.cy + framing->offset_y;
+  return true;
 }
 
 // ---------------------------------------------------------------------------

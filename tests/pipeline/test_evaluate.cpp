@@ -434,6 +434,15 @@ TEST_CASE("the eval and export_model binaries", "[pipeline][evaluate][app]") {
             &out) == 0);
   CHECK_THAT(out, Contains("Single-Input"));
   CHECK(fs::exists(dir.sub("o_syn/results.json")));
+  // The set exists now: the same keys score it silently (threads change no
+  // image); other synthetic.* keys are not silently ignored.
+  const std::string again = std::string(MSHAPE_EVAL_BIN) + " --dataset synthetic --data-root " +
+                            dir.sub("set") + " --out " + dir.sub("o_syn2") + common_args() +
+                            " --set synthetic.num_bodies=2 --set synthetic.synth.resolution=32";
+  CHECK(run(again + " --set synthetic.threads=1", &out) == 0);
+  CHECK_THAT(out, !Contains("other synthetic.* options"));
+  CHECK(run(again + " --set synthetic.synth.framing.enabled=true", &out) == 0);
+  CHECK_THAT(out, Contains("was made with other synthetic.* options than this run's"));
   CHECK(run(std::string(MSHAPE_EVAL_BIN) + " --dataset ssp3d --data-root " + ssp3d_root() +
                 " --out " + dir.sub("o_ssp") + common_args(),
             &out) == 0);

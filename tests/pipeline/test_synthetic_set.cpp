@@ -1,6 +1,7 @@
 #include "core/torch_api.h"
 #include <catch2/catch.hpp>
 
+#include <algorithm>
 #include <filesystem>
 
 #include "core/error.h"
@@ -125,4 +126,52 @@ TEST_CASE("synthetic set: proxies at the stored and at other resolutions",
   CHECK_THROWS_WITH(
       p::load_synthetic_set(dir.sub("missing")),
       Contains("missing/meta.json: not found") && Contains("eval --dataset synthetic"));
+}
+
+TEST_CASE("synthetic set: synth.framing frames every view by the person's box, as the front end",
+          "[pipeline][synthetic_set]") {
+  t::TempDir dir;
+  auto body = t::load_body();
+  p::SyntheticSetOptions o = tiny_set();
+  o.synth.framing.enabled = true;
+  o.synth.framing.bbox_scale = 1.3;  // the camera draw leaves people ~40 px tall at 64²
+  o.synth.framing.scale_jitter = 0;
+  o.synth.framing.centre_jitter = 0;
+  p::write_synthetic_set(dir.sub("framed"), o, body);
+  p::write_synthetic_set(dir.sub("plain"), tiny_set(), body);
+  const auto f = p::load_synthetic_set(dir.sub("framed"));
+  const auto plain = p::load_synthetic_set(dir.sub("plain"));
+  // The same bodies, poses and translations: framing draws only its jitter.
+  CHECK(torch::equal(f.betas, plain.betas));
+  CHECK(torch::equal(f.poses, plain.poses));
+  CHECK(torch::equal(f.cam_t, plain.cam_t));
+  CHECK(!torch::equal(f.silhouettes[0], plain.silhouettes[0]));
+  const int R = 64;
+  const double side_want = R / 1.3;
+  for (int64_t i = 0; i < f.num_images(); ++i) {
+    INFO("image " << i);
+    // Box of the clean silhouette and the in-image target joints (the rule of
+    // encoding::person_box): side R / bbox_scale, centred in the crop.
+    const auto sil = p::synthetic_silhouette(f, 0, i);
+    double x0 = 1e9, y0 = 1e9, x1 = -1e9, y1 = -1e9;
+    for (int y = 0; y < R; ++y)
+      for (int x = 0; x < R; ++x)
+        if (sil[size_t(y) * R + x]) {
+          x0 = std::min<double>(x0, x), x1 = std::max<double>(x1, x + 1);
+          y0 = std::min<double>(y0, y), y1 = std::max<double>(y1, y + 1);
+        }
+    const auto j = f.target_joints2d[i / 4][i % 4][0];  // [17,2]
+    for (int k = 0; k < 17; ++k) {
+      const double u = j[k][0].item<float>(), v = j[k][1].item<float>();
+      if (!(u >= 0 && u < R && v >= 0 && v < R)) continue;
+      x0 = std::min(x0, u), x1 = std::max(x1, u), y0 = std::min(y0, v), y1 = std::max(y1, v);
+    }
+    // Within the base render's pixel quantisation, magnified by the framing.
+    CHECK(std::max(x1 - x0, y1 - y0) == Approx(side_want).margin(2.5));
+    CHECK(0.5 * (x0 + x1) == Approx(R / 2.0).margin(2.0));
+    CHECK(0.5 * (y0 + y1) == Approx(R / 2.0).margin(2.0));
+    // The stored camera is the framed one (its focal length is zoomed).
+    const auto cam = f.camera[i / 4][i % 4][0];  // fx, fy, cx, cy
+    CHECK(cam[0].item<float>() != plain.camera[i / 4][i % 4][0][0].item<float>());
+  }
 }
