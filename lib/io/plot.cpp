@@ -17,8 +17,11 @@ const cv::Scalar kColours[] = {{31, 119, 180},  {255, 127, 14}, {44, 160, 44},  
 std::string tick_text(double v) {
   char buf[32];
   const double a = std::fabs(v);
-  if (a != 0 && (a < 1e-2 || a >= 1e5)) {
+  if (a != 0 && (a < 1e-2 || a >= 1e7)) {
     std::snprintf(buf, sizeof buf, "%.1e", v);
+  } else if (a >= 1e3) {
+    // Whole numbers (training steps): "17000", not %.3g's "1.7e+04".
+    std::snprintf(buf, sizeof buf, "%.0f", v);
   } else {
     std::snprintf(buf, sizeof buf, "%.3g", v);
   }
@@ -59,7 +62,13 @@ void save_line_plot(const std::string& path, const std::vector<PlotSeries>& seri
     cv::line(img, {left, yp}, {left + pw, yp}, grey, 1);
     cv::line(img, {xp, top}, {xp, top + ph}, grey, 1);
     cv::putText(img, tick_text(o.log_y ? std::pow(10.0, yv) : yv), {4, yp + 4}, font, 0.4, black);
-    cv::putText(img, tick_text(xv), {xp - 15, top + ph + 18}, font, 0.4, black);
+    // x labels centred on their line, kept inside the image (the last one
+    // sits on the right edge).
+    const std::string xt = tick_text(xv);
+    int baseline = 0;
+    const int tw = cv::getTextSize(xt, font, 0.4, 1, &baseline).width;
+    const int tx = std::clamp(xp - tw / 2, 0, o.width - tw - 2);
+    cv::putText(img, xt, {tx, top + ph + 18}, font, 0.4, black);
   }
   cv::rectangle(img, {left, top}, {left + pw, top + ph}, black, 1);
   if (!o.title.empty()) cv::putText(img, o.title, {left, 25}, font, 0.6, black, 1, cv::LINE_AA);

@@ -464,6 +464,7 @@ void TrainRun::build_model(bool resume) {
     const std::string path = ckpt_dir_ + "/" + name.substr(0, name.find_first_of("\r\n"));
     step_ = load_checkpoint(path, net_, *opt_, hash_, device_);
     result_.last_checkpoint = path;
+    result_.last_step = step_;  // also when no step is left to take
     spdlog::info("resumed from {} at step {}", path, step_);
   } else if (!o_.init_weights.empty()) {
     init_from_weights(o_, net_);
@@ -778,12 +779,12 @@ void TrainRun::check_ranks_agree() {
                ")");
 }
 
-// A last validation (unless the last step had one), the plots, the ranks'
-// agreement check.
+// A last validation (unless this step already has one: a val_every step, or
+// a finished run resumed again, whose val.csv holds it), the plots, the
+// ranks' agreement check.
 void TrainRun::finish() {
-  if (!result_.interrupted && (o_.val_every == 0 || step_ % o_.val_every != 0)) {
-    run_validation(step_);
-  }
+  const bool have_row = !curves_.val_step.empty() && curves_.val_step.back() == double(step_);
+  if (!result_.interrupted && !have_row) run_validation(step_);
   if (lead_) plot_curves(out_dir_, curves_);
   if (group_) check_ranks_agree();
   spdlog::info("{} at step {}; checkpoint {}", result_.interrupted ? "stopped" : "finished", step_,

@@ -152,7 +152,9 @@ struct TrainResult {
   int64_t last_step = 0;          // steps completed
   std::string last_checkpoint;    // path, "" if none was written
   bool interrupted = false;       // stopped by SIGINT/SIGTERM (checkpoint saved)
-  double final_pve_t_sc_mm = -1;  // last validation figures, corrupted set (-1: none)
+  // Last validation figures of THIS call, corrupted set (-1: none; a finished
+  // run resumed again takes no step and re-validates nothing: val.csv has them).
+  double final_pve_t_sc_mm = -1;
   double final_mpjpe_sc_mm = -1;
   double mean_shape_pve_t_sc_mm = -1;  // the trivial baseline (β = 0) on the same set
   ValidationFigures final_corrupted, final_clean;  // every figure of the last validation

@@ -83,6 +83,16 @@ TEST_CASE("training writes its outputs and resumes bit for bit", "[pipeline][tra
   REQUIRE(a.size() == b.size());
   REQUIRE(!a.empty());
   for (size_t i = 0; i < a.size(); ++i) CHECK(torch::equal(a[i], b[i]));
+
+  // A finished run resumed again (e.g. to redraw its plots): no step to take,
+  // and no second validation row for its last step (3 is not a val_every step,
+  // so its row came from the final validation).
+  const auto odd = temp_dir("odd");
+  p::train(tiny(3), odd, false);
+  const auto rows3 = csv_rows(odd + "/val.csv");
+  CHECK(rows3.size() == 2);  // steps 2 and 3
+  CHECK(p::train(tiny(3), odd, true).last_step == 3);
+  CHECK(csv_rows(odd + "/val.csv") == rows3);
 }
 
 TEST_CASE("resume keeps the rows of a val.csv from before the pose columns",
