@@ -14,6 +14,10 @@
 #    balance") and the vertex-space shape term λ_vertex 30 (which kept shape
 #    a little better under those weights).
 #   build/bin/train --config configs/cpu_96_retrain.yaml --out runs/cpu_96_retrain
+# Its result (17,000 steps: the 20k cosine was cut at step 11,017) is the default
+# checkpoint since session 10, so init_weights below now names stage 3 itself; to
+# repeat the run from stage 2: git show e62e311:data/checkpoints/default.pt >
+# /tmp/stage2.pt and --set init_weights=/tmp/stage2.pt (docs/training.md).
 base: cpu_96.yaml
 init_weights: data/checkpoints/default.pt
 loss:
