@@ -1,5 +1,5 @@
-# Stage 4 of the CPU recipe (an experiment, not the default checkpoint):
-# continue stage 3 (configs/cpu_96_vertex.yaml, run folder
+# The second λ_vertex branch (an experiment, not the default checkpoint):
+# continue the first (configs/cpu_96_vertex.yaml, run folder
 # runs/cpu_96_vertex) with three times its vertex-space shape weight and a
 # fresh cosine decay from 2e-4. Measured: validation PVE-T-SC 10.87 -> 10.75
 # mm (docs/training.md, "Default checkpoint").
