@@ -43,11 +43,18 @@ fi
 [ -d "$SAMPLES" ] && inputs+=("$SAMPLES")
 [ ${#inputs[@]} -gt 0 ] || { echo "[rank] error: no photos in $PHOTOS and no $SAMPLES" >&2; exit 1; }
 
-fmt='"\(.fit.joint_distance * 1000 | round / 1000) / \(.fit.silhouette_iou * 100 | round / 100)"'
+# joint_distance is null when no joint was kept: "-".
+fmt='def r(k): if . == null then "-" else (. * k | round / k | tostring) end;
+     "\(.fit.joint_distance | r(1000)) / \(.fit.silhouette_iou | r(100))"'
 echo "| checkpoint | input | network: joint distance / IoU | refined: joint distance / IoU |"
 echo "|---|---|---|---|"
 for c in "$@"; do
+  # A training checkpoint is named by its run too (runs/A/checkpoints/step_N.pt -> A_step_N),
+  # so two runs' step files do not share an output folder.
   tag=$(basename "$c" .pt)
+  case "$c" in
+    */checkpoints/step_*.pt) tag="$(basename "$(dirname "$(dirname "$c")")")_$tag" ;;
+  esac
   mkdir -p "$OUT/$tag"
   for in_dir in "${inputs[@]}"; do
     name=$(basename "$in_dir")

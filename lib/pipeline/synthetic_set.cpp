@@ -164,14 +164,8 @@ void write_synthetic_set(const std::string& dir, const SyntheticSetOptions& opti
       // Camera and crop draws of the training generator (synth/camera_draw.h).
       synth::CameraDraw draw = synth::draw_camera(co, cr, rng);
       if (!options.crop_corrupted) draw.mode = 0;
-      // synth.framing: the jitter is drawn only when it is on, so sets made
-      // without it keep their streams (the generator's order).
-      double jitter[3] = {0, 0, 0};
-      if (fr.enabled) {
-        jitter[0] = rng.uniform(-fr.scale_jitter, fr.scale_jitter);
-        jitter[1] = rng.uniform(-fr.centre_jitter, fr.centre_jitter) * (R / 256.0);
-        jitter[2] = rng.uniform(-fr.centre_jitter, fr.centre_jitter) * (R / 256.0);
-      }
+      // synth.framing's jitter, in the generator's order (nothing drawn when off).
+      const std::array<double, 3> jitter = synth::draw_framing_jitter(fr, R, rng);
       const double* t = draw.t;
       const int mode = draw.mode;
       float joints_cam[kJ * 3];
@@ -197,7 +191,7 @@ void write_synthetic_set(const std::string& dir, const SyntheticSetOptions& opti
         render::Camera framed;
         encoding::CropTransform framing;
         if (synth::person_box_camera(co, R, fr.bbox_scale, vcam.data(), V, faces.data(), F,
-                                     joints_cam, jitter, &framed, &framing)) {
+                                     joints_cam, jitter.data(), &framed, &framing)) {
           clean_cam = synth::crop_camera(clean_draw, framed, joints_cam);
           cam = synth::crop_camera(draw, framed, joints_cam);
         }

@@ -3,6 +3,7 @@
 // shared by the training generator and the on-disk synthetic evaluation set
 // (pipeline/synthetic_set.h) so that both draw the same cameras and crops.
 
+#include <array>
 #include <cstdint>
 
 #include "core/random.h"
@@ -34,6 +35,12 @@ render::Camera crop_camera(const CameraDraw& d, const CameraSamplingOptions& co,
 // framed focal length and recentres on joint_e as above.
 render::Camera crop_camera(const CameraDraw& d, const render::Camera& framed,
                            const float* joints_cam);
+
+// synth.framing's jitter (generator.h step 4): scale U(±scale_jitter), then
+// centre x and y U(±centre_jitter) in crop pixels at R (centre_jitter is given
+// at 256²). Draws nothing and returns zeros when framing is off, so streams
+// made without it are unchanged.
+std::array<double, 3> draw_framing_jitter(const FramingOptions& fr, int R, Rng& rng);
 
 // synth.framing's person-box camera (generator.h step 4), the front end's
 // framing rule on a render: the base R x R camera of `co` (focal length scaled

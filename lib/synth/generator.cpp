@@ -300,13 +300,7 @@ void SynthGenerator::run(int64_t first, int64_t count, int num_threads, SynthBat
     const CameraDraw draw = draw_camera(co, cr, rng);
     const double* t = draw.t;
     const int mode = draw.mode;
-    // Framing jitter (scale, centre x, centre y), drawn only with framing on.
-    double jitter[3] = {0, 0, 0};
-    if (framing_on) {
-      jitter[0] = rng.uniform(-fr.scale_jitter, fr.scale_jitter);
-      jitter[1] = rng.uniform(-fr.centre_jitter, fr.centre_jitter) * scale;
-      jitter[2] = rng.uniform(-fr.centre_jitter, fr.centre_jitter) * scale;
-    }
+    const std::array<double, 3> jitter = draw_framing_jitter(fr, R, rng);
 
     // Joints in the camera frame (targets: no vertex noise).
     float joints_cam[kNumCoco * 3];
@@ -330,7 +324,7 @@ void SynthGenerator::run(int64_t first, int64_t count, int num_threads, SynthBat
     if (framing_on) {
       render::Camera framed;
       if (person_box_camera(co, R, fr.bbox_scale, vcam.data(), V, faces_.data(), num_faces(),
-                            joints_cam, jitter, &framed, &framing))
+                            joints_cam, jitter.data(), &framed, &framing))
         cam = crop_camera(draw, framed, joints_cam);
     }
     const int ss = opt_.encoding.supersample;
@@ -509,6 +503,15 @@ render::Camera crop_camera(const CameraDraw& d, const render::Camera& framed,
   return cam;
 }
 
+std::array<double, 3> draw_framing_jitter(const FramingOptions& fr, int R, Rng& rng) {
+  std::array<double, 3> j = {0, 0, 0};
+  if (!fr.enabled) return j;
+  j[0] = rng.uniform(-fr.scale_jitter, fr.scale_jitter);
+  j[1] = rng.uniform(-fr.centre_jitter, fr.centre_jitter) * (R / 256.0);
+  j[2] = rng.uniform(-fr.centre_jitter, fr.centre_jitter) * (R / 256.0);
+  return j;
+}
+
 // synth.framing (step 4, before the paper's crops): the camera draw's R x R
 // image, extended to hold the whole mesh, is rendered once; the box of its
 // silhouette and in-image COCO joints x (bbox_scale + jitter) is the crop
@@ -519,7 +522,7 @@ bool person_box_camera(const CameraSamplingOptions& co, int R, double bbox_scale
                        const float* verts_cam, int64_t V, const int32_t* faces, int64_t F,
                        const float* joints_cam, const double jitter[3], render::Camera* framed,
                        encoding::CropTransform* framing) {
-  const render::Camera base = render::Camera::centred(co.focal_length * (R / 256.0), R, R);
+  const render::Camera base = crop_camera(CameraDraw{}, co, R, joints_cam);  // no crop
   // Canvas: the base image, grown by whole pixels where the mesh leaves it
   // (so the box is not clipped), at most 2R beyond each side.
   double umin = 0, vmin = 0, umax = R, vmax = R;
