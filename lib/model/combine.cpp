@@ -2,6 +2,7 @@
 
 #include "core/torch_api.h"
 
+#include <cmath>
 #include <limits>
 #include <vector>
 
@@ -25,6 +26,23 @@ ShapeGaussian combine_product_of_gaussians(const torch::Tensor& means, const tor
   // infinite variance gives precision 0, so that image drops out exactly.
   const auto precision = vars.to(torch::kFloat64).reciprocal();
   const auto total = precision.sum(0);
+  const auto mean = (precision * m).sum(0) / total;
+  return {mean.to(means.scalar_type()), total.reciprocal().to(vars.scalar_type())};
+}
+
+ShapeGaussian combine_product_with_prior(const torch::Tensor& means, const torch::Tensor& vars,
+                                         double prior_var) {
+  check_inputs(means, vars);
+  TORCH_CHECK(prior_var > 0 && std::isfinite(prior_var),
+              "prior variance must be positive and finite, got ", prior_var);
+  const double prior_precision = 1.0 / prior_var;
+  const auto m = means.to(torch::kFloat64);
+  // Supplementary Eqn. 9 keeps p(β)^(1−N) in the posterior; the paper drops it
+  // under a uniform prior. Here it is divided out: each view adds only the
+  // information beyond the prior, Λ_n − Λ0.
+  const auto precision = vars.to(torch::kFloat64).reciprocal().clamp_min(prior_precision);
+  const int64_t n = means.size(0);
+  const auto total = precision.sum(0) - double(n - 1) * prior_precision;
   const auto mean = (precision * m).sum(0) / total;
   return {mean.to(means.scalar_type()), total.reciprocal().to(vars.scalar_type())};
 }

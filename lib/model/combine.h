@@ -23,6 +23,22 @@ struct ShapeGaussian {
 // infinite variance input contributes (almost) zero precision and is ignored.
 ShapeGaussian combine_product_of_gaussians(const torch::Tensor& means, const torch::Tensor& vars);
 
+// The product with the training prior divided out (beyond the paper). The
+// network is trained on β ~ N(0, prior_var·I), so each image's Gaussian is a
+// posterior under that prior, not a likelihood: the plain product above counts
+// the prior N times, and a direction no view sees (μ_n ≈ 0, σ²_n ≈ prior_var
+// for every n) comes out N times too certain. Under the paper's conditional
+// independence of the views given β, the exact posterior is
+//   p(β | x_1..x_N) ∝ p(β)^(1−N) ∏_n p(β | x_n):
+//   Λ = Λ0 + Σ_n (Λ_n − Λ0),   m = Λ⁻¹ Σ_n Λ_n μ_n      (Λ = σ⁻², Λ0 = 1/prior_var),
+// with each Λ_n first floored at Λ0 (an image wider than the prior adds no
+// precision, and the fused precision stays >= Λ0; its mean still enters the
+// sum with weight Λ0). N = 1 gives the image's
+// own Gaussian, its variance capped at prior_var. means, vars as above;
+// prior_var > 0 and finite. Measured: docs/results.md, "Calibration".
+ShapeGaussian combine_product_with_prior(const torch::Tensor& means, const torch::Tensor& vars,
+                                         double prior_var);
+
 // Plain average of the means; var = mean of vars / N (reported, not used).
 ShapeGaussian combine_mean(const torch::Tensor& means, const torch::Tensor& vars);
 

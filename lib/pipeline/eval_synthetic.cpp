@@ -72,6 +72,13 @@ const std::vector<Table1Row>& table1_rows() {
       {"Pairs: front + L side or back + R side", "Ours + Mean", "pairs_front_left_back_right/mean"},
       {"Pairs: front + back or L + R side", "Ours + PC", "pairs_front_back_left_right/pc"},
       {"Pairs: front + back or L + R side", "Ours + Mean", "pairs_front_back_left_right/mean"},
+      // Beyond the paper: PC with the training prior divided out (model/combine.h).
+      {"Quadruplets: front + L/R side + back", "Ours + PC, prior divided out",
+       "quadruplets/pc_prior"},
+      {"Pairs: front + L side or back + R side", "Ours + PC, prior divided out",
+       "pairs_front_left_back_right/pc_prior"},
+      {"Pairs: front + back or L + R side", "Ours + PC, prior divided out",
+       "pairs_front_back_left_right/pc_prior"},
       {"Any (for scale)", "Always the mean shape (β = 0)", "mean_shape/-"},
   };
   return rows;
@@ -83,6 +90,7 @@ struct SyntheticEvaluator::Scores {
   // PVE-T-SC (mm) per group, by "<group kind>/<method>", in group order.
   std::map<std::string, std::vector<double>> err;
   at::Tensor pc_quad_mean, pc_quad_var;  // [M,NB] PC of each body's four views
+  at::Tensor pcp_quad_mean, pcp_quad_var;  // [M,NB] the same with the prior divided out
   // Per image: MPJPE-SC, PA-MPJPE (mm), global orientation error (degrees).
   std::vector<double> mpjpe_sc, pa_mpjpe, orient_deg;
   nlohmann::json pose_row;
@@ -217,28 +225,32 @@ namespace {
 // groups, in chunks), and the PC quadruplet Gaussians.
 void score_groups(DistributionPredictor& predictor, const Distributions& d,
                   const at::Tensor& beta_true, int64_t M, int NB,
-                  std::map<std::string, std::vector<double>>& err, at::Tensor& pc_mean,
-                  at::Tensor& pc_var) {
+                  double prior_var, std::map<std::string, std::vector<double>>& err,
+                  at::Tensor& pc_mean, at::Tensor& pc_var, at::Tensor& pcp_mean,
+                  at::Tensor& pcp_var) {
   const auto mu = d.shape_mean.view({M, kNumViews, NB});
   const auto var = d.shape_var.view({M, kNumViews, NB});
   pc_mean = torch::empty({M, NB}, torch::kFloat);
   pc_var = torch::empty({M, NB}, torch::kFloat);
+  pcp_mean = torch::empty({M, NB}, torch::kFloat);
+  pcp_var = torch::empty({M, NB}, torch::kFloat);
   for (const GroupSpec& spec : synthetic_groups()) {
-    for (const char* method : {"pc", "mean"}) {
-      if (std::string(spec.key) == "single" && std::string(method) == "mean") continue;
+    for (const std::string method : {"pc", "mean", "pc_prior"}) {
+      if (std::string(spec.key) == "single" && method != "pc") continue;
       std::vector<torch::Tensor> shapes;
       std::vector<int64_t> body_of;
       for (int64_t b = 0; b < M; ++b) {
         for (const auto& g : spec.groups) {
           const auto idx = torch::tensor(std::vector<int64_t>(g.begin(), g.end()), torch::kInt64);
           const auto m = mu[b].index_select(0, idx), v = var[b].index_select(0, idx);
-          const auto comb = std::string(method) == "pc" ? model::combine_product_of_gaussians(m, v)
-                                                        : model::combine_mean(m, v);
+          const auto comb = method == "pc"     ? model::combine_product_of_gaussians(m, v)
+                            : method == "mean" ? model::combine_mean(m, v)
+                                               : model::combine_product_with_prior(m, v, prior_var);
           shapes.push_back(comb.mean.to(torch::kFloat));
           body_of.push_back(b);
-          if (std::string(spec.key) == "quadruplets" && std::string(method) == "pc") {
-            pc_mean[b].copy_(comb.mean);
-            pc_var[b].copy_(comb.var);
+          if (std::string(spec.key) == "quadruplets" && method != "mean") {
+            (method == "pc" ? pc_mean : pcp_mean)[b].copy_(comb.mean);
+            (method == "pc" ? pc_var : pcp_var)[b].copy_(comb.var);
           }
         }
       }
@@ -332,7 +344,8 @@ SyntheticEvaluator::Scores SyntheticEvaluator::score_variant(
   const char* vk = kVariantKey[variant];
   const auto beta_true = set_.betas.slice(0, 0, M_);
   Scores s;
-  score_groups(c_.predictor, d, beta_true, M_, NB_, s.err, s.pc_quad_mean, s.pc_quad_var);
+  score_groups(c_.predictor, d, beta_true, M_, NB_, c_.predictor.info().shape_prior_var, s.err,
+               s.pc_quad_mean, s.pc_quad_var, s.pcp_quad_mean, s.pcp_quad_var);
   s.err["mean_shape/-"] = mean_shape;
 
   const auto pose_true = set_.poses.slice(0, 0, M_).reshape({N_, 72});
@@ -352,29 +365,54 @@ SyntheticEvaluator::Scores SyntheticEvaluator::score_variant(
       eval::abs_z_scores(beta_true.repeat_interleave(kNumViews, 0), d.shape_mean, d.shape_var);
   const auto z_theta = eval::abs_z_scores(pose_true.slice(1, 3), d.pose_mean, d.pose_var);
   const auto z_pc = eval::abs_z_scores(beta_true, s.pc_quad_mean, s.pc_quad_var);
+  const auto z_pcp = eval::abs_z_scores(beta_true, s.pcp_quad_mean, s.pcp_quad_var);
   struct Item {
-    const char* key;
-    const char* label;
-    const char* plot_label;  // ASCII: the plot's Hershey font has no Greek letters
+    std::string key;
+    std::string label;
+    std::string plot_label;  // ASCII (the plot's Hershey font has no Greek); "": not plotted
     torch::Tensor z;
   };
-  for (const Item& it : {Item{"shape", "shape β (single)", "beta", z_beta},
-                         Item{"pose", "body pose θ (single)", "theta", z_theta},
-                         Item{"shape_pc_quadruplets", "shape β (PC, quadruplets)", "beta PC x4",
-                              z_pc}}) {
+  std::vector<Item> items = {{"shape", "shape β (single)", "beta", z_beta},
+                             {"pose", "body pose θ (single)", "theta", z_theta}};
+  // θ dimensions that the set itself hardly varies (the original sampler holds
+  // 40 of the 69 within 0.06 rad on the default set: hands, feet, collars, the
+  // knees' off-axis components) are inside any σ a network learnt on wider
+  // poses, so their near-100 % coverage would hide the calibration of the
+  // others. Both parts are scored apart; the whole-θ row stays the headline.
+  if (c_.options.calibration_varied_std > 0) {
+    const auto spread = pose_true.slice(1, 3).to(torch::kFloat64).std(0, /*unbiased=*/false);
+    const auto varied = (spread >= c_.options.calibration_varied_std).nonzero().reshape(-1);
+    const auto fixed = (spread < c_.options.calibration_varied_std).nonzero().reshape(-1);
+    const std::string thr = fmt::format("{:g}", c_.options.calibration_varied_std);
+    if (varied.numel() > 0 && fixed.numel() > 0) {
+      items.push_back({"pose_varied",
+                       fmt::format("body pose θ (single), the {} dims with set spread ≥ {} rad",
+                                   varied.numel(), thr),
+                       "", z_theta.index_select(1, varied)});
+      items.push_back({"pose_near_constant",
+                       fmt::format("body pose θ (single), the {} dims with set spread < {} rad",
+                                   fixed.numel(), thr),
+                       "", z_theta.index_select(1, fixed)});
+    }
+  }
+  items.push_back({"shape_pc_quadruplets", "shape β (PC, quadruplets)", "beta PC x4", z_pc});
+  items.push_back({"shape_pc_prior_quadruplets", "shape β (PC, prior divided out, quadruplets)",
+                   "beta PC/prior x4", z_pcp});
+  for (const Item& it : items) {
     const auto curve = eval::reliability_curve(it.z, levels);
     nlohmann::json r;
     r["group"] = it.key;
     r["label"] = it.label;
     r["variant"] = vk;
+    r["num_values"] = it.z.numel();
     r["within_1sigma"] = eval::coverage(it.z, 1.0);
     r["within_2sigma"] = eval::coverage(it.z, 2.0);
     r["mean_abs_gap"] = curve.mean_abs_gap();
     r["expected"] = nlohmann::json(curve.expected);
     r["observed"] = nlohmann::json(curve.observed);
     s.coverage_rows.push_back(r);
-    s.reliability.push_back(
-        {std::string(it.plot_label) + ", " + vk, curve.expected, curve.observed});
+    if (!it.plot_label.empty())
+      s.reliability.push_back({it.plot_label + ", " + vk, curve.expected, curve.observed});
   }
   s.component_rows = component_rows(d, beta_true, s.pc_quad_mean, NB_, vk);
   return s;

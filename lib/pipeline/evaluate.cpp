@@ -6,6 +6,7 @@
 
 #include <spdlog/spdlog.h>
 
+#include <cmath>
 #include <memory>
 
 #include "core/error.h"
@@ -44,6 +45,9 @@ void EvalOptions::check() const {
                "refine: test-time refinement is implemented for dataset=synthetic only (the ",
                enum_name(dataset), " path does not refine yet)");
   refinement.check();
+  MSHAPE_CHECK(calibration_varied_std >= 0 && std::isfinite(calibration_varied_std),
+               "calibration_varied_std must be finite and >= 0 (0: no split), got ",
+               calibration_varied_std);
   for (double l : calibration_levels)
     MSHAPE_CHECK(l > 0 && l < 1, "calibration_levels: each level must be in (0,1), got ", l);
 }

@@ -144,6 +144,10 @@ struct EvalOptions {
   PredictorOptions predictor;
   int64_t max_samples = 0;                 // > 0: only the first samples (bodies for synthetic)
   std::vector<double> calibration_levels;  // reliability diagram levels; empty = default
+  // Synthetic set: θ's coverage is also given apart for the dimensions whose
+  // true spread over the set is >= this and < this (rad; 0 = no split). 0.06 is
+  // the in-the-wild sampler's spread floor (synth/pose.h, PoseSamplerOptions::min_std).
+  double calibration_varied_std = 0.06;
   SyntheticSetOptions synthetic;
   Ssp3dEvalOptions ssp3d;
   Pw3dEvalOptions pw3d;
@@ -171,6 +175,7 @@ struct EvalOptions {
     v.field("predictor", predictor);
     v.field("max_samples", max_samples);
     v.field("calibration_levels", calibration_levels);
+    v.field("calibration_varied_std", calibration_varied_std);
     v.field("synthetic", synthetic);
     v.field("ssp3d", ssp3d);
     v.field("pw3d", pw3d);

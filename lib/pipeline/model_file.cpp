@@ -3,6 +3,7 @@
 #include <spdlog/spdlog.h>
 #include "core/torch_api.h"
 
+#include <cmath>
 #include <filesystem>
 #include <sstream>
 
@@ -131,6 +132,8 @@ LoadedModel load_checkpoint_format(const std::string& path,
 void ModelInfo::check() const {
   encoding.check();
   MSHAPE_CHECK(num_betas >= 1, "num_betas must be >= 1, got ", num_betas);
+  MSHAPE_CHECK(shape_prior_var > 0 && std::isfinite(shape_prior_var),
+               "shape_prior_var must be positive and finite, got ", shape_prior_var);
 }
 
 ModelInfo model_info_from_training(const TrainOptions& options) {
@@ -138,6 +141,7 @@ ModelInfo model_info_from_training(const TrainOptions& options) {
   info.encoding = options.synth.encoding;
   info.num_betas = options.network.head.num_betas;
   info.body_model = options.body_model;
+  info.shape_prior_var = options.synth.shape_var;
   TrainOptions copy = options;
   info.config_hash = io::config_hash(copy);
   return info;

@@ -53,6 +53,11 @@ struct ModelInfo {
   int64_t step = 0;         // training step of the weights
   std::string source;       // checkpoint the weights came from
   std::string config_hash;  // io::config_hash of the training config ("" if unknown)
+  // The β prior of the training data, β ~ N(0, shape_prior_var·I) (the training
+  // config's synth.shape_var), for model::combine_product_with_prior. A model
+  // file written before this key gets the default, which every config of this
+  // project trained with.
+  double shape_prior_var = 2.25;
   void visit(OptionsVisitor& v) {
     encoding.visit(v);
     v.field("num_betas", num_betas);
@@ -60,6 +65,7 @@ struct ModelInfo {
     v.field("step", step);
     v.field("source", source);
     v.field("config_hash", config_hash);
+    v.field("shape_prior_var", shape_prior_var);
   }
   void check() const;
 };

@@ -7,6 +7,7 @@
 
 using mshape::model::combine_mean;
 using mshape::model::combine_product_of_gaussians;
+using mshape::model::combine_product_with_prior;
 
 TEST_CASE("product of Gaussians with equal variances is the mean", "[model][combine]") {
   auto means = torch::randn({5, 10}, torch::kFloat64);
@@ -49,6 +50,61 @@ TEST_CASE("combination rejects bad inputs", "[model][combine]") {
 
 using mshape::model::flag_outliers;
 using mshape::model::leave_one_out_chi2;
+
+TEST_CASE("product with the prior divided out is the exact conjugate posterior",
+          "[model][combine]") {
+  // Views that are each the prior times an independent Gaussian likelihood
+  // N(y_n, r_n): the exact group posterior is the prior times every likelihood.
+  torch::manual_seed(3);
+  const double prior_var = 2.25;
+  const int64_t n = 4, d = 10;
+  const auto y = torch::randn({n, d}, torch::kFloat64) * 2;
+  const auto r = torch::rand({n, d}, torch::kFloat64) * 3 + 0.1;
+  const auto view_precision = 1.0 / prior_var + r.reciprocal();
+  const auto view_var = view_precision.reciprocal();
+  const auto view_mean = view_var * (y / r);  // the prior's mean is 0
+  const auto exact_precision = 1.0 / prior_var + r.reciprocal().sum(0);
+  const auto exact_mean = (y / r).sum(0) / exact_precision;
+  const auto g = combine_product_with_prior(view_mean, view_var, prior_var);
+  CHECK(torch::allclose(g.var, exact_precision.reciprocal(), 1e-12, 1e-12));
+  CHECK(torch::allclose(g.mean, exact_mean, 1e-12, 1e-12));
+  // The paper's product counts the prior four times: narrower than the truth.
+  const auto pc = combine_product_of_gaussians(view_mean, view_var);
+  CHECK((pc.var < g.var).all().item<bool>());
+}
+
+TEST_CASE("product with the prior divided out: uninformative views, one view, bad prior",
+          "[model][combine]") {
+  // Every view is the prior itself: the group knows nothing more than one view.
+  const auto zeros = torch::zeros({4, 3}, torch::kFloat64);
+  const auto prior = torch::full({4, 3}, 2.25, torch::kFloat64);
+  const auto g = combine_product_with_prior(zeros, prior, 2.25);
+  CHECK(torch::allclose(g.var, torch::full({3}, 2.25, torch::kFloat64), 1e-12, 1e-12));
+  CHECK(torch::allclose(g.mean, torch::zeros({3}, torch::kFloat64), 0, 1e-12));
+  // A view wider than the prior adds no precision (floored at the prior's): the
+  // fused variance is the other view's; its mean still enters, at the prior's weight.
+  const auto means = torch::tensor({{0.7, -1.0}, {5.0, 5.0}}, torch::kFloat64);
+  const auto vars = torch::tensor({{0.5, 1.0}, {9.0, 1e30}}, torch::kFloat64);
+  const auto one = combine_product_with_prior(means.slice(0, 0, 1), vars.slice(0, 0, 1), 2.25);
+  const auto two = combine_product_with_prior(means, vars, 2.25);
+  CHECK(torch::allclose(two.var, one.var, 1e-12, 1e-12));
+  // (the mean: 0.7 · (1/0.5) + 5 · (1/2.25) over the fused precision 1/0.5)
+  CHECK(two.mean[0].item<double>() == Approx((0.7 / 0.5 + 5.0 / 2.25) * 0.5).epsilon(1e-12));
+  // One image: its own mean, its variance capped at the prior's.
+  const auto single = combine_product_with_prior(means.slice(0, 1, 2), vars.slice(0, 1, 2), 2.25);
+  CHECK(torch::allclose(single.mean, means[1], 1e-12, 1e-12));
+  CHECK(torch::allclose(single.var, torch::full({2}, 2.25, torch::kFloat64), 1e-12, 1e-12));
+  // float32 in, float32 out.
+  CHECK(combine_product_with_prior(means.to(torch::kFloat), vars.to(torch::kFloat), 2.25)
+            .mean.scalar_type() == torch::kFloat);
+  CHECK_THROWS_WITH(combine_product_with_prior(means, vars, 0.0),
+                    Catch::Contains("prior variance must be positive and finite"));
+  CHECK_THROWS_WITH(
+      combine_product_with_prior(means, vars, std::numeric_limits<double>::infinity()),
+      Catch::Contains("prior variance must be positive and finite"));
+  CHECK_THROWS_WITH(combine_product_with_prior(means, -vars, 2.25),
+                    Catch::Contains("shape variances must be positive"));
+}
 
 TEST_CASE("leave-one-out chi2 hand-computed case", "[model][combine][outliers]") {
   // 1D: N(0,1), N(0,1), N(6,1). Image 3 against N(0,1)xN(0,1) = N(0, 1/2):

@@ -107,7 +107,7 @@ TEST_CASE("eval synthetic: Table 1 and calibration on a generated tiny set",
   CHECK(fs::exists(dir.sub("set/meta.json")));  // generated on first use
   check_outputs(dir.sub("out"), true, true);
   const auto& table = r.results.at("table1_pve_t_sc_mm");
-  REQUIRE(table.size() == 8);
+  REQUIRE(table.size() == 11);
   // Every row is the mean of its groups in groups.csv (3 decimals there).
   for (size_t i = 0; i < table.size(); ++i) {
     const std::string key = table.at(i).at("key").get<std::string>();
@@ -122,8 +122,13 @@ TEST_CASE("eval synthetic: Table 1 and calibration on a generated tiny set",
       CHECK(table.at(i).at(variant).get<double>() == Approx(from_csv).margin(1e-3));
     }
   }
+  // Beyond the paper: PC with the training prior divided out, per group kind.
+  CHECK(table.at(7).at("key").get<std::string>() == "quadruplets/pc_prior");
+  CHECK(table.at(7).at("num_groups").get<int64_t>() == 3);
+  CHECK(table.at(7).at("paper_clean").is_null());
+  CHECK(table.at(8).at("num_groups").get<int64_t>() == 6);
   // The last row, for scale: always the mean shape (β = 0), the same for any input.
-  const auto& base = table.at(7);
+  const auto& base = table.at(10);
   CHECK(base.at("key").get<std::string>() == "mean_shape/-");
   CHECK(base.at("clean").get<double>() == base.at("corrupted").get<double>());
   CHECK(base.at("paper_clean").is_null());
@@ -161,7 +166,10 @@ TEST_CASE("eval synthetic: Table 1 and calibration on a generated tiny set",
   CHECK(table.at(1).at("num_groups").get<int64_t>() == 3);
   CHECK(table.at(3).at("num_groups").get<int64_t>() == 6);
   const auto& cal = r.results.at("calibration");
-  REQUIRE(cal.size() == 6);
+  // Per variant: β, θ, θ on the dims the set varies, θ on its near-constant
+  // dims (the original sampler holds some nearly fixed), β PC quadruplets, and
+  // the same with the training prior divided out.
+  REQUIRE(cal.size() == 12);
   for (size_t i = 0; i < cal.size(); ++i) {
     const double c1 = cal.at(i).at("within_1sigma").get<double>();
     const double c2 = cal.at(i).at("within_2sigma").get<double>();
@@ -169,6 +177,26 @@ TEST_CASE("eval synthetic: Table 1 and calibration on a generated tiny set",
     CHECK(c1 <= c2);
     CHECK(c2 <= 1);
   }
+  for (size_t v = 0; v < 2; ++v) {
+    const auto& whole = cal.at(6 * v + 1);
+    const auto& varied = cal.at(6 * v + 2);
+    const auto& fixed = cal.at(6 * v + 3);
+    CHECK(cal.at(6 * v + 5).at("group").get<std::string>() == "shape_pc_prior_quadruplets");
+    CHECK(whole.at("group").get<std::string>() == "pose");
+    CHECK(varied.at("group").get<std::string>() == "pose_varied");
+    CHECK(fixed.at("group").get<std::string>() == "pose_near_constant");
+    const auto n = whole.at("num_values").get<int64_t>();
+    const auto nv = varied.at("num_values").get<int64_t>();
+    const auto nf = fixed.at("num_values").get<int64_t>();
+    CHECK(n == 12 * 69);
+    CHECK(nv + nf == n);
+    CHECK(nv % 12 == 0);  // whole dimensions, every image
+    // The parts are a partition: their coverages average to the whole's.
+    for (const char* k : {"within_1sigma", "within_2sigma"})
+      CHECK((nv * varied.at(k).get<double>() + nf * fixed.at(k).get<double>()) / double(n) ==
+            Approx(whole.at(k).get<double>()).margin(1e-12));
+  }
+  CHECK_THAT(r.markdown, Contains("dims with set spread ≥ 0.06 rad"));
   // Per-β components: every component for both variants, in order.
   const auto& comp = r.results.at("shape_components");
   REQUIRE(comp.size() == 20);
@@ -191,6 +219,14 @@ TEST_CASE("eval synthetic: Table 1 and calibration on a generated tiny set",
   // Reusing the set: same figures (the set and the model are deterministic).
   const auto r2 = p::run_evaluation(o, dir.sub("out2"));
   CHECK(r2.results.at("table1_pve_t_sc_mm") == table);
+
+  // calibration_varied_std 0: no split, the three rows per variant as before.
+  auto o0 = o;
+  o0.calibration_varied_std = 0;
+  CHECK(p::run_evaluation(o0, dir.sub("out0")).results.at("calibration").size() == 8);
+  o0.calibration_varied_std = -1;
+  CHECK_THROWS_WITH(p::run_evaluation(o0, dir.sub("outbad")),
+                    Contains("calibration_varied_std must be finite and >= 0"));
 
   // One body has no spread of β: R² is null (– in the markdown), not inf or NaN.
   auto o1 = o;

@@ -67,6 +67,7 @@ TEST_CASE("model file round trip (float32 exact, float16 close and half the size
   info.encoding.heatmap_truncate = 2.5;
   info.encoding.supersample = 2;
   info.source = "somewhere/step_00001234.pt";
+  info.shape_prior_var = 1.5;
   const auto x = torch::rand({3, 18, 32, 32});
   const auto want = forward_all(net, x);
 
@@ -78,6 +79,7 @@ TEST_CASE("model file round trip (float32 exact, float16 close and half the size
   CHECK(m.info.encoding.resolution == 32);
   CHECK(m.info.encoding == info.encoding);
   CHECK(m.info.source == info.source);
+  CHECK(m.info.shape_prior_var == 1.5);
   CHECK(m.network.encoder.width == 8);
   CHECK(!m.net->is_training());
   CHECK(torch::equal(forward_all(m.net, x), want));
@@ -87,6 +89,10 @@ TEST_CASE("model file round trip (float32 exact, float16 close and half the size
   CHECK(torch::allclose(forward_all(h.net, x), want, 2e-2, 2e-2));
   const auto s32 = fs::file_size(dir.sub("m32.pt")), s16 = fs::file_size(dir.sub("m16.pt"));
   CHECK(double(s16) < 0.6 * double(s32));
+  info.shape_prior_var = 0;
+  CHECK_THAT(error_of([&] { p::save_model_file(dir.sub("bad.pt"), net, opts, info, false); }),
+             Contains("shape_prior_var must be positive and finite"));
+  CHECK(!fs::exists(dir.sub("bad.pt")));
 }
 
 TEST_CASE("a trainer checkpoint and a run folder load with the run's config.yaml",
@@ -101,6 +107,7 @@ TEST_CASE("a trainer checkpoint and a run folder load with the run's config.yaml
   CHECK(a.info.encoding.resolution == 32);
   CHECK(a.info.body_model == t::body_file());
   CHECK(!a.info.config_hash.empty());
+  CHECK(a.info.shape_prior_var == 2.25);  // the run's synth.shape_var
   // The weights are the checkpoint's.
   torch::serialize::InputArchive ar, mar;
   ar.load_from(step);

@@ -27,7 +27,9 @@ namespace {
 
 // Returns the ground truth of the images in the order the evaluation asks
 // for them, cycling (the synthetic set's corrupted pass asks for the same
-// images again), with unit variances.
+// images again). Its β is certain (variance 1e-6: a posterior that
+// exact, so that the product with the prior divided out, which un-shrinks
+// means by the prior's share, is exact too); θ has unit variances.
 class Oracle : public p::DistributionPredictor {
  public:
   explicit Oracle(p::Distributions truth) : body_(t::load_body()), truth_(std::move(truth)) {
@@ -42,7 +44,7 @@ class Oracle : public p::DistributionPredictor {
     cursor_ += n;
     p::Distributions d;
     d.shape_mean = truth_.shape_mean.index_select(0, idx);
-    d.shape_var = torch::ones_like(d.shape_mean);
+    d.shape_var = torch::full_like(d.shape_mean, 1e-6);
     d.pose_mean = truth_.pose_mean.index_select(0, idx);
     d.pose_var = torch::ones_like(d.pose_mean);
     d.global_orient = truth_.global_orient.index_select(0, idx);
@@ -156,14 +158,14 @@ TEST_CASE("eval synthetic with an oracle predictor: every error is 0.000", "[pip
   const auto r = p::run_evaluation(o, dir.sub("out"), oracle);
   CHECK(oracle.rows_given() == 2 * N);  // clean, then corrupted
   const auto& table = r.results.at("table1_pve_t_sc_mm");
-  REQUIRE(table.size() == 8);
+  REQUIRE(table.size() == 11);
   for (size_t i = 0; i + 1 < table.size(); ++i) {
     INFO(table.at(i).at("key").get<std::string>());
     CHECK(table.at(i).at("clean").get<double>() < kZero);
     CHECK(table.at(i).at("corrupted").get<double>() < kZero);
   }
   // The mean-shape row does not depend on the predictor: as computed by hand.
-  const auto& base = table.at(7);
+  const auto& base = table.at(10);
   REQUIRE(base.at("key").get<std::string>() == "mean_shape/-");
   auto body = t::load_body();
   const double hand = mean_shape_pve_by_hand(body, set.betas);
