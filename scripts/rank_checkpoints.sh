@@ -11,7 +11,7 @@
 # (fraction of the crop side) and the silhouette IoU, for the network alone and after the
 # test-time refinement (docs/demo.md, "Fit measure"). Extra demo keys: SET="--set k=v ...".
 # Outputs go to $OUT (default out/rank); each demo's log is beside its folder.
-# Needs: build/bin/demo (bash scripts/setup.sh) and jq.
+# Needs: build/bin/demo and jq (both from bash scripts/setup.sh).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 PHOTOS=${PHOTOS:-data/photos}

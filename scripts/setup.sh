@@ -26,6 +26,7 @@ PACKAGES=(
   libzip-dev              # npz (zip) archives (io/npy_format.cpp)
   python3-numpy python3-scipy   # only for scripts/convert_smpl_pkl.py (never at run time)
   chromium                # headless browser for the demo's 3D viewer test (tests/demo/test_viewer.cpp)
+  jq                      # reads the demo's results.json in scripts/rank_checkpoints.sh
 )
 
 SUDO=""
