@@ -462,9 +462,9 @@ body::TapeMeasurements measure(const at::Tensor& vertices, const at::Tensor& joi
 // "Uncertainty Visualisation"); then the group's shape (Eqn. 4, or the plain
 // mean as the baseline) from the images the outlier test kept, its T-pose
 // mesh, uncertainty and tape measurements.
-void fuse_group(Group& g, const DemoOptions& opt, body::BodyModelImpl& body,
-                const at::Tensor& faces_t, const std::vector<int32_t>& faces, at::Generator& gen,
-                DemoResult& res) {
+void fuse_group(Group& g, const DemoOptions& opt, double shape_prior_var,
+                body::BodyModelImpl& body, const at::Tensor& faces_t,
+                const std::vector<int32_t>& faces, at::Generator& gen, DemoResult& res) {
   const Timer t0;
   const int S = opt.uncertainty_samples;
   for (auto& r : g.recs) {
@@ -477,7 +477,11 @@ void fuse_group(Group& g, const DemoOptions& opt, body::BodyModelImpl& body,
              fvars = g.net.shape_var.index_select(0, fidx);
   g.pc = model::combine_product_of_gaussians(fmeans, fvars);
   g.mc = model::combine_mean(fmeans, fvars);
-  const auto& fused = opt.combine == Combine::kPc ? g.pc : g.mc;
+  // pc_prior: the paper's derivation before its uniform-prior step (model/combine.h).
+  const auto fused = opt.combine == Combine::kPc     ? g.pc
+                     : opt.combine == Combine::kMean ? g.mc
+                                                     : model::combine_product_with_prior(
+                                                           fmeans, fvars, shape_prior_var);
   res.fused_shape_mean = to_vec(fused.mean);
   res.fused_shape_var = to_vec(fused.var);
   const auto fused_m = fused.mean.to(torch::kFloat32).view({1, g.nb});
@@ -738,7 +742,9 @@ std::string index_html(const Group& g, const DemoOptions& opt, const DemoResult&
       std::to_string(recs.size()) + " image(s)</h1>\n<p>" + html_escape(header) + "</p>\n";
   h +=
       "<h2>Fused shape (" +
-      std::string(opt.combine == Combine::kPc ? "probabilistic combination" : "mean") +
+      std::string(opt.combine == Combine::kPc     ? "probabilistic combination"
+                  : opt.combine == Combine::kMean ? "mean"
+                                                  : "probabilistic combination, prior divided out") +
       ", T-pose, " + std::to_string(res.fused) + " of " + std::to_string(recs.size()) +
       " image(s))</h2>\n" +
       "<div class=\"row\"><img src=\"shape_front.png\"><img src=\"shape_side.png\">"
@@ -784,8 +790,14 @@ std::string index_html(const Group& g, const DemoOptions& opt, const DemoResult&
 // of its own; this one only sequences them and keeps the clock.
 DemoResult run_demo(const std::vector<std::string>& inputs, const std::string& out_dir,
                     const DemoOptions& opt, body::BodyModelImpl& body, const ProxyFn& front_end,
-                    const PredictFn& predict, const std::string& header) {
+                    const PredictFn& predict, const std::string& header,
+                    double shape_prior_var) {
   opt.check();
+  MSHAPE_CHECK(opt.combine != Combine::kPcPrior ||
+                   (shape_prior_var > 0 && std::isfinite(shape_prior_var)),
+               "demo: combine=pc_prior needs the network's training prior on beta (the model "
+               "file's shape_prior_var), got ",
+               shape_prior_var);
   MSHAPE_CHECK(!out_dir.empty(), "demo: --out must name a folder");
   MSHAPE_CHECK(body.dtype() == torch::kFloat32 && body.device().is_cpu(),
                "demo: the body model must be float32 on the CPU");
@@ -808,7 +820,7 @@ DemoResult run_demo(const std::vector<std::string>& inputs, const std::string& o
   }
   run_network(g, predict, body, res);
   auto gen = at::make_generator<at::CPUGeneratorImpl>(uint64_t(opt.seed));
-  fuse_group(g, opt, body, faces_t, faces, gen, res);
+  fuse_group(g, opt, shape_prior_var, body, faces_t, faces, gen, res);
   if (opt.refine) refine_group(g, opt, body, faces_t, res);
 
   // 5. Outputs.

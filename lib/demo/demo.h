@@ -57,9 +57,16 @@
 
 namespace mshape::demo {
 
-// How a group's shapes are fused (DemoOptions::combine).
-enum class Combine { kPc, kMean };
-MSHAPE_ENUM_NAMES(Combine, {Combine::kPc, "pc"}, {Combine::kMean, "mean"})
+// How a group's shapes are fused (DemoOptions::combine):
+//   pc        the paper's product of Gaussians (Eqn. 4; model::combine_product_of_gaussians)
+//   mean      the plain average of the means
+//   pc_prior  the product with the training prior divided out
+//             (model::combine_product_with_prior, the model file's shape_prior_var):
+//             calibrated group spreads, better shape on corrupted groups, worse on
+//             clean ones (docs/results.md, "Beyond the paper")
+enum class Combine { kPc, kMean, kPcPrior };
+MSHAPE_ENUM_NAMES(Combine, {Combine::kPc, "pc"}, {Combine::kMean, "mean"},
+                  {Combine::kPcPrior, "pc_prior"})
 
 struct DemoOptions {
   ImageInputOptions images;
@@ -70,7 +77,7 @@ struct DemoOptions {
   double overlay_opacity = 0.7;   // mesh over the photo
   double height_cm = 0;           // subject's height for the tape measurements (0: unscaled)
   int64_t seed = 0;               // uncertainty sampling
-  Combine combine = Combine::kPc;  // group shape: pc (product of Gaussians) or mean
+  Combine combine = Combine::kPc;  // group shape: pc, mean or pc_prior (above)
   // Outlier views (model::flag_outliers): an image whose β Gaussian fails the
   // χ² test against the leave-one-out product of the others is flagged and
   // left out of the fused shape, unless keep_outliers. The threshold is a χ²
@@ -155,9 +162,13 @@ struct DemoResult {
 // is the body model the network was trained with (float32, CPU). Never throws
 // for a bad image; throws mshape::Error for bad options or an unwritable
 // out_dir. `header` is shown at the top of index.html (e.g. the checkpoint).
+// `shape_prior_var` is the network's training prior on β (the model file's
+// ModelInfo::shape_prior_var), needed by combine = pc_prior only (0: unknown,
+// then pc_prior is refused in one line).
 DemoResult run_demo(const std::vector<std::string>& inputs, const std::string& out_dir,
                     const DemoOptions& options, body::BodyModelImpl& body, const ProxyFn& front_end,
-                    const PredictFn& predict, const std::string& header = "");
+                    const PredictFn& predict, const std::string& header = "",
+                    double shape_prior_var = 0);
 
 // 0 when at least one image was usable, else 1 (the app's exit status).
 inline int exit_code(const DemoResult& r) { return r.usable > 0 ? 0 : 1; }

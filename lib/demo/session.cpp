@@ -56,7 +56,8 @@ DemoResult DemoSession::run(const std::vector<std::string>& inputs, const std::s
     return false;
   };
   const PredictFn predict = [this](const at::Tensor& x) { return predictor_->predict(x); };
-  return run_demo(inputs, out_dir, cfg_.demo, *body_cpu_, front, predict, describe());
+  return run_demo(inputs, out_dir, cfg_.demo, *body_cpu_, front, predict, describe(),
+                  predictor_->info().shape_prior_var);
 }
 
 }  // namespace mshape::demo

@@ -28,6 +28,7 @@
 #include "io/image.h"
 #include "io/json_file.h"
 #include "io/mesh.h"
+#include "model/combine.h"
 #include "model/head.h"
 
 namespace fs = std::filesystem;
@@ -497,4 +498,56 @@ TEST_CASE("an image whose shape disagrees with the group is flagged and left out
   // The threshold is checked.
   opt.outlier_threshold = 0;
   CHECK_THROWS_WITH(opt.check(), Catch::Contains("outlier_threshold must be"));
+}
+
+TEST_CASE("demo combine: pc, mean and pc_prior fuse the images' Gaussians as model/combine.h does",
+          "[demo][combine]") {
+  const auto dir = temp_dir("combine");
+  const auto in = dir / "photos";
+  mshape::demo::write_sample_group(in.string(), samples());
+  const auto front = mask_front_end(stems_of(samples()));
+  // Known β Gaussians per image (in input order): means 0.5, 0.6, 0.7, 0.8 in
+  // every component, variance 0.05.
+  const mshape::demo::PredictFn predict = [](const at::Tensor& x) {
+    auto p = network()->forward(x);
+    const int64_t b = x.size(0);
+    p.shape_mean =
+        (0.5f + 0.1f * torch::arange(b, torch::kFloat32)).view({b, 1}).expand({b, 10}).contiguous();
+    p.shape_log_var = torch::full({b, 10}, std::log(0.05f));
+    return p;
+  };
+  const auto means = (0.5 + 0.1 * torch::arange(4, torch::kFloat64)).view({4, 1}).expand({4, 10});
+  const auto vars = torch::full({4, 10}, 0.05, torch::kFloat64);
+  mshape::demo::DemoOptions opt;
+  opt.uncertainty_samples = 10;
+  opt.view_size = 128;
+  opt.refine = false;
+  using mshape::demo::Combine;
+  for (const Combine c : {Combine::kPc, Combine::kMean, Combine::kPcPrior}) {
+    INFO(mshape::enum_name(c));
+    opt.combine = c;
+    const auto out = dir / mshape::enum_name(c);
+    const auto res = mshape::demo::run_demo({in.string()}, out.string(), opt, *body_model(), front,
+                                            predict, "test", /*shape_prior_var=*/2.25);
+    REQUIRE(res.fused == 4);
+    const auto want = c == Combine::kPc     ? mshape::model::combine_product_of_gaussians(means, vars)
+                      : c == Combine::kMean ? mshape::model::combine_mean(means, vars)
+                                            : mshape::model::combine_product_with_prior(means, vars,
+                                                                                        2.25);
+    for (int k = 0; k < 10; ++k) {
+      CHECK(res.fused_shape_mean[size_t(k)] == Approx(want.mean[k].item<double>()).epsilon(1e-5));
+      CHECK(res.fused_shape_var[size_t(k)] == Approx(want.var[k].item<double>()).epsilon(1e-5));
+    }
+    const auto j = mshape::io::load_json_file((out / "results.json").string());
+    CHECK(j.at("shape").at("combination").get<std::string>() == mshape::enum_name(c));
+  }
+  // Dividing the prior out un-shrinks the mean: 0.65 · 80 / (80 − 3/2.25).
+  CHECK(mshape::model::combine_product_with_prior(means, vars, 2.25).mean[0].item<double>() ==
+        Approx(0.65 * 80 / (80 - 3 / 2.25)).epsilon(1e-12));
+  // Without the network's prior pc_prior is refused, in one line.
+  opt.combine = Combine::kPcPrior;
+  CHECK_THROWS_WITH(mshape::demo::run_demo({in.string()}, (dir / "none").string(), opt,
+                                           *body_model(), front, predict),
+                    Catch::Contains("combine=pc_prior needs the network's training prior"));
+  CHECK_FALSE(fs::exists(dir / "none" / "results.json"));
 }
