@@ -33,9 +33,10 @@ ShapeGaussian combine_product_of_gaussians(const torch::Tensor& means, const tor
 //   Λ = Λ0 + Σ_n (Λ_n − Λ0),   m = Λ⁻¹ Σ_n Λ_n μ_n      (Λ = σ⁻², Λ0 = 1/prior_var),
 // with each Λ_n first floored at Λ0 (an image wider than the prior adds no
 // precision, and the fused precision stays >= Λ0; its mean still enters the
-// sum with weight Λ0). N = 1 gives the image's
-// own Gaussian, its variance capped at prior_var. means, vars as above;
-// prior_var > 0 and finite. Measured: docs/results.md, "Calibration".
+// sum with weight Λ0). N = 1 gives the image's own Gaussian, its variance
+// capped at prior_var. means, vars as above; prior_var > 0 and finite.
+// Measured: docs/results.md, "Beyond the paper: the product with the training
+// prior divided out".
 ShapeGaussian combine_product_with_prior(const torch::Tensor& means, const torch::Tensor& vars,
                                          double prior_var);
 
