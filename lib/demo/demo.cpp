@@ -478,10 +478,7 @@ void fuse_group(Group& g, const DemoOptions& opt, double shape_prior_var,
   g.pc = model::combine_product_of_gaussians(fmeans, fvars);
   g.mc = model::combine_mean(fmeans, fvars);
   // pc_prior: the paper's derivation before its uniform-prior step (model/combine.h).
-  const auto fused = opt.combine == Combine::kPc     ? g.pc
-                     : opt.combine == Combine::kMean ? g.mc
-                                                     : model::combine_product_with_prior(
-                                                           fmeans, fvars, shape_prior_var);
+  const auto fused = model::combine_shapes(opt.combine, fmeans, fvars, shape_prior_var);
   res.fused_shape_mean = to_vec(fused.mean);
   res.fused_shape_var = to_vec(fused.var);
   const auto fused_m = fused.mean.to(torch::kFloat32).view({1, g.nb});

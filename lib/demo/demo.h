@@ -52,21 +52,16 @@
 #include "demo/fit.h"
 #include "demo/inputs.h"
 #include "demo/viewer.h"
+#include "model/combine.h"
 #include "model/head.h"
 #include "refine/refine.h"
 
 namespace mshape::demo {
 
-// How a group's shapes are fused (DemoOptions::combine):
-//   pc        the paper's product of Gaussians (Eqn. 4; model::combine_product_of_gaussians)
-//   mean      the plain average of the means
-//   pc_prior  the product with the training prior divided out
-//             (model::combine_product_with_prior, the model file's shape_prior_var):
-//             calibrated group spreads, better shape on corrupted groups, worse on
-//             clean ones (docs/results.md, "Beyond the paper")
-enum class Combine { kPc, kMean, kPcPrior };
-MSHAPE_ENUM_NAMES(Combine, {Combine::kPc, "pc"}, {Combine::kMean, "mean"},
-                  {Combine::kPcPrior, "pc_prior"})
+// How a group's shapes are fused (DemoOptions::combine): pc, mean or pc_prior,
+// model::ShapeCombination (model/combine.h); pc_prior uses the model file's
+// shape_prior_var.
+using Combine = model::ShapeCombination;
 
 struct DemoOptions {
   ImageInputOptions images;

@@ -47,6 +47,16 @@ ShapeGaussian combine_product_with_prior(const torch::Tensor& means, const torch
   return {mean.to(means.scalar_type()), total.reciprocal().to(vars.scalar_type())};
 }
 
+ShapeGaussian combine_shapes(ShapeCombination how, const torch::Tensor& means,
+                             const torch::Tensor& vars, double prior_var) {
+  switch (how) {
+    case ShapeCombination::kPc: return combine_product_of_gaussians(means, vars);
+    case ShapeCombination::kMean: return combine_mean(means, vars);
+    case ShapeCombination::kPcPrior: return combine_product_with_prior(means, vars, prior_var);
+  }
+  TORCH_CHECK(false, "combine_shapes: unknown combination ", int(how));
+}
+
 torch::Tensor leave_one_out_chi2(const torch::Tensor& means, const torch::Tensor& vars) {
   check_inputs(means, vars);
   TORCH_CHECK(means.size(0) >= 2, "the leave-one-out test needs N >= 2 images, got ",

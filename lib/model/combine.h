@@ -11,6 +11,8 @@
 
 #include <torch/types.h>
 
+#include "core/options.h"
+
 namespace mshape::model {
 
 struct ShapeGaussian {
@@ -42,6 +44,20 @@ ShapeGaussian combine_product_with_prior(const torch::Tensor& means, const torch
 
 // Plain average of the means; var = mean of vars / N (reported, not used).
 ShapeGaussian combine_mean(const torch::Tensor& means, const torch::Tensor& vars);
+
+// The ways a group's shapes are fused (the demo's `combine`, eval's Table-1 methods):
+//   pc        the paper's product of Gaussians (Eqn. 4; combine_product_of_gaussians)
+//   mean      the plain average of the means (combine_mean)
+//   pc_prior  the product with the training prior divided out
+//             (combine_product_with_prior): calibrated group spreads, better shape
+//             on corrupted groups, worse on clean ones (docs/results.md, "Beyond
+//             the paper")
+enum class ShapeCombination { kPc, kMean, kPcPrior };
+MSHAPE_ENUM_NAMES(ShapeCombination, {ShapeCombination::kPc, "pc"},
+                  {ShapeCombination::kMean, "mean"}, {ShapeCombination::kPcPrior, "pc_prior"})
+// One of the three above; prior_var is read by kPcPrior only.
+ShapeGaussian combine_shapes(ShapeCombination how, const torch::Tensor& means,
+                             const torch::Tensor& vars, double prior_var);
 
 // Outlier views: is image i's Gaussian consistent with the rest of the group?
 // The leave-one-out product L_i = ∏_{n≠i} N(μ_n, Σ_n) (as above)

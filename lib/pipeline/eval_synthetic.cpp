@@ -235,22 +235,24 @@ void score_groups(DistributionPredictor& predictor, const Distributions& d,
   pcp_mean = torch::empty({M, NB}, torch::kFloat);
   pcp_var = torch::empty({M, NB}, torch::kFloat);
   for (const GroupSpec& spec : synthetic_groups()) {
-    for (const std::string method : {"pc", "mean", "pc_prior"}) {
-      if (std::string(spec.key) == "single" && method != "pc") continue;
+    using model::ShapeCombination;
+    for (const ShapeCombination how :
+         {ShapeCombination::kPc, ShapeCombination::kMean, ShapeCombination::kPcPrior}) {
+      const std::string method = enum_name(how);  // the Table-1 key's second half
+      if (std::string(spec.key) == "single" && how != ShapeCombination::kPc) continue;
       std::vector<torch::Tensor> shapes;
       std::vector<int64_t> body_of;
       for (int64_t b = 0; b < M; ++b) {
         for (const auto& g : spec.groups) {
           const auto idx = torch::tensor(std::vector<int64_t>(g.begin(), g.end()), torch::kInt64);
           const auto m = mu[b].index_select(0, idx), v = var[b].index_select(0, idx);
-          const auto comb = method == "pc"     ? model::combine_product_of_gaussians(m, v)
-                            : method == "mean" ? model::combine_mean(m, v)
-                                               : model::combine_product_with_prior(m, v, prior_var);
+          const auto comb = model::combine_shapes(how, m, v, prior_var);
           shapes.push_back(comb.mean.to(torch::kFloat));
           body_of.push_back(b);
-          if (std::string(spec.key) == "quadruplets" && method != "mean") {
-            (method == "pc" ? pc_mean : pcp_mean)[b].copy_(comb.mean);
-            (method == "pc" ? pc_var : pcp_var)[b].copy_(comb.var);
+          if (std::string(spec.key) == "quadruplets" && how != ShapeCombination::kMean) {
+            const bool pc = how == ShapeCombination::kPc;
+            (pc ? pc_mean : pcp_mean)[b].copy_(comb.mean);
+            (pc ? pc_var : pcp_var)[b].copy_(comb.var);
           }
         }
       }

@@ -534,6 +534,10 @@ TEST_CASE("demo combine: pc, mean and pc_prior fuse the images' Gaussians as mod
                       : c == Combine::kMean ? mshape::model::combine_mean(means, vars)
                                             : mshape::model::combine_product_with_prior(means, vars,
                                                                                         2.25);
+    // The one dispatch both the demo and eval use.
+    const auto via = mshape::model::combine_shapes(c, means, vars, 2.25);
+    CHECK(torch::allclose(via.mean, want.mean, 0, 1e-15));
+    CHECK(torch::allclose(via.var, want.var, 0, 1e-15));
     for (int k = 0; k < 10; ++k) {
       CHECK(res.fused_shape_mean[size_t(k)] == Approx(want.mean[k].item<double>()).epsilon(1e-5));
       CHECK(res.fused_shape_var[size_t(k)] == Approx(want.var[k].item<double>()).epsilon(1e-5));
