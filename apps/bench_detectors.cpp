@@ -57,10 +57,10 @@ std::vector<DetectorTiming> bench_detectors(const DetectorBenchOptions& o) {
     const at::Tensor x = torch::randint(0, 256, {1, R, R, 3}, torch::kInt);
     out.push_back(time_it(name, o, [&] { net.run(x); }));
   }
-  {
-    const SelfieSegmenter net(dir + "selfie.json");
-    const at::Tensor x = torch::rand({1, 256, 256, 3});
-    out.push_back(time_it("selfie", o, [&] { net.run(x); }));
+  for (const SegmentationModel m : {SegmentationModel::kSelfie, SegmentationModel::kBlazePose}) {
+    const PersonSegmenter net(dir + segmentation_model_files(m).at(0));
+    const at::Tensor x = torch::rand({1, net.resolution(), net.resolution(), 3});
+    out.push_back(time_it(std::string(enum_name(m)), o, [&] { net.run(x); }));
   }
   if (!o.image.empty()) {
     const cv::Mat photo = io::load_image_rgb(o.image);

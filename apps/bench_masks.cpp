@@ -8,12 +8,14 @@
 //   bench masks [--images 200] [--seed 0] [--truncate 0.5] [--models DIR]
 //               [--body PATH] [--threads 2] [--out DIR]
 //               [--resolution R] [--simulate] [--set-mask KEY=VALUE ...]
+//               [--set-front-end KEY=VALUE ...]
 //
 // Each image: a render of apps/bench_renders.h (random body, pose, heading;
 // half of them cut through the body). The exact mask T is the render's; the
 // measured mask P is the front end's selected person (or, with --simulate,
 // T through synth::mask_errors with synth.augment.mask options set by
-// --set-mask, e.g. --set-mask boundary_prob=1). h is the person's height in
+// --set-mask, e.g. --set-mask boundary_prob=1). --set-front-end sets a
+// front_end option (e.g. embedded.segmentation_model=selfie). h is the person's height in
 // pixels. With --resolution R both masks are first taken to the proxy's scale
 // (the front end's crop of the person's box x 1.2 and make_proxy's resampling), where
 // errors below a proxy pixel vanish as they do for the network. Every error
@@ -222,7 +224,7 @@ int bench_masks_main(const std::vector<std::string>& args) {
                   "augmentation on the same renders (--simulate).");
   int resolution = 0;
   bool sim = false;
-  std::vector<std::string> mask_sets;
+  std::vector<std::string> mask_sets, front_end_sets;
   mshape::bench::RenderBenchOptions ro;
   ro.add_to(cli, "write the first 24 comparisons as PNGs");
   cli.add_option("--resolution", resolution,
@@ -232,10 +234,15 @@ int bench_masks_main(const std::vector<std::string>& args) {
   cli.add_option("--set-mask", mask_sets,
                  "with --simulate: one synth.augment.mask option, KEY=VALUE (repeatable)")
       ->type_name("KEY=VALUE");
+  cli.add_option("--set-front-end", front_end_sets,
+                 "one front_end option, KEY=VALUE (repeatable), e.g. "
+                 "embedded.segmentation_model=selfie")
+      ->type_name("KEY=VALUE");
   if (const int rc = mshape::bench::parse_args(cli, args, "bench masks"); rc >= 0) return rc;
   try {
     ro.check();
     MSHAPE_CHECK(sim || mask_sets.empty(), "--set-mask needs --simulate");
+    MSHAPE_CHECK(!sim || front_end_sets.empty(), "--set-front-end and --simulate exclude each other");
     MSHAPE_CHECK(resolution == 0 || (resolution >= 16 && resolution <= 4096),
                  "--resolution must be 0 or in [16,4096], got ", resolution);
     ro.threads = mshape::set_num_threads(ro.threads);
@@ -248,6 +255,8 @@ int bench_masks_main(const std::vector<std::string>& args) {
     if (!sim) {
       mshape::proxy::FrontEndOptions fo;
       fo.embedded.models_dir = ro.models;
+      mshape::io::load_config(fo, "", front_end_sets);
+      fo.check();
       // The masks do not depend on the proxy's encoding; the default one.
       fe = mshape::proxy::make_front_end(fo, mshape::encoding::ProxyEncoding{});
     }

@@ -3,13 +3,16 @@
 // (@tensorflow/tfjs-core, -converter, -backend-wasm 4.22.0), for the C++
 // executor's tests (tests/proxy/tfjs_test.cpp, docs/detectors.md).
 //
-//   node scripts/tfjs_reference.mjs [--renders DIR] [--models DIR] [--out DIR]
+//   node scripts/tfjs_reference.mjs [--renders DIR] [--models DIR] [--out DIR] [--keep-inputs]
 //
 // --renders: a folder with open_body_posed.png and open_body_mean.png as
 //   written by `render_body_pictures --size 256` (default: renders them with
 //   build/bin/render_body_pictures into a temporary folder).
 // --models: data/models/detectors (scripts/fetch_models.sh).
 // --out: tests/fixtures/tfjs.
+// --keep-inputs: read the input_<k>.png already in --out instead of cutting
+//   new ones from renders (adds a model's references without moving the
+//   others' inputs).
 //
 // Inputs (all made by the project, no photos): three 256x256 RGB tiles cut
 // from the renders, the third composited onto a synthetic colour gradient
@@ -17,9 +20,11 @@
 //   thunder   [1,256,256,3] int32 = the PNG's bytes;
 //   lightning [1,192,192,3] int32 = the PNG nearest-downsampled: output
 //             pixel (i, j) takes source pixel (floor(i*4/3), floor(j*4/3));
-//   selfie    [1,256,256,3] float32 = the PNG's bytes / 255.
+//   selfie    [1,256,256,3] float32 = the PNG's bytes / 255;
+//   blazepose [1,256,256,3] float32 = the same (blazepose-full).
 // Outputs: reference.json (keypoints [17][3] = (y, x, score) per model and
-// input) and selfie_<k>.png, the person probability p as a 16-bit gray PNG
+// input; BlazePose's presence score "blazepose_presence") and selfie_<k>.png
+// and blazepose_<k>.png, the person probability p as a 16-bit gray PNG
 // (round(p * 65535), so quantisation error <= 7.7e-6).
 //
 // The runtime is installed with npm into .cache/tfjs (git-ignored) on first
@@ -192,13 +197,19 @@ async function main() {
     console.error(`[tfjs_reference] ${modelsDir} has no models: run scripts/fetch_models.sh first`);
     process.exit(1);
   }
-  if (!rendersDir) {
-    rendersDir = fs.mkdtempSync(path.join(os.tmpdir(), 'renders-'));
-    execFileSync(path.join(ROOT, 'build/bin/render_body_pictures'), ['--out-dir', rendersDir, '--size', '256'], { stdio: 'inherit' });
+  const keep = process.argv.includes('--keep-inputs');
+  let inputs;
+  if (keep) {
+    inputs = [0, 1, 2].map((k) => decodePng(path.join(outDir, `input_${k}.png`)).rgb);
+  } else {
+    if (!rendersDir) {
+      rendersDir = fs.mkdtempSync(path.join(os.tmpdir(), 'renders-'));
+      execFileSync(path.join(ROOT, 'build/bin/render_body_pictures'), ['--out-dir', rendersDir, '--size', '256'], { stdio: 'inherit' });
+    }
+    const posed = decodePng(path.join(rendersDir, 'open_body_posed.png'));
+    const mean = decodePng(path.join(rendersDir, 'open_body_mean.png'));
+    inputs = [tile(posed, 3, 0), tile(posed, 1, 1), onGradient(tile(mean, 0, 0))];
   }
-  const posed = decodePng(path.join(rendersDir, 'open_body_posed.png'));
-  const mean = decodePng(path.join(rendersDir, 'open_body_mean.png'));
-  const inputs = [tile(posed, 3, 0), tile(posed, 1, 1), onGradient(tile(mean, 0, 0))];
 
   const { tf, converter } = requireTfjs();
   await tf.setBackend('wasm');
@@ -206,6 +217,7 @@ async function main() {
   const thunder = await loadModel(tf, converter, 'movenet-thunder');
   const lightning = await loadModel(tf, converter, 'movenet-lightning');
   const selfie = await loadModel(tf, converter, 'selfie');
+  const blazepose = await loadModel(tf, converter, 'blazepose-full');
 
   fs.mkdirSync(outDir, { recursive: true });
   const ref = {
@@ -236,9 +248,17 @@ async function main() {
     for (const p of prob) sum += p;
     entry.selfie_mean = sum / prob.length;
     saveProb16Png(path.join(outDir, entry.selfie), 256, 256, prob);
+    // blazepose-full: outputs by signature name; only the segmentation and
+    // the presence score are used (proxy/detectors.h).
+    const [seg, flag] = blazepose.execute(tf01, ['Identity_1:0', 'Identity_3:0']);
+    const bprob = await seg.data();
+    entry.blazepose = `blazepose_${k}.png`;
+    entry.blazepose_presence = (await flag.data())[0];
+    tf.dispose([seg, flag]);
+    saveProb16Png(path.join(outDir, entry.blazepose), 256, 256, bprob);
     ref.inputs.push(entry);
     tf.dispose([t256, t192, tf01]);
-    console.log(`[tfjs_reference] ${pngName}: thunder mean score ${(entry.thunder.reduce((s, r) => s + r[2], 0) / 17).toFixed(3)}, selfie mean ${entry.selfie_mean.toFixed(3)}`);
+    console.log(`[tfjs_reference] ${pngName}: thunder mean score ${(entry.thunder.reduce((s, r) => s + r[2], 0) / 17).toFixed(3)}, selfie mean ${entry.selfie_mean.toFixed(3)}, blazepose presence ${entry.blazepose_presence.toFixed(3)}`);
   }
   fs.writeFileSync(path.join(outDir, 'reference.json'), JSON.stringify(ref, null, 1) + '\n');
   console.log(`[tfjs_reference] wrote ${outDir}`);

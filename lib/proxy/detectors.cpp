@@ -79,21 +79,50 @@ Keypoints MoveNet::detect(const cv::Mat& square) const {
   return k;
 }
 
-SelfieSegmenter::SelfieSegmenter(const std::string& json_path)
+PersonSegmenter::PersonSegmenter(const std::string& json_path)
     : graph_(TfjsGraph::load(json_path)) {
   resolution_ = square_resolution(graph_, json_path);
+  // Picked by shape, not by name: the TFJS conversions name outputs after
+  // internal nodes ("activation_10:0", "Identity_1:0").
+  int found = 0, scores = 0;
+  std::string score;
+  for (const auto& o : graph_.outputs()) {
+    const auto& s = o.shape;
+    if (s.size() == 4 && s[1] == resolution_ && s[2] == resolution_ && s[3] == 1) {
+      output_ = o.name;
+      ++found;
+    }
+    if (s.size() == 2 && s[1] == 1) {
+      score = o.name;
+      ++scores;
+    }
+  }
+  MSHAPE_CHECK(found == 1, json_path, ": expected exactly one [*,", resolution_, ",", resolution_,
+               ",1] probability output, found ", found);
+  if (scores == 1) presence_ = score;
 }
 
-at::Tensor SelfieSegmenter::run(const at::Tensor& input) const {
-  const auto out = graph_.run({{graph_.inputs()[0].name, input}});
+at::Tensor PersonSegmenter::run(const at::Tensor& input) const {
+  const auto out = graph_.run({{graph_.inputs()[0].name, input}}, {output_});
   MSHAPE_CHECK(out.at(0).numel() == int64_t(resolution_) * resolution_, graph_.path(),
                ": expected a [1,R,R,1] output");
   return out[0].reshape({resolution_, resolution_});
 }
 
-cv::Mat SelfieSegmenter::segment(const cv::Mat& square) const {
-  const at::Tensor x = mat_to_nhwc(square, resolution_, "SelfieSegmenter").to(torch::kFloat) / 255;
-  const at::Tensor p = run(x).to(torch::kFloat).contiguous();
+cv::Mat PersonSegmenter::segment(const cv::Mat& square, float* presence) const {
+  const at::Tensor x = mat_to_nhwc(square, resolution_, "PersonSegmenter").to(torch::kFloat) / 255;
+  at::Tensor p;
+  if (presence != nullptr && has_presence()) {
+    const auto out = graph_.run({{graph_.inputs()[0].name, x}}, {output_, presence_});
+    MSHAPE_CHECK(out.at(0).numel() == int64_t(resolution_) * resolution_ && out.at(1).numel() == 1,
+                 graph_.path(), ": expected [1,R,R,1] and [1,1] outputs");
+    p = out[0].reshape({resolution_, resolution_});
+    *presence = out[1].to(torch::kFloat).item<float>();
+  } else {
+    p = run(x);
+    if (presence != nullptr) *presence = -1.f;
+  }
+  p = p.to(torch::kFloat).contiguous();
   cv::Mat out(resolution_, resolution_, CV_32FC1);
   std::copy(p.data_ptr<float>(), p.data_ptr<float>() + p.numel(), out.ptr<float>());
   return out;

@@ -3,7 +3,11 @@
 // (models: scripts/fetch_models.sh, docs/detectors.md):
 //  - MoveNet SinglePose (Thunder 256², Lightning 192²): 17 COCO keypoints with
 //    scores for the most prominent person of a square picture;
-//  - MediaPipe selfie segmentation (256²): per-pixel person probability.
+//  - person segmentation (256²), per-pixel person probability, from either
+//    MediaPipe selfie segmentation (selfie.json: made for video calls, upper
+//    bodies) or the segmentation output of MediaPipe BlazePose GHUM full
+//    (blazepose-full.json: made for whole bodies; its landmark outputs are
+//    not used).
 //
 // Pictures are cv::Mat CV_8UC3 RGB. Coordinates are the continuous pixel frame
 // of encoding/proxy.h (pixel (col,row) covers [col,col+1) x [row,row+1)).
@@ -46,19 +50,32 @@ class MoveNet {
   int resolution_ = 0;
 };
 
-class SelfieSegmenter {
+// A graph with one [1,R,R,3] float RGB input in [0,1] and exactly one
+// signature output of shape [*,R,R,1], the person probability (selfie.json's
+// only output; blazepose-full.json's "activation_segmentation", a sigmoid,
+// among four landmark outputs that are never computed). A signature output
+// of shape [*,1], if there is exactly one, is the model's person-presence
+// score (blazepose-full.json's "output_poseflag", a sigmoid: low when the
+// crop does not hold the whole body BlazePose was trained on). Throws naming
+// the file if no output or several outputs have the probability's shape.
+class PersonSegmenter {
  public:
-  explicit SelfieSegmenter(const std::string& json_path);  // selfie.json
-  int resolution() const { return resolution_; }           // 256
+  explicit PersonSegmenter(const std::string& json_path);
+  int resolution() const { return resolution_; }  // 256 for both models
+  bool has_presence() const { return !presence_.empty(); }
 
   // Raw graph: [1,R,R,3] float32 RGB in [0,1] -> [R,R] float32 probability.
   at::Tensor run(const at::Tensor& input) const;
-  // `square`: CV_8UC3 RGB, resolution() x resolution() -> CV_32FC1 [R,R] in [0,1].
-  cv::Mat segment(const cv::Mat& square) const;
+  // `square`: CV_8UC3 RGB, resolution() x resolution() -> CV_32FC1 [R,R] in
+  // [0,1]. `presence` (optional) gets the presence score in [0,1], or -1 for
+  // a model without one; the same graph pass computes both.
+  cv::Mat segment(const cv::Mat& square, float* presence = nullptr) const;
 
  private:
   TfjsGraph graph_;
   int resolution_ = 0;
+  std::string output_;    // the probability's signature output name
+  std::string presence_;  // the presence score's, or empty
 };
 
 }  // namespace mshape::proxy

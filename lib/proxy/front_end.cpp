@@ -36,6 +36,8 @@ void EmbeddedOptions::check() const {
                "score_threshold: expected 0..1, got ", score_threshold);
   MSHAPE_CHECK(edge_margin >= 0 && edge_margin < 0.5, "edge_margin: expected 0..0.5, got ",
                edge_margin);
+  MSHAPE_CHECK(presence_threshold >= 0 && presence_threshold <= 1,
+               "presence_threshold: expected 0..1, got ", presence_threshold);
 }
 
 void FilesOptions::check() const {
@@ -212,6 +214,19 @@ FrontEndResult build_proxy(const cv::Mat& mask, double threshold, const Keypoint
   return res;
 }
 
+std::vector<std::string> segmentation_model_files(SegmentationModel m) {
+  switch (m) {
+    case SegmentationModel::kBlazePose:
+      return {"blazepose-full.json"};
+    case SegmentationModel::kSelfie:
+      return {"selfie.json"};
+    case SegmentationModel::kBoth:
+    case SegmentationModel::kAuto:
+      return {"blazepose-full.json", "selfie.json"};
+  }
+  fail("internal: unknown segmentation model");
+}
+
 namespace {
 
 class EmbeddedFrontEnd : public ProxyFrontEnd {
@@ -220,12 +235,13 @@ class EmbeddedFrontEnd : public ProxyFrontEnd {
       : o_(o),
         enc_(enc),
         movenet_(model_path(o.embedded, str_cat("movenet-", enum_name(o.embedded.keypoint_model), ".json"))),
-        selfie_(model_path(o.embedded, "selfie.json")) {}
+        segmenters_(load_segmenters(o.embedded)) {}
 
   std::string describe() const override {
     return str_cat("embedded front end: MoveNet ", enum_name(o_.embedded.keypoint_model), " (",
                    movenet_.resolution(), "²", o_.embedded.refine ? ", refined on a crop" : "",
-                   ") + selfie segmentation (", selfie_.resolution(), "²) from ",
+                   ") + ", enum_name(o_.embedded.segmentation_model), " segmentation (",
+                   segmenters_[0].resolution(), "²) from ",
                    o_.embedded.models_dir);
   }
 
@@ -252,20 +268,9 @@ class EmbeddedFrontEnd : public ProxyFrontEnd {
       throw NoPersonError(
           str_cat(name, ": no person found (", count_confident(kp, e.person_score, W, H),
                   " keypoints with score >= ", e.person_score, ", need ", e.min_keypoints, ")"));
-    // 3. Silhouette on a crop around the person, back in photo pixels.
-    const Timer t1;
-    square_around(x0, y0, x1, y1, e.segment_margin, 0.1 * S, &cx, &cy, &side);
-    const cv::Mat prob_crop =
-        selfie_.segment(sample_square(rgb, cx, cy, side, selfie_.resolution(), &c));
-    const cv::Mat m = (cv::Mat_<double>(2, 3) << c.scale, 0.0, c.offset_x + 0.5 * c.scale - 0.5,
-                       0.0, c.scale, c.offset_y + 0.5 * c.scale - 0.5);
-    cv::Mat prob;
-    cv::warpAffine(prob_crop, prob, m, cv::Size(W, H), cv::INTER_LINEAR | cv::WARP_INVERSE_MAP,
-                   cv::BORDER_CONSTANT, cv::Scalar::all(0));
-    const double segment_ms = t1.ms();
-    // 4-5. Person selection and the proxy, from the detections MoveNet's
-    // scores and the photo's edge let through (see EmbeddedOptions); the
-    // result keeps the raw keypoints.
+    // The detections MoveNet's scores and the photo's edge let through (see
+    // EmbeddedOptions) make the proxy (steps 4-5); the result keeps the raw
+    // keypoints.
     Keypoints17 kp_proxy = kp;
     for (int j = 0; j < 17; ++j) {
       const float x = kp[3 * j], y = kp[3 * j + 1];
@@ -273,6 +278,38 @@ class EmbeddedFrontEnd : public ProxyFrontEnd {
       if (kp[3 * j + 2] < e.score_threshold || (e.edge_margin > 0 && edge < e.edge_margin * S))
         kp_proxy[3 * j + 2] = 0.f;
     }
+    // 3. Silhouette on a crop around the person, back in photo pixels.
+    const Timer t1;
+    square_around(x0, y0, x1, y1, e.segment_margin, 0.1 * S, &cx, &cy, &side);
+    const cv::Mat square = sample_square(rgb, cx, cy, side, segmenters_[0].resolution(), &c);
+    cv::Mat prob_crop;
+    if (e.segmentation_model == SegmentationModel::kAuto) {
+      // BlazePose is a whole-body model: where the photo cuts the legs off it
+      // loses the body next to the cut (bench masks, docs/detectors.md), so
+      // the selfie model segments those photos.
+      bool legs_in = true;
+      for (int j = 13; j <= 16; ++j) legs_in = legs_in && kp_proxy[3 * j + 2] > 0.f;
+      float presence = -1.f;
+      if (legs_in) prob_crop = segmenters_[0].segment(square, &presence);
+      if (!legs_in || presence < e.presence_threshold) {
+        spdlog::debug("{}: {}: selfie segmentation", name,
+                      legs_in ? str_cat("BlazePose presence ", presence, " < ", e.presence_threshold)
+                              : std::string("knees or ankles not in the photo"));
+        prob_crop = segmenters_[1].segment(square);
+      }
+    } else {
+      for (const PersonSegmenter& seg : segmenters_) {
+        const cv::Mat p = seg.segment(square);
+        prob_crop = prob_crop.empty() ? p : cv::max(prob_crop, p);
+      }
+    }
+    const cv::Mat m = (cv::Mat_<double>(2, 3) << c.scale, 0.0, c.offset_x + 0.5 * c.scale - 0.5,
+                       0.0, c.scale, c.offset_y + 0.5 * c.scale - 0.5);
+    cv::Mat prob;
+    cv::warpAffine(prob_crop, prob, m, cv::Size(W, H), cv::INTER_LINEAR | cv::WARP_INVERSE_MAP,
+                   cv::BORDER_CONSTANT, cv::Scalar::all(0));
+    const double segment_ms = t1.ms();
+    // 4-5. Person selection and the proxy.
     FrontEndResult res = build_proxy(prob, e.mask_threshold, kp_proxy, e.person_score,
                                      e.min_keypoints, enc_, o_.proxy, name);
     res.keypoints = kp;
@@ -284,6 +321,16 @@ class EmbeddedFrontEnd : public ProxyFrontEnd {
   }
 
  private:
+  static std::vector<PersonSegmenter> load_segmenters(const EmbeddedOptions& e) {
+    std::vector<PersonSegmenter> out;
+    for (const std::string& f : segmentation_model_files(e.segmentation_model)) {
+      out.emplace_back(model_path(e, f));
+      MSHAPE_CHECK(out.back().resolution() == out[0].resolution(), model_path(e, f), ": input ",
+                   out.back().resolution(), "² differs from the other segmentation model's ",
+                   out[0].resolution(), "²");
+    }
+    return out;
+  }
   static std::string model_path(const EmbeddedOptions& e, const std::string& file) {
     const std::string p = (fs::path(e.models_dir) / file).string();
     MSHAPE_CHECK(fs::exists(p), p, ": detector model missing (run scripts/fetch_models.sh)");
@@ -293,7 +340,7 @@ class EmbeddedFrontEnd : public ProxyFrontEnd {
   FrontEndOptions o_;
   encoding::ProxyEncoding enc_;
   MoveNet movenet_;
-  SelfieSegmenter selfie_;
+  std::vector<PersonSegmenter> segmenters_;  // segmentation_model_files order: BlazePose first
 };
 
 class FilesFrontEnd : public ProxyFrontEnd {

@@ -5,15 +5,17 @@
 // behind one interface with two implementations chosen in config:
 //
 //  - "embedded" (default): MoveNet (Thunder, or Lightning as the fast option)
-//    for the keypoints and the selfie segmentation model for the silhouette,
+//    for the keypoints and a person segmentation model for the silhouette
+//    (BlazePose's or the selfie model's, EmbeddedOptions::segmentation_model),
 //    run in-process by the TFJS executor (docs/detectors.md). Steps:
 //      1. the photo padded to a centred square, resized to MoveNet's input;
 //      2. optionally (refine, default on) a second MoveNet pass on a square
 //         crop around the first pass's confident keypoints (the standard
 //         MoveNet cropping: the person fills the input, so joints are more
 //         accurate);
-//      3. segmentation on a square crop around the keypoints, probability
-//         mapped back to the photo, thresholded;
+//      3. segmentation on a square crop around the keypoints (by the model
+//         segmentation_model picks), probability mapped back to the photo,
+//         thresholded;
 //      4. person selection: the connected component of the mask holding the
 //         most confident keypoints (ties: the largest, most central), plus
 //         smaller components that also hold keypoints (a limb split off);
@@ -55,6 +57,27 @@ enum class KeypointModel { kThunder, kLightning };
 MSHAPE_ENUM_NAMES(KeypointModel, {KeypointModel::kThunder, "thunder"},
                   {KeypointModel::kLightning, "lightning"})
 
+// Segmentation of the embedded front end (proxy/detectors.h), chosen by
+// `bench masks` and the demo's fit on photos (docs/detectors.md, "Which
+// segmentation"):
+//  - blazepose: the segmentation output of BlazePose GHUM full
+//    (blazepose-full.json), made for whole bodies;
+//  - selfie: MediaPipe selfie segmentation (selfie.json), made for video
+//    calls: it loses thin limbs held away from the body;
+//  - both: their per-pixel maximum;
+//  - auto (default): BlazePose where the legs are in the photo (both knees and
+//    ankles pass score_threshold and edge_margin, below) and its
+//    person-presence score reaches presence_threshold; the selfie model
+//    otherwise (a body cut by the photo's edge, e.g. a half-length portrait,
+//    where BlazePose loses the part next to the cut).
+enum class SegmentationModel { kBlazePose, kSelfie, kBoth, kAuto };
+MSHAPE_ENUM_NAMES(SegmentationModel, {SegmentationModel::kBlazePose, "blazepose"},
+                  {SegmentationModel::kSelfie, "selfie"}, {SegmentationModel::kBoth, "both"},
+                  {SegmentationModel::kAuto, "auto"})
+// The model files in EmbeddedOptions::models_dir that `m` loads, BlazePose's
+// first: {"blazepose-full.json"}, {"selfie.json"} or both.
+std::vector<std::string> segmentation_model_files(SegmentationModel m);
+
 // Where detections come from (FrontEndOptions::type).
 enum class FrontEndType { kEmbedded, kFiles };
 MSHAPE_ENUM_NAMES(FrontEndType, {FrontEndType::kEmbedded, "embedded"}, {FrontEndType::kFiles, "files"})
@@ -62,6 +85,8 @@ MSHAPE_ENUM_NAMES(FrontEndType, {FrontEndType::kEmbedded, "embedded"}, {FrontEnd
 struct EmbeddedOptions {
   std::string models_dir = "data/models/detectors";  // scripts/fetch_models.sh
   KeypointModel keypoint_model = KeypointModel::kThunder;  // thunder (256²) or lightning (192²)
+  SegmentationModel segmentation_model = SegmentationModel::kAuto;  // blazepose|selfie|both|auto
+  double presence_threshold = 0.5;  // auto: BlazePose's presence score below this -> selfie
   bool refine = true;           // second MoveNet pass on a crop around the first pass's joints
   double refine_margin = 1.5;   // refine crop side = keypoint box side * this
   double segment_margin = 1.3;  // segmentation crop side = keypoint box side * this
@@ -81,6 +106,8 @@ struct EmbeddedOptions {
   void visit(OptionsVisitor& v) {
     v.field("models_dir", models_dir);
     v.field("keypoint_model", keypoint_model);
+    v.field("segmentation_model", segmentation_model);
+    v.field("presence_threshold", presence_threshold);
     v.field("refine", refine);
     v.field("refine_margin", refine_margin);
     v.field("segment_margin", segment_margin);

@@ -25,7 +25,7 @@
 // AvgPool, MaxPool, Add, AddV2, AddN, Sub, Mul, RealDiv, FloorDiv, Maximum,
 // Minimum, SquaredDifference, Sqrt, Rsqrt, Sigmoid, Tanh, Relu, Relu6,
 // BiasAdd, ResizeBilinear, ArgMax, GatherNd, Cast, Reshape, ExpandDims,
-// Squeeze, Pack, Unpack, ConcatV2. Anything else fails at load with
+// Squeeze, Pad, Pack, Unpack, ConcatV2. Anything else fails at load with
 // "<model.json>: node '<name>': unsupported op '<Op>'".
 //
 // Thread safety: run() is const and may be called from several threads.

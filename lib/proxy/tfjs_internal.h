@@ -54,6 +54,7 @@ enum class Op {
   kReshape,
   kExpandDims,
   kSqueeze,
+  kPad,
   kPack,
   kUnpack,
   kConcatV2

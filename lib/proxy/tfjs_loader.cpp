@@ -178,6 +178,7 @@ const std::unordered_map<std::string, Op>& op_table() {
       {"Reshape", Op::kReshape},
       {"ExpandDims", Op::kExpandDims},
       {"Squeeze", Op::kSqueeze},
+      {"Pad", Op::kPad},
       {"Pack", Op::kPack},
       {"Unpack", Op::kUnpack},
       {"ConcatV2", Op::kConcatV2},

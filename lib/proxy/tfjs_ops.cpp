@@ -331,6 +331,22 @@ std::vector<at::Tensor> eval_structural(const Node& n, const std::vector<at::Ten
       }
       return {y};
     }
+    case Op::kPad: {
+      // TF Pad: paddings [rank,2] (before, after) per axis, zeros (BlazePose's
+      // ZeroPadding2D layers). torch's constant_pad_nd lists the last axis first.
+      need(in, 2);
+      const auto p = int_values(in[1]);
+      const int64_t rank = in[0].dim();
+      MSHAPE_CHECK(static_cast<int64_t>(p.size()) == 2 * rank, "paddings must be [", rank,
+                   ",2], got ", p.size(), " values");
+      std::vector<int64_t> pad;
+      for (int64_t d = rank - 1; d >= 0; --d) {
+        MSHAPE_CHECK(p[2 * d] >= 0 && p[2 * d + 1] >= 0, "negative padding on axis ", d);
+        pad.push_back(p[2 * d]);
+        pad.push_back(p[2 * d + 1]);
+      }
+      return {at::constant_pad_nd(in[0], pad, 0)};
+    }
     case Op::kPack: {
       need(in, 1);
       return {torch::stack(in, norm_axis(n.axis, in[0].dim() + 1))};
@@ -390,6 +406,7 @@ std::vector<at::Tensor> eval_node(const Node& n, const std::vector<at::Tensor>& 
     case Op::kReshape:
     case Op::kExpandDims:
     case Op::kSqueeze:
+    case Op::kPad:
     case Op::kPack:
     case Op::kUnpack:
     case Op::kConcatV2:

@@ -28,7 +28,8 @@ inline std::string models_dir() {
   const std::string dir =
       env && *env ? env : std::string(MSHAPE_SOURCE_DIR) + "/data/models/detectors";
   for (const char* f : {"movenet-thunder.json", "movenet-thunder.bin", "movenet-lightning.json",
-                        "movenet-lightning.bin", "selfie.json", "selfie.bin"})
+                        "movenet-lightning.bin", "selfie.json", "selfie.bin",
+                        "blazepose-full.json", "blazepose-full.bin"})
     if (!std::filesystem::exists(dir + "/" + f)) {
       const std::string msg = dir + "/" + f +
                               " is missing: run `bash scripts/fetch_models.sh` (docs/detectors.md)";

@@ -283,3 +283,50 @@ TEST_CASE("embedded front end: low scores and detections on the photo's edge sta
   o.embedded.edge_margin = 0.5;
   CHECK_THROWS_WITH(o.embedded.check(), Contains("edge_margin"));
 }
+
+TEST_CASE("embedded front end: auto segmentation picks BlazePose for a whole body, selfie for a cut one",
+          "[proxy]") {
+  const std::string dir = test::models_dir();
+  if (dir.empty()) return;
+  encoding::ProxyEncoding enc;
+  enc.resolution = 64;
+  FrontEndOptions o;
+  o.embedded.models_dir = dir;
+  CHECK(o.embedded.segmentation_model == SegmentationModel::kAuto);  // the default
+  const cv::Mat tile =
+      io::load_image_rgb(std::string(MSHAPE_SOURCE_DIR) + "/tests/fixtures/tfjs/input_2.png");
+  auto run = [&](SegmentationModel m, const cv::Mat& photo) {
+    FrontEndOptions om = o;
+    om.embedded.segmentation_model = m;
+    return make_front_end(om, enc)->process(photo, "p.png");
+  };
+  auto same = [](const cv::Mat& a, const cv::Mat& b) { return cv::norm(a, b, cv::NORM_INF) == 0; };
+
+  // The whole T-pose body: knees and ankles in the photo -> BlazePose.
+  const auto bp = run(SegmentationModel::kBlazePose, tile);
+  const auto sf = run(SegmentationModel::kSelfie, tile);
+  const auto au = run(SegmentationModel::kAuto, tile);
+  CHECK(same(au.probability, bp.probability));
+  CHECK_FALSE(same(au.probability, sf.probability));
+  // both = the per-pixel maximum before the warp back, so (bilinear weights
+  // being non-negative) never below either model's warped probability.
+  const auto bo = run(SegmentationModel::kBoth, tile);
+  cv::Mat lo;
+  cv::max(bp.probability, sf.probability, lo);
+  cv::Mat below = bo.probability < lo - 1e-6;
+  CHECK(cv::countNonZero(below) == 0);
+
+  // Cut below the hips: the legs are out of the photo -> selfie.
+  const int cut = int(std::lround(bp.keypoints[3 * 11 + 1] +
+                                  0.35 * (bp.keypoints[3 * 13 + 1] - bp.keypoints[3 * 11 + 1])));
+  REQUIRE(cut < tile.rows);
+  const cv::Mat photo = tile(cv::Rect(0, 0, tile.cols, cut)).clone();
+  CHECK(same(run(SegmentationModel::kAuto, photo).probability,
+             run(SegmentationModel::kSelfie, photo).probability));
+  // A presence threshold above any score sends the whole body to selfie too.
+  o.embedded.presence_threshold = 1.0;
+  CHECK(same(run(SegmentationModel::kAuto, tile).probability, sf.probability));
+
+  o.embedded.presence_threshold = 1.5;
+  CHECK_THROWS_WITH(o.embedded.check(), Contains("presence_threshold"));
+}

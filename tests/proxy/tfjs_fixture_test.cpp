@@ -6,11 +6,13 @@
 #include <filesystem>
 
 #include "core/torch_api.h"
+#include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
 
 #include "common/detector_models.h"
 #include "io/image.h"
 #include "io/json_file.h"
+#include "proxy/detectors.h"
 #include "proxy/tfjs_graph.h"
 
 using namespace mshape;
@@ -45,6 +47,9 @@ TEST_CASE("TFJS executor matches the tfjs-wasm reference outputs", "[proxy][tfjs
   const auto thunder = TfjsGraph::load(dir + "/movenet-thunder.json");
   const auto lightning = TfjsGraph::load(dir + "/movenet-lightning.json");
   const auto selfie = TfjsGraph::load(dir + "/selfie.json");
+  const PersonSegmenter blazepose(dir + "/blazepose-full.json");
+  REQUIRE(blazepose.has_presence());
+  CHECK(blazepose.resolution() == 256);
   CHECK(thunder.inputs().at(0).name == "input:0");
   CHECK(selfie.outputs().at(0).name == "activation_10:0");
   CHECK(selfie.num_parameters() > 100000);
@@ -78,5 +83,20 @@ TEST_CASE("TFJS executor matches the tfjs-wasm reference outputs", "[proxy][tfjs
     const double ds = (s[0].reshape({256, 256}) - want).abs().max().item<double>();
     UNSCOPED_INFO("selfie max |diff| " << ds);
     CHECK(ds < 1e-3);
+
+    // BlazePose GHUM full through PersonSegmenter (the front end's path):
+    // its segmentation output, picked by shape, and its presence score.
+    float presence = -1.f;
+    const cv::Mat bp = blazepose.segment(io::load_image_rgb(kFixtures + "/" + image), &presence);
+    const cv::Mat b16 = cv::imread(kFixtures + "/" + entry.at("blazepose").get<std::string>(),
+                                   cv::IMREAD_UNCHANGED);
+    REQUIRE(b16.type() == CV_16UC1);
+    REQUIRE(bp.type() == CV_32FC1);
+    cv::Mat bwant;
+    b16.convertTo(bwant, CV_32FC1, 1.0 / 65535.0);
+    const double db = cv::norm(bp, bwant, cv::NORM_INF);
+    UNSCOPED_INFO("blazepose max |diff| " << db << ", presence " << presence);
+    CHECK(db < 1e-3);
+    CHECK(std::abs(presence - entry.at("blazepose_presence").get<double>()) < 1e-4);
   }
 }

@@ -205,6 +205,34 @@ TEST_CASE("executor: fused conv (uint8 filter), depthwise, resize, against naive
   fs::remove_all(dir);
 }
 
+TEST_CASE("executor: Pad puts TF's (before, after) zeros on each NHWC axis", "[proxy][tfjs]") {
+  ModelWriter m;
+  // BlazePose's ZeroPadding2D: [[0,0],[1,2],[0,1],[0,0]].
+  const int32_t pads[8] = {0, 0, 1, 2, 0, 1, 0, 0};
+  m.add_bytes("pads", {4, 2}, "int32", pads, sizeof(pads));
+  Json ph = node("x", "Placeholder", {});
+  ph["attr"]["dtype"]["type"] = "DT_FLOAT";
+  m.nodes.push_back(ph);
+  m.nodes.push_back(node("pad", "Pad", {"x", "pads"}));
+  const std::string dir = tmp_dir("pad");
+  const auto g = TfjsGraph::load(m.write(dir, "pad"));
+  const at::Tensor x = torch::randn({1, 3, 4, 2});
+  const auto out = g.run({{"x", x}});
+  REQUIRE(out.at(0).sizes() == torch::IntArrayRef({1, 6, 5, 2}));
+  auto xa = x.accessor<float, 4>();
+  auto ya = out[0].accessor<float, 4>();
+  int mismatches = 0;
+  for (int i = 0; i < 6; ++i)
+    for (int j = 0; j < 5; ++j)
+      for (int c = 0; c < 2; ++c) {
+        const int r = i - 1, q = j;  // one row before, none to the left
+        const float want = (r >= 0 && r < 3 && q < 4) ? xa[0][r][q][c] : 0.f;
+        mismatches += ya[0][i][j][c] != want;
+      }
+  CHECK(mismatches == 0);
+  fs::remove_all(dir);
+}
+
 TEST_CASE("executor: clear load errors", "[proxy][tfjs]") {
   const std::string dir = tmp_dir("bad");
   {
