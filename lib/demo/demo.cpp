@@ -492,12 +492,13 @@ void fuse_group(Group& g, const DemoOptions& opt, double shape_prior_var,
   res.times.uncertainty += t0.seconds();
 }
 
-// 4b. Refinement (refine/refine.h): the fused images share one β; an
+// 4b. Refinement (refine/refine.h): the fused images share one β, whose
+// prior is fused by opt.combine as the network's answer was; an
 // outlier (another person, a bad detection) is refined on its own. Its
 // samples use a generator of their own, so the network's pictures are the
 // same with refinement on or off.
-void refine_group(Group& g, const DemoOptions& opt, body::BodyModelImpl& body,
-                  const at::Tensor& faces_t, DemoResult& res) {
+void refine_group(Group& g, const DemoOptions& opt, double shape_prior_var,
+                  body::BodyModelImpl& body, const at::Tensor& faces_t, DemoResult& res) {
   Timer t0;
   const int64_t N = int64_t(g.recs.size());
   const int S = opt.uncertainty_samples;
@@ -507,7 +508,9 @@ void refine_group(Group& g, const DemoOptions& opt, body::BodyModelImpl& body,
     targets.push_back(refine::target_from_proxy(g.recs[size_t(i)].proxy));
     group_of.push_back(g.recs[size_t(i)].fused ? 0 : i + 1);
   }
-  const auto rr = refine::refine_group(body, g.net, targets, group_of, opt.refinement);
+  // The fused images' β prior is fused as the network's answer was (combine).
+  const auto rr = refine::refine_group(body, g.net, targets, group_of, opt.refinement,
+                                       opt.combine, shape_prior_var);
   res.refine_steps = rr.steps;
   res.times.refine += t0.seconds();
   t0.reset();
@@ -739,9 +742,7 @@ std::string index_html(const Group& g, const DemoOptions& opt, const DemoResult&
       std::to_string(recs.size()) + " image(s)</h1>\n<p>" + html_escape(header) + "</p>\n";
   h +=
       "<h2>Fused shape (" +
-      std::string(opt.combine == Combine::kPc     ? "probabilistic combination"
-                  : opt.combine == Combine::kMean ? "mean"
-                                                  : "probabilistic combination, prior divided out") +
+      std::string(model::describe(opt.combine)) +
       ", T-pose, " + std::to_string(res.fused) + " of " + std::to_string(recs.size()) +
       " image(s))</h2>\n" +
       "<div class=\"row\"><img src=\"shape_front.png\"><img src=\"shape_side.png\">"
@@ -818,7 +819,7 @@ DemoResult run_demo(const std::vector<std::string>& inputs, const std::string& o
   run_network(g, predict, body, res);
   auto gen = at::make_generator<at::CPUGeneratorImpl>(uint64_t(opt.seed));
   fuse_group(g, opt, shape_prior_var, body, faces_t, faces, gen, res);
-  if (opt.refine) refine_group(g, opt, body, faces_t, res);
+  if (opt.refine) refine_group(g, opt, shape_prior_var, body, faces_t, res);
 
   // 5. Outputs.
   const Timer t0;

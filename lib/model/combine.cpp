@@ -47,6 +47,15 @@ ShapeGaussian combine_product_with_prior(const torch::Tensor& means, const torch
   return {mean.to(means.scalar_type()), total.reciprocal().to(vars.scalar_type())};
 }
 
+const char* describe(ShapeCombination how) {
+  switch (how) {
+    case ShapeCombination::kPc: return "probabilistic combination";
+    case ShapeCombination::kMean: return "mean";
+    case ShapeCombination::kPcPrior: return "probabilistic combination, prior divided out";
+  }
+  TORCH_CHECK(false, "describe: unknown combination ", int(how));
+}
+
 ShapeGaussian combine_shapes(ShapeCombination how, const torch::Tensor& means,
                              const torch::Tensor& vars, double prior_var) {
   switch (how) {

@@ -55,6 +55,9 @@ ShapeGaussian combine_mean(const torch::Tensor& means, const torch::Tensor& vars
 enum class ShapeCombination { kPc, kMean, kPcPrior };
 MSHAPE_ENUM_NAMES(ShapeCombination, {ShapeCombination::kPc, "pc"},
                   {ShapeCombination::kMean, "mean"}, {ShapeCombination::kPcPrior, "pc_prior"})
+// Words for readers ("probabilistic combination", "mean", "probabilistic
+// combination, prior divided out"): the demo's index.html heading.
+const char* describe(ShapeCombination how);
 // One of the three above; prior_var is read by kPcPrior only.
 ShapeGaussian combine_shapes(ShapeCombination how, const torch::Tensor& means,
                              const torch::Tensor& vars, double prior_var);

@@ -157,8 +157,14 @@ bool finite_positive(const at::Tensor& v) {
 
 RefineResult refine_group(body::BodyModelImpl& body, const model::Distributions& prior,
                           const std::vector<Target>& targets, const std::vector<int64_t>& group_of,
-                          const RefineOptions& opt) {
+                          const RefineOptions& opt, model::ShapeCombination shape_combination,
+                          double shape_prior_var) {
   opt.check();
+  TORCH_CHECK(shape_combination != model::ShapeCombination::kPcPrior ||
+                  (shape_prior_var > 0 && std::isfinite(shape_prior_var)),
+              "refine_group: shape combination pc_prior needs the network's training prior "
+              "variance (> 0), got ",
+              shape_prior_var);
   // The fit needs autograd even where the caller runs under a NoGradGuard.
   torch::AutoGradMode grad_mode(true);
   const Timer timer;
@@ -246,12 +252,19 @@ RefineResult refine_group(body::BodyModelImpl& body, const model::Distributions&
   }
   const int64_t G = int64_t(gid.size());
   const auto gidx = torch::tensor(g_of, torch::kInt64).to(dev);
-  // β prior per group: the product of its images' Gaussians (Eqn. 4).
-  const auto prec_img = 1.0 / take(res.refined.shape_var);
-  const auto prec_g = torch::zeros({G, NB}, fo).index_add_(0, gidx, prec_img);
-  const auto mu_g =
-      torch::zeros({G, NB}, fo).index_add_(0, gidx, prec_img * take(res.refined.shape_mean)) /
-      prec_g;
+  // β prior per group: its images' Gaussians fused by `shape_combination`
+  // (model/combine.h; by default the paper's product, Eqn. 4), the same
+  // fusion as the demo's network answer.
+  const auto means_a = take(res.refined.shape_mean), vars_a = take(res.refined.shape_var);
+  auto mu_g = torch::empty({G, NB}, fo), var_g = torch::empty({G, NB}, fo);
+  for (int64_t g = 0; g < G; ++g) {
+    const auto rows = (gidx == g).nonzero().squeeze(1);
+    const auto f = model::combine_shapes(shape_combination, means_a.index_select(0, rows),
+                                         vars_a.index_select(0, rows), shape_prior_var);
+    mu_g[g].copy_(f.mean);
+    var_g[g].copy_(f.var);
+  }
+  const auto prec_g = var_g.reciprocal();
   const auto sd_g =
       (prec_g.rsqrt() / std::sqrt(opt.shape_prior_weight)).clamp_max(opt.prior_max_shape_std);
   const auto group_size = torch::zeros({G}, fo).index_add_(0, gidx, torch::ones({A}, fo));

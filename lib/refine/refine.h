@@ -14,7 +14,8 @@
 // group. All in whitened coordinates around the network's answer, so that
 // one Adam step size fits every parameter and the prior is ½‖z‖²:
 //   θ_i = μθ_i + σθ_i ⊙ zθ_i              (σθ clamped to prior_max_pose_std)
-//   β   = μ_PC + σ_PC ⊙ zβ / √w_β         (the group's product of Gaussians, Eqn. 4;
+//   β   = μ_PC + σ_PC ⊙ zβ / √w_β         (the group's product of Gaussians, Eqn. 4,
+//                                          or the fusion the caller names below;
 //                                          w_β = shape_prior_weight; σ clamped)
 //   γ_i = γ̂_i + orient_std · zγ_i         (axis-angle offset)
 //   s_i = ŝ_i · exp(camera_std · zs_i),  t_i = t̂_i + camera_std · zt_i
@@ -73,6 +74,7 @@
 #include "body/body_model.h"
 #include "core/options.h"
 #include "encoding/proxy.h"
+#include "model/combine.h"
 #include "model/distributions.h"
 
 namespace mshape::refine {
@@ -180,8 +182,15 @@ struct RefineResult {
 // Throws (TORCH_CHECK) on shapes that do not match; never on bad data.
 // Runs with autograd on even under the caller's NoGradGuard; the body
 // module's own parameters and buffers get no gradient.
+// shape_combination: how a group's β prior (μ_PC, σ_PC above) is fused from
+// its images' Gaussians (model/combine.h): the paper's product by default;
+// the demo passes its own `combine`, so that its refined shape starts from
+// the fused shape it reports. kPcPrior needs shape_prior_var, the network's
+// training prior variance (ModelInfo::shape_prior_var), and throws without.
 RefineResult refine_group(body::BodyModelImpl& body, const model::Distributions& prior,
                           const std::vector<Target>& targets, const std::vector<int64_t>& group_of,
-                          const RefineOptions& options);
+                          const RefineOptions& options,
+                          model::ShapeCombination shape_combination = model::ShapeCombination::kPc,
+                          double shape_prior_var = 0);
 
 }  // namespace mshape::refine

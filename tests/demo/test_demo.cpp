@@ -10,6 +10,7 @@
 
 #include <filesystem>
 #include <fstream>
+#include <iterator>
 #include <map>
 
 #include <opencv2/imgcodecs.hpp>
@@ -544,6 +545,10 @@ TEST_CASE("demo combine: pc, mean and pc_prior fuse the images' Gaussians as mod
     }
     const auto j = mshape::io::load_json_file((out / "results.json").string());
     CHECK(j.at("shape").at("combination").get<std::string>() == mshape::enum_name(c));
+    // index.html names the fusion in words.
+    std::ifstream html(out / "index.html");
+    const std::string page((std::istreambuf_iterator<char>(html)), std::istreambuf_iterator<char>());
+    CHECK_THAT(page, Catch::Contains(std::string("Fused shape (") + mshape::model::describe(c) + ","));
   }
   // Dividing the prior out un-shrinks the mean: 0.65 · 80 / (80 − 3/2.25).
   CHECK(mshape::model::combine_product_with_prior(means, vars, 2.25).mean[0].item<double>() ==

@@ -180,6 +180,33 @@ TEST_CASE("refinement of a group shares one shape", "[refine]") {
   const auto s = rf::refine_group(*body_model(), d,
                                   {rf::target_from_proxy(p1), rf::target_from_proxy(p2)}, {0, 1}, opt);
   CHECK(!s.refined.shape_mean[0].equal(s.refined.shape_mean[1]));
+
+  // The group's β prior is fused as the caller says (model/combine.h). With
+  // β pinned to the prior's mean (w_β huge), the refined shared β is that
+  // fusion's mean: the product (default) or the plain mean, which differ
+  // once the two images' spreads do.
+  d.shape_var = torch::cat({a.shape_var, b.shape_var * 4});
+  rf::RefineOptions pinned = opt;
+  pinned.shape_prior_weight = 1e12;
+  using mshape::model::ShapeCombination;
+  for (const ShapeCombination c :
+       {ShapeCombination::kPc, ShapeCombination::kMean, ShapeCombination::kPcPrior}) {
+    INFO(mshape::enum_name(c));
+    const auto want = mshape::model::combine_shapes(c, d.shape_mean, d.shape_var, 2.25);
+    const auto u = rf::refine_group(*body_model(), d,
+                                    {rf::target_from_proxy(p1), rf::target_from_proxy(p2)}, {0, 0},
+                                    pinned, c, 2.25);
+    REQUIRE(u.images[0].status == rf::RefineStatus::kRefined);
+    CHECK(torch::allclose(u.refined.shape_mean[0], want.mean, 0, 1e-4));
+  }
+  CHECK(!mshape::model::combine_mean(d.shape_mean, d.shape_var)
+             .mean.allclose(mshape::model::combine_product_of_gaussians(d.shape_mean, d.shape_var)
+                                .mean,
+                            0, 1e-3));
+  CHECK_THROWS_WITH(rf::refine_group(*body_model(), d,
+                                     {rf::target_from_proxy(p1), rf::target_from_proxy(p2)},
+                                     {0, 0}, opt, ShapeCombination::kPcPrior),
+                    Catch::Contains("pc_prior needs the network's training prior"));
 }
 
 TEST_CASE("refinement never diverges: degenerate evidence and bad priors keep the network's answer",
