@@ -42,7 +42,8 @@ ShapeGaussian combine_product_of_gaussians(const torch::Tensor& means, const tor
 ShapeGaussian combine_product_with_prior(const torch::Tensor& means, const torch::Tensor& vars,
                                          double prior_var);
 
-// Plain average of the means; var = mean of vars / N (reported, not used).
+// Plain average of the means; var = mean of vars / N (reported by the demo,
+// and the spread of the group's β prior in refinement with combine = mean).
 ShapeGaussian combine_mean(const torch::Tensor& means, const torch::Tensor& vars);
 
 // The ways a group's shapes are fused (the demo's `combine`, eval's Table-1 methods):
