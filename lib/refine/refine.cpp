@@ -256,9 +256,13 @@ RefineResult refine_group(body::BodyModelImpl& body, const model::Distributions&
   // (model/combine.h; by default the paper's product, Eqn. 4), the same
   // fusion as the demo's network answer.
   const auto means_a = take(res.refined.shape_mean), vars_a = take(res.refined.shape_var);
+  // Members listed once from g_of (not a mask over all images per group:
+  // eval refines thousands of one-image groups).
+  std::vector<std::vector<int64_t>> members(static_cast<size_t>(G));
+  for (int64_t a = 0; a < A; ++a) members[size_t(g_of[size_t(a)])].push_back(a);
   auto mu_g = torch::empty({G, NB}, fo), var_g = torch::empty({G, NB}, fo);
   for (int64_t g = 0; g < G; ++g) {
-    const auto rows = (gidx == g).nonzero().squeeze(1);
+    const auto rows = torch::tensor(members[size_t(g)], torch::kInt64).to(dev);
     const auto f = model::combine_shapes(shape_combination, means_a.index_select(0, rows),
                                          vars_a.index_select(0, rows), shape_prior_var);
     mu_g[g].copy_(f.mean);
