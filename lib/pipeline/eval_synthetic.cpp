@@ -89,8 +89,8 @@ const std::vector<Table1Row>& table1_rows() {
 struct SyntheticEvaluator::Scores {
   // PVE-T-SC (mm) per group, by "<group kind>/<method>", in group order.
   std::map<std::string, std::vector<double>> err;
-  at::Tensor pc_quad_mean, pc_quad_var;  // [M,NB] PC of each body's four views
-  at::Tensor pcp_quad_mean, pcp_quad_var;  // [M,NB] the same with the prior divided out
+  model::ShapeGaussian pc_quad;   // mean, var [M,NB]: PC of each body's four views
+  model::ShapeGaussian pcp_quad;  // the same with the prior divided out
   // Per image: MPJPE-SC, PA-MPJPE (mm), global orientation error (degrees).
   std::vector<double> mpjpe_sc, pa_mpjpe, orient_deg;
   nlohmann::json pose_row;
@@ -221,19 +221,16 @@ std::vector<double> SyntheticEvaluator::mean_shape_errors() {
 
 namespace {
 
-// PVE-T-SC of every group kind and method (combined shapes of each body's
-// groups, in chunks), and the PC quadruplet Gaussians.
+using Scores = SyntheticEvaluator::Scores;
+
+// Fills s.err (PVE-T-SC of every group kind and method: combined shapes of
+// each body's groups, in chunks), s.pc_quad and s.pcp_quad.
 void score_groups(DistributionPredictor& predictor, const Distributions& d,
-                  const at::Tensor& beta_true, int64_t M, int NB,
-                  double prior_var, std::map<std::string, std::vector<double>>& err,
-                  at::Tensor& pc_mean, at::Tensor& pc_var, at::Tensor& pcp_mean,
-                  at::Tensor& pcp_var) {
+                  const at::Tensor& beta_true, int64_t M, int NB, double prior_var, Scores& s) {
   const auto mu = d.shape_mean.view({M, kNumViews, NB});
   const auto var = d.shape_var.view({M, kNumViews, NB});
-  pc_mean = torch::empty({M, NB}, torch::kFloat);
-  pc_var = torch::empty({M, NB}, torch::kFloat);
-  pcp_mean = torch::empty({M, NB}, torch::kFloat);
-  pcp_var = torch::empty({M, NB}, torch::kFloat);
+  s.pc_quad = {torch::empty({M, NB}, torch::kFloat), torch::empty({M, NB}, torch::kFloat)};
+  s.pcp_quad = {torch::empty({M, NB}, torch::kFloat), torch::empty({M, NB}, torch::kFloat)};
   for (const GroupSpec& spec : synthetic_groups()) {
     using model::ShapeCombination;
     for (const ShapeCombination how :
@@ -250,9 +247,9 @@ void score_groups(DistributionPredictor& predictor, const Distributions& d,
           shapes.push_back(comb.mean.to(torch::kFloat));
           body_of.push_back(b);
           if (std::string(spec.key) == "quadruplets" && how != ShapeCombination::kMean) {
-            const bool pc = how == ShapeCombination::kPc;
-            (pc ? pc_mean : pcp_mean)[b].copy_(comb.mean);
-            (pc ? pc_var : pcp_var)[b].copy_(comb.var);
+            auto& quad = how == ShapeCombination::kPc ? s.pc_quad : s.pcp_quad;
+            quad.mean[b].copy_(comb.mean);
+            quad.var[b].copy_(comb.var);
           }
         }
       }
@@ -267,7 +264,7 @@ void score_groups(DistributionPredictor& predictor, const Distributions& d,
         const auto ei = to_doubles(eval::error_sc(tp, tt) * 1000.0);
         e.insert(e.end(), ei.begin(), ei.end());
       }
-      err[std::string(spec.key) + "/" + method] = e;
+      s.err[std::string(spec.key) + "/" + method] = e;
     }
   }
 }
@@ -275,11 +272,11 @@ void score_groups(DistributionPredictor& predictor, const Distributions& d,
 // Pose of single images (as the field measures it; trainer.h "Validation"):
 // MPJPE-SC and PA-MPJPE over the body model's 24 posed joints (predicted
 // β, θ, γ against the true ones), and the geodesic angle between the
-// predicted and true global rotation (body frame; the camera flip cancels).
+// predicted and true global rotation (body frame; the camera flip cancels),
+// appended per image to s.mpjpe_sc, s.pa_mpjpe and s.orient_deg.
 void score_pose(body::BodyModelImpl& body, const c10::Device& device, const Distributions& d,
                 const at::Tensor& beta_true, const at::Tensor& pose_true, int64_t N,
-                std::vector<double>& mpjpe_sc, std::vector<double>& pa_mpjpe,
-                std::vector<double>& orient_deg) {
+                Scores& s) {
   torch::NoGradGuard no_grad;
   const auto beta_img = beta_true.repeat_interleave(kNumViews, 0);
   for (int64_t i = 0; i < N; i += kErrorChunk) {
@@ -300,9 +297,9 @@ void score_pose(body::BodyModelImpl& body, const c10::Device& device, const Dist
         geometry::axis_angle_to_matrix(d.global_orient.slice(0, i, i + n).to(torch::kFloat64));
     const auto r_true = geometry::axis_angle_to_matrix(pt.slice(1, 0, 3).to(torch::kFloat64));
     const auto e_or = to_doubles(eval::rotation_geodesic_error(r_pred, r_true) * (180.0 / M_PI));
-    mpjpe_sc.insert(mpjpe_sc.end(), e_sc.begin(), e_sc.end());
-    pa_mpjpe.insert(pa_mpjpe.end(), e_pa.begin(), e_pa.end());
-    orient_deg.insert(orient_deg.end(), e_or.begin(), e_or.end());
+    s.mpjpe_sc.insert(s.mpjpe_sc.end(), e_sc.begin(), e_sc.end());
+    s.pa_mpjpe.insert(s.pa_mpjpe.end(), e_pa.begin(), e_pa.end());
+    s.orient_deg.insert(s.orient_deg.end(), e_or.begin(), e_or.end());
   }
 }
 
@@ -346,13 +343,11 @@ SyntheticEvaluator::Scores SyntheticEvaluator::score_variant(
   const char* vk = kVariantKey[variant];
   const auto beta_true = set_.betas.slice(0, 0, M_);
   Scores s;
-  score_groups(c_.predictor, d, beta_true, M_, NB_, c_.predictor.info().shape_prior_var, s.err,
-               s.pc_quad_mean, s.pc_quad_var, s.pcp_quad_mean, s.pcp_quad_var);
+  score_groups(c_.predictor, d, beta_true, M_, NB_, c_.predictor.info().shape_prior_var, s);
   s.err["mean_shape/-"] = mean_shape;
 
   const auto pose_true = set_.poses.slice(0, 0, M_).reshape({N_, 72});
-  score_pose(*c_.predictor.body(), c_.device, d, beta_true, pose_true, N_, s.mpjpe_sc,
-             s.pa_mpjpe, s.orient_deg);
+  score_pose(*c_.predictor.body(), c_.device, d, beta_true, pose_true, N_, s);
   s.pose_row["variant"] = vk;
   s.pose_row["num_images"] = N_;
   s.pose_row["mpjpe_sc_mm"] = num_or_null(mean_of(s.mpjpe_sc));
@@ -366,8 +361,8 @@ SyntheticEvaluator::Scores SyntheticEvaluator::score_variant(
   const auto z_beta =
       eval::abs_z_scores(beta_true.repeat_interleave(kNumViews, 0), d.shape_mean, d.shape_var);
   const auto z_theta = eval::abs_z_scores(pose_true.slice(1, 3), d.pose_mean, d.pose_var);
-  const auto z_pc = eval::abs_z_scores(beta_true, s.pc_quad_mean, s.pc_quad_var);
-  const auto z_pcp = eval::abs_z_scores(beta_true, s.pcp_quad_mean, s.pcp_quad_var);
+  const auto z_pc = eval::abs_z_scores(beta_true, s.pc_quad.mean, s.pc_quad.var);
+  const auto z_pcp = eval::abs_z_scores(beta_true, s.pcp_quad.mean, s.pcp_quad.var);
   struct Item {
     std::string key;
     std::string label;
@@ -416,7 +411,7 @@ SyntheticEvaluator::Scores SyntheticEvaluator::score_variant(
     if (!it.plot_label.empty())
       s.reliability.push_back({it.plot_label + ", " + vk, curve.expected, curve.observed});
   }
-  s.component_rows = component_rows(d, beta_true, s.pc_quad_mean, NB_, vk);
+  s.component_rows = component_rows(d, beta_true, s.pc_quad.mean, NB_, vk);
   return s;
 }
 

@@ -102,27 +102,27 @@ PersonSegmenter::PersonSegmenter(const std::string& json_path)
   if (scores == 1) presence_ = score;
 }
 
-at::Tensor PersonSegmenter::run(const at::Tensor& input) const {
-  const auto out = graph_.run({{graph_.inputs()[0].name, input}}, {output_});
+at::Tensor PersonSegmenter::run(const at::Tensor& input, float* presence) const {
+  // The presence score comes from the same graph pass: asking for it costs
+  // one more fetched output, not a second run.
+  const bool want = presence != nullptr && has_presence();
+  std::vector<std::string> names{output_};
+  if (want) names.push_back(presence_);
+  const auto out = graph_.run({{graph_.inputs()[0].name, input}}, names);
   MSHAPE_CHECK(out.at(0).numel() == int64_t(resolution_) * resolution_, graph_.path(),
                ": expected a [1,R,R,1] output");
+  if (want) {
+    MSHAPE_CHECK(out.at(1).numel() == 1, graph_.path(), ": expected a [1,1] presence output");
+    *presence = out[1].to(torch::kFloat).item<float>();
+  } else if (presence != nullptr) {
+    *presence = -1.f;
+  }
   return out[0].reshape({resolution_, resolution_});
 }
 
 cv::Mat PersonSegmenter::segment(const cv::Mat& square, float* presence) const {
   const at::Tensor x = mat_to_nhwc(square, resolution_, "PersonSegmenter").to(torch::kFloat) / 255;
-  at::Tensor p;
-  if (presence != nullptr && has_presence()) {
-    const auto out = graph_.run({{graph_.inputs()[0].name, x}}, {output_, presence_});
-    MSHAPE_CHECK(out.at(0).numel() == int64_t(resolution_) * resolution_ && out.at(1).numel() == 1,
-                 graph_.path(), ": expected [1,R,R,1] and [1,1] outputs");
-    p = out[0].reshape({resolution_, resolution_});
-    *presence = out[1].to(torch::kFloat).item<float>();
-  } else {
-    p = run(x);
-    if (presence != nullptr) *presence = -1.f;
-  }
-  p = p.to(torch::kFloat).contiguous();
+  const at::Tensor p = run(x, presence).to(torch::kFloat).contiguous();
   cv::Mat out(resolution_, resolution_, CV_32FC1);
   std::copy(p.data_ptr<float>(), p.data_ptr<float>() + p.numel(), out.ptr<float>());
   return out;

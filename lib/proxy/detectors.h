@@ -65,10 +65,11 @@ class PersonSegmenter {
   bool has_presence() const { return !presence_.empty(); }
 
   // Raw graph: [1,R,R,3] float32 RGB in [0,1] -> [R,R] float32 probability.
-  at::Tensor run(const at::Tensor& input) const;
+  // `presence` (optional) gets the presence score in [0,1], or -1 for a model
+  // without one; the same graph pass computes both.
+  at::Tensor run(const at::Tensor& input, float* presence = nullptr) const;
   // `square`: CV_8UC3 RGB, resolution() x resolution() -> CV_32FC1 [R,R] in
-  // [0,1]. `presence` (optional) gets the presence score in [0,1], or -1 for
-  // a model without one; the same graph pass computes both.
+  // [0,1]; `presence` as for run().
   cv::Mat segment(const cv::Mat& square, float* presence = nullptr) const;
 
  private:
