@@ -15,6 +15,16 @@
 
 namespace mshape::model {
 
+// Which prediction L_2D (Eqn. 8) reprojects.
+//   kSamples (paper, Eqn. 7): S reparameterised samples of (θ, β). The term
+//     then also pulls σθ and σβ down (a wider sample cloud misses the joints
+//     more), so with a large λ_2D the learnt σ is narrower than the NLL's
+//     optimum.
+//   kMean: the mean (μθ, μβ) only. σ is left to the NLL alone.
+enum class ReprojectionOn { kSamples, kMean };
+MSHAPE_ENUM_NAMES(ReprojectionOn, {ReprojectionOn::kSamples, "samples"},
+                  {ReprojectionOn::kMean, "mean"})
+
 struct LossOptions {
   double lambda_glob = 1.0;  // weight of L_glob (paper: unspecified)
   double lambda_2d = 1.0;    // weight of L_2D (paper: unspecified)
@@ -30,12 +40,15 @@ struct LossOptions {
   // the encoder's capacity where the metric is. Only μβ gets its gradient.
   double lambda_vertex = 0.0;
   int num_samples = 8;  // B reparameterised samples for L_2D (successor: 8)
+  // L_2D on the samples (paper) or on the mean; num_samples is unused for mean.
+  ReprojectionOn j2d_on = ReprojectionOn::kSamples;
   void visit(OptionsVisitor& v) {
     v.field("lambda_glob", lambda_glob);
     v.field("lambda_2d", lambda_2d);
     v.field("lambda_shape", lambda_shape);
     v.field("lambda_vertex", lambda_vertex);
     v.field("num_samples", num_samples);
+    v.field("j2d_on", j2d_on);
   }
   void check() const;
 };

@@ -8,15 +8,13 @@
 
 namespace mshape::pipeline {
 
-torch::Tensor sample_joints2d(const model::Prediction& pred, body::BodyModelImpl& body,
-                              int num_samples, c10::optional<at::Generator> generator) {
-  const auto b = pred.pose_mean.size(0);
-  const int64_t s = num_samples;
-  // Eqn. 7: θ̂ⁱ ~ p(θ|X), β̂ⁱ ~ p(β|X) by reparameterisation, γ̂ and c shared.
-  const auto pose =
-      model::sample_gaussian(pred.pose_mean, pred.pose_log_var, num_samples, generator);
-  const auto betas =
-      model::sample_gaussian(pred.shape_mean, pred.shape_log_var, num_samples, generator);
+namespace {
+
+// pose [B,S,69], betas [B,S,10] through the body's joints-only path with the
+// prediction's shared γ̂ and camera -> [B,S,17,2] normalised image coordinates.
+torch::Tensor project_joints2d(const model::Prediction& pred, body::BodyModelImpl& body,
+                               const torch::Tensor& pose, const torch::Tensor& betas) {
+  const auto b = pose.size(0), s = pose.size(1);
   // γ̂ as axis-angle: the raw output for the paper's parameterisation, the
   // (differentiable away from π) log map for 6D.
   const auto orient = pred.global_raw.size(1) == 3
@@ -29,6 +27,22 @@ torch::Tensor sample_joints2d(const model::Prediction& pred, body::BodyModelImpl
   const auto joints_cam = out.coco_joints * flip;  // [B*S,17,3]
   const auto uv = geometry::weak_perspective_project(joints_cam, pred.cam.repeat_interleave(s, 0));
   return uv.view({b, s, uv.size(1), 2});
+}
+
+}  // namespace
+
+torch::Tensor sample_joints2d(const model::Prediction& pred, body::BodyModelImpl& body,
+                              int num_samples, c10::optional<at::Generator> generator) {
+  // Eqn. 7: θ̂ⁱ ~ p(θ|X), β̂ⁱ ~ p(β|X) by reparameterisation, γ̂ and c shared.
+  const auto pose =
+      model::sample_gaussian(pred.pose_mean, pred.pose_log_var, num_samples, generator);
+  const auto betas =
+      model::sample_gaussian(pred.shape_mean, pred.shape_log_var, num_samples, generator);
+  return project_joints2d(pred, body, pose, betas);
+}
+
+torch::Tensor mean_joints2d(const model::Prediction& pred, body::BodyModelImpl& body) {
+  return project_joints2d(pred, body, pred.pose_mean.unsqueeze(1), pred.shape_mean.unsqueeze(1));
 }
 
 LossTerms compute_objective(const model::Prediction& pred, const Targets& targets,
@@ -46,8 +60,10 @@ LossTerms compute_objective(const model::Prediction& pred, const Targets& target
                .mean();
   t.total = t.nll + options.lambda_glob * t.glob;
   if (options.lambda_2d > 0) {
-    // Eqn. 8, masked by ω.
-    const auto j2d = sample_joints2d(pred, body, options.num_samples, generator);
+    // Eqn. 8, masked by ω; on the samples of Eqn. 7 (paper) or on the mean.
+    const auto j2d = options.j2d_on == model::ReprojectionOn::kMean
+                         ? mean_joints2d(pred, body)
+                         : sample_joints2d(pred, body, options.num_samples, generator);
     t.j2d = model::reprojection_loss(j2d, targets.joints2d, targets.visibility).mean();
     t.total = t.total + options.lambda_2d * t.j2d;
   } else {

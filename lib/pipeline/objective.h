@@ -1,8 +1,9 @@
 #pragma once
 // The paper's training objective on a batch (Sec. 3.4):
 //   L = L_NLL + λ_glob L_glob + λ_2D L_2D
-// with L_2D computed on B reparameterised samples of (θ, β) pushed through the
-// body layer's joints-only path and the predicted weak-perspective camera.
+// with L_2D computed on B reparameterised samples of (θ, β) (or, with
+// loss.j2d_on = mean, on the mean) pushed through the body layer's
+// joints-only path and the predicted weak-perspective camera.
 
 #include <torch/types.h>
 
@@ -42,5 +43,8 @@ LossTerms compute_objective(const model::Prediction& pred, const Targets& target
 // Predicted 2D joints of `num_samples` samples: [B,S,17,2] normalised.
 torch::Tensor sample_joints2d(const model::Prediction& pred, body::BodyModelImpl& body,
                               int num_samples, c10::optional<at::Generator> generator = {});
+// Predicted 2D joints of the mean (μθ, μβ): [B,1,17,2] normalised
+// (loss.j2d_on = mean).
+torch::Tensor mean_joints2d(const model::Prediction& pred, body::BodyModelImpl& body);
 
 }  // namespace mshape::pipeline

@@ -132,3 +132,51 @@ TEST_CASE("vertex-space shape term is the PVE-T-SC of the mean shape", "[pipelin
   lo.lambda_vertex = -1;
   CHECK_THROWS(lo.check());
 }
+
+TEST_CASE("loss.j2d_on=mean reprojects the mean and leaves σ to the NLL", "[pipeline][objective]") {
+  torch::manual_seed(3);
+  auto body = small_body();
+  auto pred = prediction(3, -1.0);
+  pred.pose_mean.requires_grad_(true);
+  pred.pose_log_var.requires_grad_(true);
+  pred.shape_log_var.requires_grad_(true);
+  p::Targets t;
+  t.pose = torch::zeros({3, 69});
+  t.betas = torch::zeros({3, 10});
+  t.global_orient = torch::zeros({3, 3});
+  t.joints2d = torch::rand({3, 17, 2}) * 2 - 1;
+  t.visibility = torch::ones({3, 17});
+  t.visibility[1][5] = 0;
+  m::LossOptions lo;
+  lo.j2d_on = m::ReprojectionOn::kMean;
+  const auto terms = p::compute_objective(pred, t, *body, lo);
+  // The term is Eqn. 8 of the mean's joints, whatever σ is.
+  const auto mean_uv = p::mean_joints2d(pred, *body);
+  REQUIRE(mean_uv.sizes() == torch::IntArrayRef({3, 1, 17, 2}));
+  const auto expected = m::reprojection_loss(mean_uv, t.joints2d, t.visibility).mean();
+  CHECK(terms.j2d.item<float>() == Approx(expected.item<float>()).epsilon(1e-6));
+  // A confident prediction's samples are its mean: the two settings agree.
+  auto sharp = prediction(3, -30.0);
+  m::LossOptions on_samples;
+  const auto a = p::compute_objective(sharp, t, *body, lo).j2d.item<float>();
+  const auto b2 = p::compute_objective(sharp, t, *body, on_samples).j2d.item<float>();
+  CHECK(a == Approx(b2).epsilon(1e-4));
+  // L_2D's gradient reaches the mean but not the log-variances.
+  terms.j2d.backward();
+  REQUIRE(pred.pose_mean.grad().defined());
+  CHECK(pred.pose_mean.grad().abs().sum().item<float>() > 0);
+  CHECK(!pred.pose_log_var.grad().defined());
+  CHECK(!pred.shape_log_var.grad().defined());
+  // On the samples it does.
+  auto pred2 = prediction(3, -1.0);
+  pred2.pose_log_var.requires_grad_(true);
+  p::compute_objective(pred2, t, *body, on_samples, at::detail::createCPUGenerator(2))
+      .j2d.backward();
+  REQUIRE(pred2.pose_log_var.grad().defined());
+  CHECK(pred2.pose_log_var.grad().abs().sum().item<float>() > 0);
+  // The config names (loss.j2d_on: samples | mean); samples is the paper's default.
+  CHECK(m::LossOptions().j2d_on == m::ReprojectionOn::kSamples);
+  CHECK(mshape::parse_enum<m::ReprojectionOn>("mean", "loss.j2d_on") == m::ReprojectionOn::kMean);
+  CHECK(mshape::enum_name(m::ReprojectionOn::kSamples) == std::string("samples"));
+  CHECK_THROWS(mshape::parse_enum<m::ReprojectionOn>("average", "loss.j2d_on"));
+}
