@@ -36,6 +36,17 @@ m::Prediction prediction(int64_t batch, double log_var) {
   pred.cam = torch::tensor({{0.9f, 0.05f, -0.1f}}).repeat({batch, 1});
   return pred;
 }
+
+// Zero pose, shape and γ; random 2D joints in [-1,1], all visible.
+p::Targets random_joint_targets(int64_t batch) {
+  p::Targets t;
+  t.pose = torch::zeros({batch, 69});
+  t.betas = torch::zeros({batch, 10});
+  t.global_orient = torch::zeros({batch, 3});
+  t.joints2d = torch::rand({batch, 17, 2}) * 2 - 1;
+  t.visibility = torch::ones({batch, 17});
+  return t;
+}
 }  // namespace
 
 TEST_CASE("objective is ~zero for a confident, exact prediction", "[pipeline][objective]") {
@@ -67,12 +78,7 @@ TEST_CASE("objective backpropagates into every predicted quantity", "[pipeline][
     x->requires_grad_(true);
   }
   pred.global_rotmat = mshape::geometry::axis_angle_to_matrix(pred.global_raw);
-  p::Targets t;
-  t.pose = torch::zeros({2, 69});
-  t.betas = torch::zeros({2, 10});
-  t.global_orient = torch::zeros({2, 3});
-  t.joints2d = torch::rand({2, 17, 2}) * 2 - 1;
-  t.visibility = torch::ones({2, 17});
+  p::Targets t = random_joint_targets(2);
   t.visibility[0][3] = 0;
   m::LossOptions lo;
   lo.num_samples = 4;
@@ -140,12 +146,7 @@ TEST_CASE("loss.j2d_on=mean reprojects the mean and leaves σ to the NLL", "[pip
   pred.pose_mean.requires_grad_(true);
   pred.pose_log_var.requires_grad_(true);
   pred.shape_log_var.requires_grad_(true);
-  p::Targets t;
-  t.pose = torch::zeros({3, 69});
-  t.betas = torch::zeros({3, 10});
-  t.global_orient = torch::zeros({3, 3});
-  t.joints2d = torch::rand({3, 17, 2}) * 2 - 1;
-  t.visibility = torch::ones({3, 17});
+  p::Targets t = random_joint_targets(3);
   t.visibility[1][5] = 0;
   m::LossOptions lo;
   lo.j2d_on = m::ReprojectionOn::kMean;
