@@ -233,20 +233,25 @@ void score_groups(DistributionPredictor& predictor, const Distributions& d,
   s.pcp_quad = {torch::empty({M, NB}, torch::kFloat), torch::empty({M, NB}, torch::kFloat)};
   for (const GroupSpec& spec : synthetic_groups()) {
     using model::ShapeCombination;
+    const std::string key = spec.key;
+    // The views of each group, the same for every body.
+    std::vector<torch::Tensor> views;
+    for (const auto& g : spec.groups)
+      views.push_back(torch::tensor(std::vector<int64_t>(g.begin(), g.end()), torch::kInt64));
     for (const ShapeCombination how :
          {ShapeCombination::kPc, ShapeCombination::kMean, ShapeCombination::kPcPrior}) {
       const std::string method = enum_name(how);  // the Table-1 key's second half
-      if (std::string(spec.key) == "single" && how != ShapeCombination::kPc) continue;
+      if (key == "single" && how != ShapeCombination::kPc) continue;
+      const bool keep_quad = key == "quadruplets" && how != ShapeCombination::kMean;
       std::vector<torch::Tensor> shapes;
       std::vector<int64_t> body_of;
       for (int64_t b = 0; b < M; ++b) {
-        for (const auto& g : spec.groups) {
-          const auto idx = torch::tensor(std::vector<int64_t>(g.begin(), g.end()), torch::kInt64);
+        for (const auto& idx : views) {
           const auto m = mu[b].index_select(0, idx), v = var[b].index_select(0, idx);
           const auto comb = model::combine_shapes(how, m, v, prior_var);
           shapes.push_back(comb.mean.to(torch::kFloat));
           body_of.push_back(b);
-          if (std::string(spec.key) == "quadruplets" && how != ShapeCombination::kMean) {
+          if (keep_quad) {
             auto& quad = how == ShapeCombination::kPc ? s.pc_quad : s.pcp_quad;
             quad.mean[b].copy_(comb.mean);
             quad.var[b].copy_(comb.var);
@@ -264,7 +269,7 @@ void score_groups(DistributionPredictor& predictor, const Distributions& d,
         const auto ei = to_doubles(eval::error_sc(tp, tt) * 1000.0);
         e.insert(e.end(), ei.begin(), ei.end());
       }
-      s.err[std::string(spec.key) + "/" + method] = e;
+      s.err[key + "/" + method] = e;
     }
   }
 }
