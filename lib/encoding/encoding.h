@@ -32,6 +32,10 @@ namespace mshape::encoding {
 
 constexpr int kNumJoints = 17;                // COCO-17 heatmaps
 constexpr int kNumChannels = 1 + kNumJoints;  // silhouette + heatmaps
+// COCO-17 left/right partner of each joint (itself for the nose): the
+// heatmap a proxy's mirror image draws joint j in (encoding/proxy.h
+// mirror_proxies).
+constexpr int kCocoMirror[kNumJoints] = {0, 2, 1, 4, 3, 6, 5, 8, 7, 10, 9, 12, 11, 14, 13, 16, 15};
 
 // The network's input encoding. Config keys (flattened into their parent:
 // synth.resolution, ..., and the model file's info): resolution,

@@ -5,6 +5,7 @@
 #include <cstring>
 
 #include "core/torch_api.h"
+#include <torch/nn/functional/vision.h>
 #include <opencv2/imgproc.hpp>
 
 #include "core/error.h"
@@ -120,6 +121,36 @@ at::Tensor stack_proxies(const std::vector<Proxy>& proxies) {
     std::memcpy(dst + b * n, proxies[b].data.data(), n * sizeof(float));
   }
   return out;
+}
+
+at::Tensor mirror_proxies(const at::Tensor& proxies) {
+  TORCH_CHECK(proxies.dim() == 4 && proxies.size(1) == kNumChannels,
+              "mirror_proxies: proxies must be [B,", kNumChannels, ",H,W], got ", proxies.sizes());
+  std::vector<int64_t> order(kNumChannels);
+  order[0] = 0;
+  for (int j = 0; j < kNumJoints; ++j) order[1 + j] = 1 + kCocoMirror[j];
+  const auto index = torch::tensor(order, torch::TensorOptions().dtype(torch::kLong))
+                         .to(proxies.device());
+  return proxies.index_select(1, index).flip({3});
+}
+
+at::Tensor zoom_proxies(const at::Tensor& proxies, double zoom) {
+  TORCH_CHECK(proxies.dim() == 4 && proxies.size(1) == kNumChannels,
+              "zoom_proxies: proxies must be [B,", kNumChannels, ",H,W], got ", proxies.sizes());
+  TORCH_CHECK(std::isfinite(zoom) && zoom > 0 && zoom <= 8, "zoom_proxies: zoom must be in (0, 8], got ",
+              zoom);
+  // grid_sample reads output point u' at input point u'/zoom.
+  const int64_t B = proxies.size(0);
+  auto theta = torch::zeros({B, 2, 3}, proxies.options());
+  theta.select(1, 0).select(1, 0).fill_(1.0 / zoom);
+  theta.select(1, 1).select(1, 1).fill_(1.0 / zoom);
+  namespace F = torch::nn::functional;
+  const auto grid = F::affine_grid(theta, proxies.sizes().vec(), /*align_corners=*/false);
+  return F::grid_sample(proxies, grid,
+                        F::GridSampleFuncOptions()
+                            .mode(torch::kBilinear)
+                            .padding_mode(torch::kZeros)
+                            .align_corners(false));
 }
 
 }  // namespace mshape::encoding

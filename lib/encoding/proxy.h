@@ -51,4 +51,24 @@ Proxy make_proxy(const cv::Mat& silhouette, const float* joints17x3, const CropT
 // [B,18,R,R] float32 CPU tensor from proxies of one resolution.
 at::Tensor stack_proxies(const std::vector<Proxy>& proxies);
 
+// The proxies of the person's left/right mirror image: `proxies` [B,18,H,W]
+// float32 (any device) -> the same shape, every channel flipped along W
+// (pixel col -> W-1-col, i.e. x -> W - x in the continuous crop frame, a
+// reflection about the crop's centre) and heatmap j moved to channel
+// 1 + kCocoMirror[j] (the person's left joints become their right ones).
+// Exactly what drawing the mirrored body's silhouette and joints gives, up to
+// the rasteriser's rounding. Involution: mirror(mirror(x)) == x.
+at::Tensor mirror_proxies(const at::Tensor& proxies);
+
+// The proxies of a crop `zoom` times closer about its centre: `proxies`
+// [B,18,H,W] float32 (any device) -> the same shape, every channel resampled
+// bilinearly (align_corners = false, zero outside) so that the point at
+// normalised crop coordinate u ∈ [−1,1]² moves to zoom·u. zoom > 1 enlarges
+// the person (and crops their border), zoom < 1 shrinks them. The
+// silhouette's coverage and the heatmaps are resampled as images: the
+// heatmaps' σ scales by zoom (within the training's framing jitter for
+// |zoom − 1| ≤ 0.2), and a 0/1 silhouette comes out soft at its edge (the
+// caller re-binarises it if its model takes 0/1 masks). zoom in (0, 8].
+at::Tensor zoom_proxies(const at::Tensor& proxies, double zoom);
+
 }  // namespace mshape::encoding

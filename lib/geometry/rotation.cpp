@@ -139,4 +139,18 @@ at::Tensor matrix_to_rot6d(const at::Tensor& rotation) {
   return rotation.narrow(-1, 0, 2).flatten(-2);
 }
 
+at::Tensor rotation_mean(const at::Tensor& rotations) {
+  TORCH_CHECK(rotations.dim() == 4 && rotations.size(1) >= 1 && rotations.size(2) == 3 &&
+                  rotations.size(3) == 3,
+              "rotation_mean: rotations must be [B,K,3,3] with K >= 1, got ", rotations.sizes());
+  // argmin_R Σ‖R − R_k‖²_F = argmax_R tr(Rᵀ M̄): the orthogonal Procrustes
+  // solution, with the sign of the last singular direction fixed so det = +1.
+  const auto mean = rotations.mean(1);
+  auto [u, s, vh] = torch::linalg_svd(mean, /*full_matrices=*/false);
+  const auto det = torch::det(u.matmul(vh));
+  auto fix = torch::ones_like(s);
+  fix.select(-1, 2).copy_(det);
+  return (u * fix.unsqueeze(-2)).matmul(vh);
+}
+
 }  // namespace mshape::geometry

@@ -41,4 +41,12 @@ at::Tensor rot6d_to_matrix(const at::Tensor& rot6d);
 // rot6d_to_matrix(matrix_to_rot6d(R)) == R for rotations.
 at::Tensor matrix_to_rot6d(const at::Tensor& rotation);
 
+// The chordal L2 mean of rotations `rotations` [B,K,3,3] over K: the proper
+// rotation nearest (Frobenius) to their arithmetic mean, U·diag(1,1,det)·Vᵀ
+// from its SVD -> [B,3,3]. For two rotations it is their geodesic midpoint;
+// for K rotations within a few tens of degrees of each other it is within a
+// fraction of a degree of the geodesic (Karcher) mean. Ill-defined when the
+// arithmetic mean is rank-deficient (e.g. two rotations a half turn apart).
+at::Tensor rotation_mean(const at::Tensor& rotations);
+
 }  // namespace mshape::geometry

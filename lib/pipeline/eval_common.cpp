@@ -154,6 +154,8 @@ nlohmann::json model_json(const EvalContext& c) {
   m["body_model"] = c.predictor.body_model_path();
   m["device"] = c.device.str();
   m["ground_truth"] = std::string(enum_name(ground_truth_gender(c.options)));
+  const TestTimeAugmentation& tta = c.options.predictor.tta;
+  m["test_time_views"] = {{"views", tta.views()}, {"mirror", tta.mirror}, {"zooms", tta.zooms}};
   return m;
 }
 
@@ -162,10 +164,10 @@ std::string model_md(const EvalContext& c) {
   const ModelSummary s = c.predictor.summary();
   const auto& o = c.options;
   return fmt::format(
-      "Model: `{}` ({}, step {}, {}² proxies, encoder width {}); body model `{}`; "
+      "Model: `{}` ({}, step {}, {}² proxies, encoder width {}; test-time {}); body model `{}`; "
       "ground truth: {}.\n\n",
       s.file, s.kind, info.step, info.encoding.resolution, s.encoder_width,
-      c.predictor.body_model_path(),
+      o.predictor.tta.describe(), c.predictor.body_model_path(),
       ground_truth_gender(o) == GroundTruthGender::kGendered
           ? str_cat("gendered (", o.body_model_male, ", ", o.body_model_female, ")")
           : str_cat("neutral (", c.predictor.body_model_path(), ")"));

@@ -4,16 +4,47 @@
 #include "core/torch_api.h"
 #include <torch/nn/functional/upsampling.h>
 
+#include <cmath>
 #include <filesystem>
+#include <vector>
 
 #include "body/default_model.h"
 #include "core/error.h"
+#include "encoding/proxy.h"
 #include "geometry/rotation.h"
+#include "synth/pose.h"
 
 namespace mshape::pipeline {
 
+namespace {
+
+// R [B,3,3] in the representation of `like` ([B,3] axis-angle or [B,6] 6D
+// offset from the identity, as model/head.cpp predicts it).
+at::Tensor raw_rotation(const at::Tensor& R, const at::Tensor& like) {
+  if (like.size(-1) == 3) return geometry::matrix_to_axis_angle(R);
+  const auto eye = torch::eye(3, R.options()).unsqueeze(0);
+  return geometry::matrix_to_rot6d(R) - geometry::matrix_to_rot6d(eye);
+}
+
+}  // namespace
+
+void TestTimeAugmentation::check() const {
+  MSHAPE_CHECK(!zooms.empty(), "zooms: needs at least one zoom (1 = the crop as given)");
+  for (const double z : zooms)
+    MSHAPE_CHECK(std::isfinite(z) && z >= 0.5 && z <= 2.0, "zooms: each zoom must be in [0.5, 2], got ", z);
+}
+
+std::string TestTimeAugmentation::describe() const {
+  if (views() == 1 && zooms[0] == 1.0) return "one view (the proxy as given)";
+  std::string z;
+  for (size_t i = 0; i < zooms.size(); ++i) z += fmt::format("{}{:g}", i ? ", " : "", zooms[i]);
+  return fmt::format("{} views (zoom{} {}{})", views(), zooms.size() > 1 ? "s" : "", z,
+                     mirror ? (zooms.size() > 1 ? ", each also mirrored" : ", also mirrored") : "");
+}
+
 void PredictorOptions::check() const {
   MSHAPE_CHECK(batch_size >= 1, "batch_size must be >= 1, got ", batch_size);
+  tta.check();
 }
 
 Predictor::Predictor(LoadedModel model, body::BodyModel body, const c10::Device& device,
@@ -86,6 +117,36 @@ at::Tensor Predictor::prepare(const at::Tensor& proxies) const {
 
 model::Prediction Predictor::predict(const at::Tensor& proxies_in) {
   const at::Tensor proxies = prepare(proxies_in);
+  const TestTimeAugmentation& tta = options_.tta;
+  if (!tta.mirror && tta.zooms.size() == 1 && tta.zooms[0] == 1.0) return forward_batches(proxies);
+  torch::NoGradGuard no_grad;
+  // Every view is one the training's framing jitter could have drawn (scale
+  // ±0.2, docs/synthetic_data.md), so the network's answers to them are equally
+  // good guesses whose errors are partly independent; their average is a
+  // better one. Measured: docs/results.md "Test-time augmentation".
+  std::vector<model::Prediction> views;
+  for (const double zoom : tta.zooms) {
+    at::Tensor x = proxies;
+    if (zoom != 1.0) {
+      x = encoding::zoom_proxies(proxies, zoom);
+      if (model_.info.encoding.supersample == 1)
+        x.select(1, 0).copy_((x.select(1, 0) >= 0.5).to(x.scalar_type()));
+    }
+    for (int mirrored = 0; mirrored < (tta.mirror ? 2 : 1); ++mirrored) {
+      model::Prediction p = mirrored
+                                ? mirror_prediction(forward_batches(encoding::mirror_proxies(x)))
+                                : forward_batches(x);
+      // The zoomed crop's normalised coordinates are zoom × the original's
+      // (about the centre), so its weak-perspective scale is zoom × ours.
+      if (zoom != 1.0)
+        p.cam = p.cam * torch::tensor({float(1.0 / zoom), 1.0f, 1.0f}, p.cam.options());
+      views.push_back(std::move(p));
+    }
+  }
+  return average_predictions(views);
+}
+
+model::Prediction Predictor::forward_batches(const at::Tensor& proxies) {
   torch::NoGradGuard no_grad;
   std::vector<model::Prediction> parts;
   const int64_t n = proxies.size(0);
@@ -126,6 +187,64 @@ Distributions Predictor::predict_all(const at::Tensor& proxies) {
 
 ModelSummary Predictor::summary() const {
   return {model_.path, model_.kind, model_.network.encoder.width};
+}
+
+model::Prediction mirror_prediction(const model::Prediction& p) {
+  TORCH_CHECK(p.pose_mean.dim() == 2 && p.pose_mean.size(1) == 3 * (synth::kSmplJoints - 1),
+              "mirror_prediction: pose_mean must be [B,69], got ", p.pose_mean.sizes());
+  // Column c of the output is column index[c] of the input times sign[c].
+  std::vector<int64_t> index(3 * (synth::kSmplJoints - 1));
+  std::vector<float> sign(index.size());
+  for (int j = 1; j < synth::kSmplJoints; ++j)
+    for (int k = 0; k < 3; ++k) {
+      index[3 * (j - 1) + k] = 3 * (synth::mirror_joint(j) - 1) + k;
+      sign[3 * (j - 1) + k] = k == 0 ? 1.0f : -1.0f;
+    }
+  const auto dev = p.pose_mean.device();
+  const auto idx = torch::tensor(index, torch::TensorOptions().dtype(torch::kLong)).to(dev);
+  const auto sgn = torch::tensor(sign, p.pose_mean.options());
+  const auto M = torch::diag(torch::tensor({-1.0f, 1.0f, 1.0f}, p.global_rotmat.options()));
+  model::Prediction m;
+  m.pose_mean = p.pose_mean.index_select(1, idx) * sgn;
+  m.pose_log_var = p.pose_log_var.index_select(1, idx);
+  m.shape_mean = p.shape_mean;
+  m.shape_log_var = p.shape_log_var;
+  m.global_rotmat = M.matmul(p.global_rotmat).matmul(M);
+  m.global_raw = raw_rotation(m.global_rotmat, p.global_raw);
+  m.cam = p.cam * torch::tensor({1.0f, -1.0f, 1.0f}, p.cam.options());
+  return m;
+}
+
+model::Prediction average_predictions(const std::vector<model::Prediction>& views) {
+  TORCH_CHECK(!views.empty(), "average_predictions: no predictions");
+  if (views.size() == 1) return views[0];
+  const double n = double(views.size());
+  auto mean_of = [&](torch::Tensor model::Prediction::*field) {
+    std::vector<torch::Tensor> ts;
+    for (const auto& v : views) ts.push_back(v.*field);
+    return torch::stack(ts, 0).mean(0);
+  };
+  auto mean_log_var = [&](torch::Tensor model::Prediction::*field) {
+    // log of the mean variance, stable: logsumexp − log n.
+    std::vector<torch::Tensor> ts;
+    for (const auto& v : views) ts.push_back(v.*field);
+    return torch::logsumexp(torch::stack(ts, 0), 0) - std::log(n);
+  };
+  model::Prediction m;
+  m.pose_mean = mean_of(&model::Prediction::pose_mean);
+  m.pose_log_var = mean_log_var(&model::Prediction::pose_log_var);
+  m.shape_mean = mean_of(&model::Prediction::shape_mean);
+  m.shape_log_var = mean_log_var(&model::Prediction::shape_log_var);
+  m.global_rotmat = geometry::rotation_mean(torch::stack(
+      [&] {
+        std::vector<torch::Tensor> ts;
+        for (const auto& v : views) ts.push_back(v.global_rotmat);
+        return ts;
+      }(),
+      1));
+  m.global_raw = raw_rotation(m.global_rotmat, views[0].global_raw);
+  m.cam = mean_of(&model::Prediction::cam);
+  return m;
 }
 
 at::Tensor camera_frame_orient(const at::Tensor& global_orient_body) {

@@ -25,6 +25,7 @@
 #include <cstdint>
 #include <memory>
 #include <string>
+#include <vector>
 
 #include <ATen/core/Tensor.h>
 #include <c10/core/Device.h>
@@ -42,12 +43,39 @@ namespace mshape::pipeline {
 enum class Resize { kBilinear, kReject };
 MSHAPE_ENUM_NAMES(Resize, {Resize::kBilinear, "bilinear"}, {Resize::kReject, "reject"})
 
+// Test-time augmentation: the network answers several views of each proxy,
+// the answers are mapped back to the proxy's own frame and averaged
+// (average_predictions). Views: every zoom of `zooms` (encoding::zoom_proxies,
+// about the crop's centre; 1 = the proxy as given), each also mirrored when
+// `mirror` (encoding::mirror_proxies, answer mapped back by
+// mirror_prediction). The network's cost is zooms.size() × (mirror ? 2 : 1).
+// Config keys predictor.tta.mirror, predictor.tta.zooms. The default (6 views)
+// is the measured best of docs/results.md "Test-time augmentation"; the
+// paper's single pass is mirror = false, zooms = [1].
+struct TestTimeAugmentation {
+  bool mirror = true;
+  std::vector<double> zooms = {0.93, 1.0, 1.07};  // each in [0.5, 2]
+  void visit(OptionsVisitor& v) {
+    v.field("mirror", mirror);
+    v.field("zooms", zooms);
+  }
+  void check() const;
+  // One view: the proxy as given.
+  static TestTimeAugmentation none() { return {false, {1.0}}; }
+  int views() const { return int(zooms.size()) * (mirror ? 2 : 1); }
+  // For reports: "6 views (zooms 0.93, 1, 1.07, each also mirrored)" or
+  // "one view (the proxy as given)".
+  std::string describe() const;
+};
+
 struct PredictorOptions {
   int batch_size = 32;              // proxies per network forward
   Resize resize = Resize::kBilinear;  // bilinear or reject (see above)
+  TestTimeAugmentation tta;         // views averaged per proxy (above)
   void visit(OptionsVisitor& v) {
     v.field("batch_size", batch_size);
     v.field("resize", resize);
+    v.field("tta", tta);
   }
   void check() const;
 };
@@ -78,7 +106,8 @@ class Predictor : public DistributionPredictor {
             PredictorOptions options = {});
 
   // proxies: [N,18,H,W] float32 (any device), N >= 1. Outputs on the CPU.
-  // The network runs on batches of options.batch_size (see above).
+  // The network runs on batches of options.batch_size (see above), once per
+  // view of options.tta, and the views' answers are averaged.
   model::Prediction predict(const at::Tensor& proxies);
   // distributions(predict(proxies)).
   Distributions predict_all(const at::Tensor& proxies) override;
@@ -107,7 +136,27 @@ class Predictor : public DistributionPredictor {
   c10::Device device_;
   PredictorOptions options_;
   std::string body_model_path_;
+  // The network on prepared proxies, in batches; CPU outputs.
+  model::Prediction forward_batches(const at::Tensor& proxies);
 };
+
+// The prediction `p` (any device) mapped through the left/right reflection
+// x -> -x of the body and camera frames: what a perfect network would answer
+// for the mirror image of p's input. Joint j of the pose takes its partner's
+// rotation with axis (x, y, z) -> (x, -y, -z) (synth::mirror_pose) and its
+// partner's log-variance; R(γ) -> M·R(γ)·M, M = diag(-1, 1, 1); the camera's
+// tx -> -tx; global_raw is re-derived from the new R in the head's
+// representation. β and its variance are kept: the shape space is taken to
+// be left/right symmetric (exactly so for the open body model, whose shape
+// factors act on both sides alike; approximately for SMPL). An involution.
+model::Prediction mirror_prediction(const model::Prediction& p);
+
+// The average of n >= 1 predictions of the same inputs (one tensor row per
+// input in each), e.g. the test-time views mapped back: means averaged,
+// variances averaged (the views' errors are strongly correlated, so not a
+// product of Gaussians; each log-variance is the log of the mean variance),
+// R(γ) the chordal mean (geometry::rotation_mean), the camera averaged.
+model::Prediction average_predictions(const std::vector<model::Prediction>& views);
 
 // γ (body frame, [N,3]) -> the root rotation in the camera frame of
 // render/camera.h, diag(1,-1,-1)·R(γ), as axis-angle [N,3] (the frame SSP-3D

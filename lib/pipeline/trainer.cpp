@@ -551,6 +551,9 @@ void TrainRun::run_validation(int64_t s) {
     // network in eval mode; training resumes in train mode below).
     PredictorOptions po;
     po.batch_size = o_.batch_size;
+    // The bare network, one pass per proxy: val.csv follows what training
+    // changes, comparable across runs and with earlier val.csv files.
+    po.tta = TestTimeAugmentation::none();
     Predictor predictor(LoadedModel{net_, o_.network, model_info_from_training(o_), "", "training"},
                         body_dev_, device_, po);
     f = validate(predictor, val_);

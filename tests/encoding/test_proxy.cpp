@@ -192,3 +192,64 @@ TEST_CASE("encoding: one range check, errors name the key", "[encoding]") {
   CHECK_THROWS_WITH(make_proxy(mask, joints.data(), square_crop(10, 10, 20, 8), e32),
                     Contains("resolution: must be in [16,4096]"));
 }
+
+TEST_CASE("encoding: mirror_proxies draws the mirror image, zoom_proxies scales about the centre",
+          "[encoding]") {
+  // An asymmetric person: a box and an arm to the image's right; joints spread.
+  const int W = 300, H = 240;
+  cv::Mat sil = cv::Mat::zeros(H, W, CV_8UC1);
+  sil(cv::Rect(120, 40, 60, 170)).setTo(255);
+  sil(cv::Rect(180, 70, 50, 12)).setTo(255);
+  float joints[17 * 3], mirrored[17 * 3];
+  for (int k = 0; k < 17; ++k) {
+    joints[3 * k] = float(125.3 + 6.1 * k);
+    joints[3 * k + 1] = float(50.7 + 8.9 * k);
+    joints[3 * k + 2] = k == 3 ? 0.0f : 0.9f;  // l-ear not drawn: its partner's channel must be empty
+  }
+  // The mirror image: x -> W - x (continuous pixel frame), left and right swap.
+  cv::Mat sil_m;
+  cv::flip(sil, sil_m, 1);
+  for (int k = 0; k < 17; ++k) {
+    const int s = kCocoMirror[k];
+    mirrored[3 * k] = float(W) - joints[3 * s];
+    mirrored[3 * k + 1] = joints[3 * s + 1];
+    mirrored[3 * k + 2] = joints[3 * s + 2];
+  }
+  ProxyEncoding enc;
+  enc.resolution = 64;
+  const double side = 200.0;
+  const auto x = stack_proxies({make_proxy(sil, joints, square_crop(150.0, 120.0, side, 64), enc)});
+  const auto xm =
+      stack_proxies({make_proxy(sil_m, mirrored, square_crop(W - 150.0, 120.0, side, 64), enc)});
+  const auto m = mirror_proxies(x);
+  CHECK((m.slice(1, 1) - xm.slice(1, 1)).abs().max().item<float>() < 1e-5f);
+  CHECK((m.select(1, 0) - xm.select(1, 0)).abs().max().item<float>() == 0.0f);
+  CHECK(m.select(1, 1 + 4).abs().max().item<float>() == 0.0f);  // r-ear = the mirrored l-ear
+  CHECK(torch::equal(mirror_proxies(m), x));                     // an involution
+  CHECK_THROWS_WITH(mirror_proxies(torch::zeros({1, 3, 8, 8})), Contains("[B,18,H,W]"));
+
+  // Zoom 1 is the identity; zoom z moves the joint at crop offset d from the
+  // centre to z·d and scales the silhouette's area by z².
+  CHECK((zoom_proxies(x, 1.0) - x).abs().max().item<float>() < 1e-5f);
+  const double z = 1.15;
+  const auto xz = zoom_proxies(x, z);
+  const Proxy pz = [&] {
+    Proxy p;
+    p.resolution = 64;
+    p.data.assign(xz.data_ptr<float>(), xz.data_ptr<float>() + xz.numel());
+    return p;
+  }();
+  const Proxy p0 = make_proxy(sil, joints, square_crop(150.0, 120.0, side, 64), enc);
+  for (int k : {0, 6, 10, 14}) {
+    INFO("joint " << k);
+    double u0, v0, u1, v1;
+    float val;
+    mshape::test::heatmap_peak(p0, k, &u0, &v0, &val);
+    mshape::test::heatmap_peak(pz, k, &u1, &v1, &val);
+    CHECK(u1 - 32.0 == Approx(z * (u0 - 32.0)).margin(1.0));
+    CHECK(v1 - 32.0 == Approx(z * (v0 - 32.0)).margin(1.0));
+  }
+  const double a0 = x.select(1, 0).sum().item<double>(), a1 = xz.select(1, 0).sum().item<double>();
+  CHECK(a1 / a0 == Approx(z * z).epsilon(0.05));
+  CHECK_THROWS_WITH(zoom_proxies(x, 0.0), Contains("zoom must be in (0, 8]"));
+}

@@ -185,3 +185,18 @@ TEST_CASE("perspective and weak-perspective projection", "[geometry]") {
   };
   CHECK(gradcheck_error(weak, {pts, torch::randn({2, 3}, kF64)}) <= 1.0);
 }
+
+TEST_CASE("rotation_mean: the geodesic midpoint of two, the rotation itself of copies",
+          "[geometry][rotation]") {
+  const auto a = g::axis_angle_to_matrix(axes_with_angle(16, 0.7, 11));
+  const auto rel = axes_with_angle(16, 0.9, 12);  // b = a·R(rel), 0.9 rad apart
+  const auto b = a.matmul(g::axis_angle_to_matrix(rel));
+  const auto mid = g::rotation_mean(torch::stack({a, b}, 1));
+  CHECK(max_abs(mid - a.matmul(g::axis_angle_to_matrix(0.5 * rel))) < 1e-12);
+  // Proper rotations.
+  CHECK(max_abs(mid.matmul(mid.transpose(-1, -2)) - torch::eye(3, kF64)) < 1e-12);
+  CHECK(max_abs(torch::det(mid) - 1.0) < 1e-12);
+  // K copies of one rotation average to it.
+  CHECK(max_abs(g::rotation_mean(torch::stack({a, a, a}, 1)) - a) < 1e-12);
+  CHECK_THROWS(g::rotation_mean(a));  // [B,3,3] lacks the K axis
+}
