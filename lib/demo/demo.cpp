@@ -377,7 +377,7 @@ std::vector<Record> read_inputs(const std::vector<std::string>& inputs, const De
   return recs;
 }
 
-// 3. The network, once on every proxy (the predictor batches).
+// 3. The network on every proxy (the predictor batches and averages its test-time views).
 void run_network(Group& g, const PredictFn& predict, body::BodyModelImpl& body, DemoResult& res) {
   const Timer t0;
   std::vector<encoding::Proxy> proxies;
