@@ -35,10 +35,11 @@ void TestTimeAugmentation::check() const {
 }
 
 std::string TestTimeAugmentation::describe() const {
-  if (views() == 1 && zooms[0] == 1.0) return "one view (the proxy as given)";
+  if (single_pass()) return "one view (the proxy as given)";
   std::string z;
   for (size_t i = 0; i < zooms.size(); ++i) z += fmt::format("{}{:g}", i ? ", " : "", zooms[i]);
-  return fmt::format("{} views (zoom{} {}{})", views(), zooms.size() > 1 ? "s" : "", z,
+  return fmt::format("{} view{} (zoom{} {}{})", views(), views() > 1 ? "s" : "",
+                     zooms.size() > 1 ? "s" : "", z,
                      mirror ? (zooms.size() > 1 ? ", each also mirrored" : ", also mirrored") : "");
 }
 
@@ -118,7 +119,7 @@ at::Tensor Predictor::prepare(const at::Tensor& proxies) const {
 model::Prediction Predictor::predict(const at::Tensor& proxies_in) {
   const at::Tensor proxies = prepare(proxies_in);
   const TestTimeAugmentation& tta = options_.tta;
-  if (!tta.mirror && tta.zooms.size() == 1 && tta.zooms[0] == 1.0) return forward_batches(proxies);
+  if (tta.single_pass()) return forward_batches(proxies);
   torch::NoGradGuard no_grad;
   // Every view is one the training's framing jitter could have drawn (scale
   // ±0.2, docs/synthetic_data.md), so the network's answers to them are equally

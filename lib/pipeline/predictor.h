@@ -63,6 +63,8 @@ struct TestTimeAugmentation {
   // One view: the proxy as given.
   static TestTimeAugmentation none() { return {false, {1.0}}; }
   int views() const { return int(zooms.size()) * (mirror ? 2 : 1); }
+  // Whether the one view is the proxy as given (the network's single pass).
+  bool single_pass() const { return !mirror && zooms.size() == 1 && zooms[0] == 1.0; }
   // For reports: "6 views (zooms 0.93, 1, 1.07, each also mirrored)" or
   // "one view (the proxy as given)".
   std::string describe() const;

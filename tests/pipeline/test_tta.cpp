@@ -101,6 +101,10 @@ TEST_CASE("Predictor: test-time views; mirrored inputs give mirrored answers",
   CHECK(p::TestTimeAugmentation{}.views() == 6);
   CHECK(p::TestTimeAugmentation{}.describe() == "6 views (zooms 0.93, 1, 1.07, each also mirrored)");
   CHECK(p::TestTimeAugmentation::none().describe() == "one view (the proxy as given)");
+  CHECK(p::TestTimeAugmentation::none().single_pass());
+  CHECK_FALSE(p::TestTimeAugmentation{false, {1.07}}.single_pass());
+  CHECK(p::TestTimeAugmentation{false, {1.07}}.describe() == "1 view (zoom 1.07)");
+  CHECK(p::TestTimeAugmentation{true, {1.0}}.describe() == "2 views (zoom 1, also mirrored)");
 
   // Mirror-only = the average of the plain answer and the mirror image's mapped back.
   const auto xm = mshape::encoding::mirror_proxies(x);
