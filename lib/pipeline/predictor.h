@@ -71,7 +71,7 @@ struct TestTimeAugmentation {
 };
 
 struct PredictorOptions {
-  int batch_size = 32;              // proxies per network forward
+  int batch_size = 64;              // proxies per network forward (docs/performance.md)
   Resize resize = Resize::kBilinear;  // bilinear or reject (see above)
   TestTimeAugmentation tta;         // views averaged per proxy (above)
   void visit(OptionsVisitor& v) {
