@@ -190,8 +190,18 @@ void SyntheticEvaluator::process(const EvalInputs& in, const Distributions& outp
     // are the evidence (what the front end would give).
     std::vector<refine::Target> targets;
     std::vector<int64_t> group_of;
+    // camera [M,4,2,4] = (fx, fy, cx, cy) in stored pixels, per view and variant.
+    const auto cam = set_.camera.view({-1, 2, 4}).select(1, in.variant);  // [M*4,4]
+    const double Rs = set_.resolution;
     for (int64_t k = 0; k < in.size(); ++k) {
-      targets.push_back(refine::target_from_tensor(in.proxies[k].contiguous()));
+      refine::Target t = refine::target_from_tensor(in.proxies[k].contiguous());
+      if (c_.options.refine_known_camera) {
+        // Normalised crop coordinates are resolution-free: n = 2u/R − 1.
+        const auto c = cam[in.begin + k];
+        t.focal = 2.0 * c[0].item<double>() / Rs;
+        t.principal = {2.0 * c[2].item<double>() / Rs - 1.0, 2.0 * c[3].item<double>() / Rs - 1.0};
+      }
+      targets.push_back(std::move(t));
       group_of.push_back(k);
     }
     auto rr = refine::refine_group(*c_.predictor.body(), dist, targets, group_of,
@@ -523,8 +533,13 @@ EvalResult SyntheticEvaluator::summarize(EvalReport& report) {
       "proxies rebuilt at {}².\n\n",
       root_, M_, set_.resolution, encoding_.resolution);
   if (o.refine)
-    md += "Every prediction **refined** at test time (`refine=true`, refine/refine.h) against "
-          "its proxy's heatmap maxima and silhouette before scoring.\n\n";
+    md += str_cat("Every prediction **refined** at test time (`refine=true`, refine/refine.h) "
+                  "against its proxy's heatmap maxima and silhouette before scoring, ",
+                  o.refine_known_camera
+                      ? "through each image's true camera (`refine_known_camera=true`: the set's "
+                        "focal length and principal point)"
+                      : "through the weak-perspective camera (`refine_known_camera=false`)",
+                  ".\n\n");
   md += "PVE-T-SC (mm), lower is better; paper figures beside ours.\n\n";
   MarkdownTable t1({"Input groups", "Method", "Clean (ours)", "Clean (paper)", "Corrupted (ours)",
                     "Corrupted (paper)"});
@@ -588,6 +603,7 @@ EvalResult SyntheticEvaluator::summarize(EvalReport& report) {
       rj["seconds_per_image"] = refine_seconds_[v] / double(N_);
       refine_json[kVariantKey[v]] = rj;
     }
+    refine_json["camera"] = o.refine_known_camera ? "known" : "weak_perspective";
     res.results["refinement"] = refine_json;
   }
   res.markdown = md;

@@ -163,6 +163,11 @@ struct EvalOptions {
   // heatmap maxima and silhouettes are the 2D evidence.
   bool refine = false;
   refine::RefineOptions refinement;
+  // With refine: each image's true camera (the set's focal length and
+  // principal point, labels.npz `camera`) goes to the refinement as
+  // refine::Target::focal / principal, a pinhole fit; false: the
+  // weak-perspective fit the demo makes on photos, whose camera is unknown.
+  bool refine_known_camera = true;
   void visit(OptionsVisitor& v) {
     v.field("runtime", runtime);
     v.field("dataset", dataset);
@@ -185,6 +190,7 @@ struct EvalOptions {
     v.field("allow_body_model_mismatch", allow_body_model_mismatch);
     v.field("refine", refine);
     v.field("refinement", refinement);
+    v.field("refine_known_camera", refine_known_camera);
   }
   void check() const;
 };

@@ -321,6 +321,20 @@ RefineResult refine_group(body::BodyModelImpl& body, const model::Distributions&
   const int64_t K = std::min<int64_t>(opt.silhouette_vertices, V);
   const auto sub_v = torch::div(torch::arange(K, torch::kInt64) * V, K, "floor").to(dev);
   const auto flip = torch::tensor({1.0, -1.0}, fo);  // camera y = −body y (diag(1,−1,−1))
+  // Per image: 1/focal (0: weak perspective) [A,1,1] and the principal point [A,1,2].
+  torch::Tensor inv_focal, principal;
+  {
+    std::vector<float> fi(size_t(A), 0.f), pp(size_t(A) * 2, 0.f);
+    for (int64_t a = 0; a < A; ++a) {
+      const auto& t = targets[size_t(active[size_t(a)])];
+      if (!(t.focal > 0)) continue;
+      fi[size_t(a)] = float(1.0 / t.focal);
+      pp[size_t(a) * 2] = float(t.principal[0]);
+      pp[size_t(a) * 2 + 1] = float(t.principal[1]);
+    }
+    inv_focal = torch::from_blob(fi.data(), {A, 1, 1}, torch::kFloat).to(dev, dt).clone();
+    principal = torch::from_blob(pp.data(), {A, 1, 2}, torch::kFloat).to(dev, dt).clone();
+  }
 
   // 3. The parameters (whitened offsets from the network's answer).
   auto z_pose = torch::zeros({A, 69}, fo).requires_grad_(true);
@@ -358,10 +372,18 @@ RefineResult refine_group(body::BodyModelImpl& body, const model::Distributions&
     const auto t = cam0.slice(1, 1, 3) + opt.camera_std * z_trans;          // [A,2]
     const auto out = sil ? body.forward(beta, pose, orient) : body.forward_joints(beta, pose, orient);
     TORCH_CHECK(out.coco_joints.defined(), "refine_group: the body model has no COCO joints");
-    // Crop-side fractions: (n + 1)/2 with n = s·(flip·xy + t) (demo/fit.h).
+    // Crop-side fractions: (n + 1)/2 with n = s·(flip·xy + t) (demo/fit.h),
+    // or with a known camera n = c + (that − c)/(1 + s·z_cam/focal): a pinhole
+    // whose depth t_z = focal/s makes both agree at z_cam = 0. The training
+    // renders are pinhole (300 px at 256², a 46° field of view), so for a
+    // body ~0.3 m deep at 2.5 m the weak-perspective fit mistakes
+    // foreshortening for rotation (docs/refinement.md "A known camera").
     auto project = [&](const torch::Tensor& p) {  // [A,M,3] -> [A,M,2]
       const auto xy = p.slice(2, 0, 2) * flip;
-      return (s.unsqueeze(1) * (xy + t.unsqueeze(1)) + 1) * 0.5;
+      const auto n_weak = s.unsqueeze(1) * (xy + t.unsqueeze(1));
+      const auto z_cam = -p.slice(2, 2, 3);  // camera z = −body z
+      const auto k = (1 + s.unsqueeze(1) * z_cam * inv_focal).clamp_min(0.1);
+      return (principal + (n_weak - principal) / k + 1) * 0.5;
     };
     e.proj = project(out.coco_joints);
     e.joint_sq = (e.proj - joints_t).pow(2).sum(-1);                      // [A,17]

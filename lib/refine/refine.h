@@ -26,7 +26,8 @@
 //                                 + mean_m ρ(min_v ‖m − π(v)‖ / (silhouette_std·R)) ]
 //     + ½ Σ_i (‖zθ_i‖² + ‖zγ_i‖² + ‖zs_i‖² + ‖zt_i‖²) + ½ ‖zβ‖²        prior
 // with π the training's weak-perspective projection into crop pixels
-// (demo/fit.h's convention), J the body's COCO-17 joints, j the target
+// (demo/fit.h's convention), or, for a target whose camera is known
+// (Target::focal), that pinhole camera, J the body's COCO-17 joints, j the target
 // joints with weights c (0 = not used), d_mask the distance transform of the
 // target silhouette (0 inside), m points on the silhouette's boundary, and ρ
 // the Geman–McClure-type robust kernel ρ(e) = e² / (1 + e²/τ²), τ = robust_scale
@@ -137,6 +138,15 @@ struct Target {
   std::array<float, 17 * 2> joints{};  // COCO-17 (u, v), crop pixels
   std::array<float, 17> weight{};      // per joint, >= 0 (0: not used)
   std::vector<float> silhouette;       // [R*R] row-major, person where > 0.5 (may be empty)
+  // The crop's camera, when known. focal = 0 (default): π is the training's
+  // weak-perspective projection. focal > 0: a pinhole camera of focal length
+  // `focal` and principal point `principal`, both in normalised crop
+  // coordinates (n = 2u/R − 1: focal = 2·f_px/R, principal = 2·c_px/R − 1),
+  // with the body at the depth its weak-perspective scale implies
+  // (t_z = focal/s): n = c + (s·(xy + t) − c) / (1 + s·z/focal), z the point's
+  // camera-frame depth offset. Equal to the weak-perspective n at z = 0.
+  double focal = 0;
+  std::array<double, 2> principal{0.0, 0.0};
 };
 
 // From the front end's proxy: the joints it drew (Proxy::visible) with their

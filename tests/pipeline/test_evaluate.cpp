@@ -237,6 +237,23 @@ TEST_CASE("eval synthetic: Table 1 and calibration on a generated tiny set",
   CHECK_THAT(r1.markdown, Contains("| clean | 1 | 0.00 |"));
 }
 
+TEST_CASE("eval synthetic with refinement: through each image's own camera, or weak perspective",
+          "[pipeline][evaluate]") {
+  t::TempDir dir;
+  auto o = base_options("synthetic", dir.sub("set"));
+  o.refine = true;
+  const auto known = p::run_evaluation(o, dir.sub("known"));
+  o.refine_known_camera = false;
+  const auto weak = p::run_evaluation(o, dir.sub("weak"));
+  CHECK(known.results.at("refinement").at("camera").get<std::string>() == "known");
+  CHECK(weak.results.at("refinement").at("camera").get<std::string>() == "weak_perspective");
+  CHECK_THAT(known.markdown, Contains("through each image's true camera"));
+  CHECK_THAT(weak.markdown, Contains("through the weak-perspective camera"));
+  // The same predictions, refined through other cameras: other poses.
+  const auto& pk = known.results.at("pose_single").at(0), &pw = weak.results.at("pose_single").at(0);
+  CHECK(pk.at("mpjpe_sc_mm").get<double>() != pw.at("mpjpe_sc_mm").get<double>());
+}
+
 TEST_CASE("eval ssp3d: groups of N = 1..5, PC and Mean, on the rendered fixture",
           "[pipeline][evaluate]") {
   t::TempDir dir;

@@ -151,6 +151,66 @@ TEST_CASE("refinement fits a perturbed prior to exact evidence", "[refine]") {
   CHECK_THROWS_WITH(warm.check(), Catch::Contains("laplace_temperature must be >= 1"));
 }
 
+TEST_CASE("refinement through a known pinhole camera fits that camera's evidence", "[refine]") {
+  // Joints of the truth projected by the pinhole of refine::Target::focal,
+  // written out independently: n = c + (s(xy + t) − c) / (1 + s·z_cam/f).
+  const auto t = truth();
+  const int R = 128;
+  const double f = 1.2, cx = 0.05, cy = -0.03;  // a short lens (80° across the crop), off-centre
+  rf::Target target;
+  target.resolution = R;
+  {
+    torch::NoGradGuard ng;
+    const auto j = body_model()->forward(t.betas, t.pose, t.orient).coco_joints[0];  // [17,3]
+    const double s = t.cam[0][0].item<double>(), tx = t.cam[0][1].item<double>(),
+                 ty = t.cam[0][2].item<double>();
+    for (int k = 0; k < 17; ++k) {
+      const double x = j[k][0].item<double>(), y = -j[k][1].item<double>(),
+                   z = -j[k][2].item<double>();  // camera frame: diag(1, −1, −1)
+      const double d = 1 + s * z / f;
+      const double nx = cx + (s * (x + tx) - cx) / d, ny = cy + (s * (y + ty) - cy) / d;
+      target.joints[size_t(2 * k)] = float((nx + 1) * 0.5 * R);
+      target.joints[size_t(2 * k + 1)] = float((ny + 1) * 0.5 * R);
+      target.weight[size_t(k)] = 1.f;
+    }
+  }
+  rf::RefineOptions opt;
+  opt.silhouette_weight = 0;
+  // At the truth, the known camera leaves nothing to fit; the weak one does not.
+  mshape::model::Distributions exact;
+  exact.pose_mean = t.pose;
+  exact.pose_var = torch::full({1, 69}, 0.01f);
+  exact.shape_mean = t.betas;
+  exact.shape_var = torch::full({1, 10}, 0.01f);
+  exact.global_orient = t.orient;
+  exact.cam = t.cam;
+  rf::Target weak = target;
+  target.focal = f;
+  target.principal = {cx, cy};
+  const auto rk = rf::refine_group(*body_model(), exact, {target}, {0}, opt);
+  const auto rw = rf::refine_group(*body_model(), exact, {weak}, {0}, opt);
+  INFO("rmse at the truth: known camera " << rk.images[0].joint_rmse_before << ", weak "
+                                          << rw.images[0].joint_rmse_before);
+  CHECK(rk.images[0].joint_rmse_before < 1e-4);
+  CHECK(rw.images[0].joint_rmse_before > 5e-3);
+  // From a perturbed prior the known camera fits the joints and the
+  // orientation better than the weak-perspective fit of the same joints.
+  const auto prior = perturbed_prior(t);
+  const auto pk = rf::refine_group(*body_model(), prior, {target}, {0}, opt);
+  const auto pw = rf::refine_group(*body_model(), prior, {weak}, {0}, opt);
+  REQUIRE(pk.images[0].status == rf::RefineStatus::kRefined);
+  CHECK(pk.images[0].joint_rmse_after < pw.images[0].joint_rmse_after);
+  auto orient_err = [&](const mshape::model::Distributions& d) {
+    return (d.global_orient - t.orient).norm().item<double>();
+  };
+  INFO("orientation error: prior " << orient_err(prior) << ", known " << orient_err(pk.refined)
+                                   << ", weak " << orient_err(pw.refined));
+  // (17 joints alone leave the orientation ambiguous, so neither need beat the
+  // prior's 0.2 rad here; the weak fit turns the body further to explain the
+  // foreshortening.)
+  CHECK(orient_err(pk.refined) < orient_err(pw.refined));
+}
+
 TEST_CASE("refinement of a group shares one shape", "[refine]") {
   const auto t = truth();
   auto t2 = t;
