@@ -190,7 +190,8 @@ void SyntheticEvaluator::process(const EvalInputs& in, const Distributions& outp
     // are the evidence (what the front end would give).
     std::vector<refine::Target> targets;
     std::vector<int64_t> group_of;
-    // camera [M,4,2,4] = (fx, fy, cx, cy) in stored pixels, per view and variant.
+    // camera [M,4,2,4] = (fx, fy, cx, cy) in stored pixels, per view and variant;
+    // the generator's pixels are square (fx = fy).
     const auto cam = set_.camera.view({-1, 2, 4}).select(1, in.variant);  // [M*4,4]
     const double Rs = set_.resolution;
     for (int64_t k = 0; k < in.size(); ++k) {

@@ -174,6 +174,14 @@ RefineResult refine_group(body::BodyModelImpl& body, const model::Distributions&
   TORCH_CHECK(int64_t(targets.size()) == N && int64_t(group_of.size()) == N,
               "refine_group: ", N, " prior rows but ", targets.size(), " targets and ",
               group_of.size(), " group indices");
+  for (int64_t i = 0; i < N; ++i) {
+    const auto& t = targets[size_t(i)];
+    TORCH_CHECK(std::isfinite(t.focal) && t.focal >= 0 && std::isfinite(t.principal[0]) &&
+                    std::isfinite(t.principal[1]),
+                "refine_group: target ", i, " has focal ", t.focal, " and principal point (",
+                t.principal[0], ", ", t.principal[1], "); expected focal >= 0 (0: weak "
+                "perspective) and a finite principal point");
+  }
   TORCH_CHECK(prior.shape_mean.sizes() == at::IntArrayRef({N, NB}) &&
                   prior.shape_var.sizes() == at::IntArrayRef({N, NB}),
               "refine_group: shape_mean/shape_var must be [N,", NB, "]");

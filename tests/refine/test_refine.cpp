@@ -209,6 +209,14 @@ TEST_CASE("refinement through a known pinhole camera fits that camera's evidence
   // prior's 0.2 rad here; the weak fit turns the body further to explain the
   // foreshortening.)
   CHECK(orient_err(pk.refined) < orient_err(pw.refined));
+  // A camera that is not one is refused, naming the target.
+  rf::Target bad = target;
+  bad.focal = std::nan("");
+  CHECK_THROWS_WITH(rf::refine_group(*body_model(), prior, {bad}, {0}, opt),
+                    Catch::Contains("target 0 has focal nan"));
+  bad.focal = -1;
+  CHECK_THROWS_WITH(rf::refine_group(*body_model(), prior, {bad}, {0}, opt),
+                    Catch::Contains("expected focal >= 0"));
 }
 
 TEST_CASE("refinement of a group shares one shape", "[refine]") {
