@@ -38,6 +38,20 @@ DistributionHeadImpl::DistributionHeadImpl(int feature_dim, const HeadOptions& o
   }
 }
 
+namespace {
+// The 6D output is biased towards the identity so the initial rotation is valid.
+torch::Tensor identity6(const torch::TensorOptions& o) {
+  return torch::tensor({1.0, 0.0, 0.0, 1.0, 0.0, 0.0}, o).unsqueeze(0);
+}
+}  // namespace
+
+torch::Tensor global_raw_from_rotmat(const torch::Tensor& rotmat, int64_t rotation_dim) {
+  TORCH_CHECK(rotation_dim == 3 || rotation_dim == 6, "rotation_dim must be 3 or 6, got ",
+              rotation_dim);
+  if (rotation_dim == 3) return geometry::matrix_to_axis_angle(rotmat);
+  return geometry::matrix_to_rot6d(rotmat) - identity6(rotmat.options());
+}
+
 Prediction DistributionHeadImpl::forward(const torch::Tensor& features) {
   TORCH_CHECK(features.dim() == 2, "head input must be [B,F], got ", features.sizes());
   // Sec. 4: one hidden layer of 512 units with ELU, then a linear output layer.
@@ -51,9 +65,7 @@ Prediction DistributionHeadImpl::forward(const torch::Tensor& features) {
   p.shape_log_var = parts[3];
   p.global_raw = parts[4];
   if (nr == 6) {
-    // Bias the 6D output towards the identity so the initial rotation is valid.
-    const auto identity6 = torch::tensor({1.0, 0.0, 0.0, 1.0, 0.0, 0.0}, y.options()).unsqueeze(0);
-    p.global_rotmat = geometry::rot6d_to_matrix(p.global_raw + identity6);
+    p.global_rotmat = geometry::rot6d_to_matrix(p.global_raw + identity6(y.options()));
   } else {
     p.global_rotmat = geometry::axis_angle_to_matrix(p.global_raw);
   }

@@ -39,6 +39,13 @@ struct HeadOptions {
   int output_dim() const { return 2 * num_pose + 2 * num_betas + rotation_dim() + 3; }
 };
 
+// The raw γ output (Prediction::global_raw) that the head maps to `rotmat`
+// [B,3,3]: axis-angle [B,3] for rotation_dim 3, the 6D representation's
+// offset from the identity [B,6] for 6 (the head's bias, head.cpp). The
+// inverse of forward()'s mapping, for answers whose R(γ) was changed after
+// the network (pipeline::mirror_prediction, average_predictions).
+torch::Tensor global_raw_from_rotmat(const torch::Tensor& rotmat, int64_t rotation_dim);
+
 // Named network output; all [B,·] float32 on the network's device.
 struct Prediction {
   torch::Tensor pose_mean;      // [B,69] axis-angle per body joint, radians

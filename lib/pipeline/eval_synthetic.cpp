@@ -192,15 +192,16 @@ void SyntheticEvaluator::process(const EvalInputs& in, const Distributions& outp
     std::vector<int64_t> group_of;
     // camera [M,4,2,4] = (fx, fy, cx, cy) in stored pixels, per view and variant;
     // the generator's pixels are square (fx = fy).
-    const auto cam = set_.camera.view({-1, 2, 4}).select(1, in.variant);  // [M*4,4]
+    const auto cam_t = set_.camera.view({-1, 2, 4}).select(1, in.variant).contiguous();  // [M*4,4]
+    const auto cam = cam_t.accessor<float, 2>();
     const double Rs = set_.resolution;
     for (int64_t k = 0; k < in.size(); ++k) {
       refine::Target t = refine::target_from_tensor(in.proxies[k].contiguous());
       if (c_.options.refine_known_camera) {
         // Normalised crop coordinates are resolution-free: n = 2u/R − 1.
         const auto c = cam[in.begin + k];
-        t.focal = 2.0 * c[0].item<double>() / Rs;
-        t.principal = {2.0 * c[2].item<double>() / Rs - 1.0, 2.0 * c[3].item<double>() / Rs - 1.0};
+        t.focal = 2.0 * c[0] / Rs;
+        t.principal = {2.0 * c[2] / Rs - 1.0, 2.0 * c[3] / Rs - 1.0};
       }
       targets.push_back(std::move(t));
       group_of.push_back(k);

@@ -16,18 +16,6 @@
 
 namespace mshape::pipeline {
 
-namespace {
-
-// R [B,3,3] in the representation of `like` ([B,3] axis-angle or [B,6] 6D
-// offset from the identity, as model/head.cpp predicts it).
-at::Tensor raw_rotation(const at::Tensor& R, const at::Tensor& like) {
-  if (like.size(-1) == 3) return geometry::matrix_to_axis_angle(R);
-  const auto eye = torch::eye(3, R.options()).unsqueeze(0);
-  return geometry::matrix_to_rot6d(R) - geometry::matrix_to_rot6d(eye);
-}
-
-}  // namespace
-
 void TestTimeAugmentation::check() const {
   MSHAPE_CHECK(!zooms.empty(), "zooms: needs at least one zoom (1 = the crop as given)");
   for (const double z : zooms)
@@ -111,9 +99,13 @@ at::Tensor Predictor::prepare(const at::Tensor& proxies) const {
                                          .mode(torch::kBilinear)
                                          .align_corners(false)
                                          .antialias(shrink));
+  return binarize_silhouette(out);
+}
+
+at::Tensor Predictor::binarize_silhouette(at::Tensor proxies) const {
   if (model_.info.encoding.supersample == 1)
-    out.select(1, 0).copy_((out.select(1, 0) >= 0.5).to(out.scalar_type()));
-  return out;
+    proxies.select(1, 0).copy_((proxies.select(1, 0) >= 0.5).to(proxies.scalar_type()));
+  return proxies;
 }
 
 model::Prediction Predictor::predict(const at::Tensor& proxies_in) {
@@ -128,11 +120,7 @@ model::Prediction Predictor::predict(const at::Tensor& proxies_in) {
   std::vector<model::Prediction> views;
   for (const double zoom : tta.zooms) {
     at::Tensor x = proxies;
-    if (zoom != 1.0) {
-      x = encoding::zoom_proxies(proxies, zoom);
-      if (model_.info.encoding.supersample == 1)
-        x.select(1, 0).copy_((x.select(1, 0) >= 0.5).to(x.scalar_type()));
-    }
+    if (zoom != 1.0) x = binarize_silhouette(encoding::zoom_proxies(proxies, zoom));
     for (int mirrored = 0; mirrored < (tta.mirror ? 2 : 1); ++mirrored) {
       model::Prediction p = mirrored
                                 ? mirror_prediction(forward_batches(encoding::mirror_proxies(x)))
@@ -193,14 +181,11 @@ ModelSummary Predictor::summary() const {
 model::Prediction mirror_prediction(const model::Prediction& p) {
   TORCH_CHECK(p.pose_mean.dim() == 2 && p.pose_mean.size(1) == 3 * (synth::kSmplJoints - 1),
               "mirror_prediction: pose_mean must be [B,69], got ", p.pose_mean.sizes());
-  // Column c of the output is column index[c] of the input times sign[c].
-  std::vector<int64_t> index(3 * (synth::kSmplJoints - 1));
-  std::vector<float> sign(index.size());
-  for (int j = 1; j < synth::kSmplJoints; ++j)
-    for (int k = 0; k < 3; ++k) {
-      index[3 * (j - 1) + k] = 3 * (synth::mirror_joint(j) - 1) + k;
-      sign[3 * (j - 1) + k] = k == 0 ? 1.0f : -1.0f;
-    }
+  // The body pose is entries 3..71 of synth::pose_mirror()'s 72 (the root is γ).
+  const synth::PoseMirror& pm = synth::pose_mirror();
+  std::vector<int64_t> index(pm.source.begin() + 3, pm.source.end());
+  for (auto& i : index) i -= 3;
+  const std::vector<float> sign(pm.sign.begin() + 3, pm.sign.end());
   const auto dev = p.pose_mean.device();
   const auto idx = torch::tensor(index, torch::TensorOptions().dtype(torch::kLong)).to(dev);
   const auto sgn = torch::tensor(sign, p.pose_mean.options());
@@ -211,7 +196,7 @@ model::Prediction mirror_prediction(const model::Prediction& p) {
   m.shape_mean = p.shape_mean;
   m.shape_log_var = p.shape_log_var;
   m.global_rotmat = M.matmul(p.global_rotmat).matmul(M);
-  m.global_raw = raw_rotation(m.global_rotmat, p.global_raw);
+  m.global_raw = model::global_raw_from_rotmat(m.global_rotmat, p.global_raw.size(1));
   m.cam = p.cam * torch::tensor({1.0f, -1.0f, 1.0f}, p.cam.options());
   return m;
 }
@@ -219,32 +204,22 @@ model::Prediction mirror_prediction(const model::Prediction& p) {
 model::Prediction average_predictions(const std::vector<model::Prediction>& views) {
   TORCH_CHECK(!views.empty(), "average_predictions: no predictions");
   if (views.size() == 1) return views[0];
-  const double n = double(views.size());
-  auto mean_of = [&](torch::Tensor model::Prediction::*field) {
+  // One field of every view, stacked along a new dimension 0 (1 for the rotations).
+  auto stacked = [&](torch::Tensor model::Prediction::*field, int64_t dim = 0) {
     std::vector<torch::Tensor> ts;
     for (const auto& v : views) ts.push_back(v.*field);
-    return torch::stack(ts, 0).mean(0);
+    return torch::stack(ts, dim);
   };
-  auto mean_log_var = [&](torch::Tensor model::Prediction::*field) {
-    // log of the mean variance, stable: logsumexp − log n.
-    std::vector<torch::Tensor> ts;
-    for (const auto& v : views) ts.push_back(v.*field);
-    return torch::logsumexp(torch::stack(ts, 0), 0) - std::log(n);
-  };
+  // log of the mean variance, stable: logsumexp − log n.
+  const double log_n = std::log(double(views.size()));
   model::Prediction m;
-  m.pose_mean = mean_of(&model::Prediction::pose_mean);
-  m.pose_log_var = mean_log_var(&model::Prediction::pose_log_var);
-  m.shape_mean = mean_of(&model::Prediction::shape_mean);
-  m.shape_log_var = mean_log_var(&model::Prediction::shape_log_var);
-  m.global_rotmat = geometry::rotation_mean(torch::stack(
-      [&] {
-        std::vector<torch::Tensor> ts;
-        for (const auto& v : views) ts.push_back(v.global_rotmat);
-        return ts;
-      }(),
-      1));
-  m.global_raw = raw_rotation(m.global_rotmat, views[0].global_raw);
-  m.cam = mean_of(&model::Prediction::cam);
+  m.pose_mean = stacked(&model::Prediction::pose_mean).mean(0);
+  m.pose_log_var = torch::logsumexp(stacked(&model::Prediction::pose_log_var), 0) - log_n;
+  m.shape_mean = stacked(&model::Prediction::shape_mean).mean(0);
+  m.shape_log_var = torch::logsumexp(stacked(&model::Prediction::shape_log_var), 0) - log_n;
+  m.global_rotmat = geometry::rotation_mean(stacked(&model::Prediction::global_rotmat, 1));
+  m.global_raw = model::global_raw_from_rotmat(m.global_rotmat, views[0].global_raw.size(1));
+  m.cam = stacked(&model::Prediction::cam).mean(0);
   return m;
 }
 

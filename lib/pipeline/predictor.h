@@ -140,6 +140,9 @@ class Predictor : public DistributionPredictor {
   std::string body_model_path_;
   // The network on prepared proxies, in batches; CPU outputs.
   model::Prediction forward_batches(const at::Tensor& proxies);
+  // Re-thresholds channel 0 at 0.5 in place when the model takes 0/1
+  // silhouettes (ModelInfo::supersample == 1) after a resampling.
+  at::Tensor binarize_silhouette(at::Tensor proxies) const;
 };
 
 // The prediction `p` (any device) mapped through the left/right reflection

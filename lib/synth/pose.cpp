@@ -205,25 +205,33 @@ int mirror_joint(int j) {
 // Reflection x -> -x: M R M = R(-M n, θ) for M = diag(-1, 1, 1), so both the
 // Euler angles of R_x R_y R_z and the axis-angle vector map as
 // (x, y, z) -> (x, -y, -z); the left and right joints swap.
+const PoseMirror& pose_mirror() {
+  static const PoseMirror m = [] {
+    PoseMirror p;
+    for (int j = 0; j < kSmplJoints; ++j)
+      for (int k = 0; k < 3; ++k) {
+        p.source[size_t(3 * j + k)] = 3 * mirror_joint(j) + k;
+        p.sign[size_t(3 * j + k)] = k == 0 ? 1.0f : -1.0f;
+      }
+    return p;
+  }();
+  return m;
+}
+
 void mirror_body_euler(double e[kSmplJoints][3]) {
+  const PoseMirror& pm = pose_mirror();
   double m[kSmplJoints][3];
-  for (int j = 0; j < kSmplJoints; ++j) {
-    const int s = mirror_joint(j);
-    m[j][0] = e[s][0];
-    m[j][1] = -e[s][1];
-    m[j][2] = -e[s][2];
+  for (int c = 0; c < 3 * kSmplJoints; ++c) {
+    const int s = pm.source[size_t(c)];
+    m[c / 3][c % 3] = pm.sign[size_t(c)] * e[s / 3][s % 3];
   }
   for (int j = 0; j < kSmplJoints; ++j)
     for (int k = 0; k < 3; ++k) e[j][k] = m[j][k];
 }
 
 void mirror_pose(const float* in, float* out) {
-  for (int j = 0; j < kSmplJoints; ++j) {
-    const int s = mirror_joint(j);
-    out[3 * j] = in[3 * s];
-    out[3 * j + 1] = -in[3 * s + 1];
-    out[3 * j + 2] = -in[3 * s + 2];
-  }
+  const PoseMirror& pm = pose_mirror();
+  for (int c = 0; c < 3 * kSmplJoints; ++c) out[c] = pm.sign[size_t(c)] * in[pm.source[size_t(c)]];
 }
 
 std::array<JointLimits, kSmplJoints> pose_limits(double min_std) {

@@ -126,6 +126,14 @@ void mirror_body_euler(double euler[kSmplJoints][3]);
 // reflection conjugates every rotation, axis (x, y, z) -> (x, -y, -z), and
 // joint j takes its partner's rotation. out may not alias in.
 void mirror_pose(const float* in72, float* out72);
+// That reflection as a signed permutation of the 72 entries (joint-major,
+// root first): mirror_pose(in)[c] = sign[c] · in[source[c]]. The one home of
+// the rule for callers that mirror whole tensors (pipeline::mirror_prediction).
+struct PoseMirror {
+  std::array<int, 3 * kSmplJoints> source{};
+  std::array<float, 3 * kSmplJoints> sign{};
+};
+const PoseMirror& pose_mirror();
 
 // Axis-angle of R_x(ax) R_y(ay) R_z(az); out[3].
 void euler_xyz_to_axis_angle(double ax, double ay, double az, float* out);
