@@ -157,7 +157,7 @@ void SyntheticEvaluator::reset() {
   bar_.reset();
   for (int v = 0; v < 2; ++v) {
     parts_[v].clear();
-    status_counts_[v].clear();
+    refine_reports_[v].clear();
     refine_seconds_[v] = 0;
   }
 }
@@ -208,7 +208,7 @@ void SyntheticEvaluator::process(const EvalInputs& in, const Distributions& outp
     }
     auto rr = refine::refine_group(*c_.predictor.body(), dist, targets, group_of,
                                    c_.options.refinement);
-    for (const auto& rep : rr.images) ++status_counts_[in.variant][refine::status_name(rep.status)];
+    for (auto& rep : rr.images) refine_reports_[in.variant].push_back(std::move(rep));
     refine_seconds_[in.variant] += rr.seconds;
     dist = std::move(rr.refined);
   }
@@ -499,9 +499,14 @@ void SyntheticEvaluator::beyond_paper_tables(const std::vector<Scores>& scores, 
 EvalResult SyntheticEvaluator::summarize(EvalReport& report) {
   const EvalOptions& o = c_.options;
   const std::vector<double> mean_shape = mean_shape_errors();
-  CsvTable csv({"image", "body", "view", "variant", "pve_t_sc_mm", "quadruplet_pc_pve_t_sc_mm",
-                "quadruplet_mean_pve_t_sc_mm", "shape_std_mean", "pose_std_mean", "mpjpe_sc_mm",
-                "pa_mpjpe_mm", "orient_err_deg"});
+  std::vector<std::string> columns = {"image", "body", "view", "variant", "pve_t_sc_mm",
+                                      "quadruplet_pc_pve_t_sc_mm", "quadruplet_mean_pve_t_sc_mm",
+                                      "shape_std_mean", "pose_std_mean", "mpjpe_sc_mm",
+                                      "pa_mpjpe_mm", "orient_err_deg"};
+  if (o.refine)
+    for (const char* c : {"refine_status", "joint_rmse_before", "joint_rmse_after"})
+      columns.push_back(c);
+  CsvTable csv(columns);
   std::vector<Scores> scores;
   std::vector<std::pair<std::string, std::vector<double>>> sorted;
   for (int variant = 0; variant < 2; ++variant) {
@@ -516,10 +521,18 @@ EvalResult SyntheticEvaluator::summarize(EvalReport& report) {
     const auto pstd = to_doubles(d.pose_var.sqrt().mean(1));
     for (int64_t i = 0; i < N_; ++i) {
       const int64_t b = i / kNumViews;
-      csv.row({std::to_string(i), std::to_string(b), kViewNames[i % kNumViews], vk,
-               f3(single[size_t(i)]), f3(qpc[size_t(b)]), f3(qmean[size_t(b)]),
-               fmt::format("{:.5f}", sstd[size_t(i)]), fmt::format("{:.5f}", pstd[size_t(i)]),
-               f3(s.mpjpe_sc[size_t(i)]), f3(s.pa_mpjpe[size_t(i)]), f3(s.orient_deg[size_t(i)])});
+      std::vector<std::string> row = {
+          std::to_string(i), std::to_string(b), kViewNames[i % kNumViews], vk,
+          f3(single[size_t(i)]), f3(qpc[size_t(b)]), f3(qmean[size_t(b)]),
+          fmt::format("{:.5f}", sstd[size_t(i)]), fmt::format("{:.5f}", pstd[size_t(i)]),
+          f3(s.mpjpe_sc[size_t(i)]), f3(s.pa_mpjpe[size_t(i)]), f3(s.orient_deg[size_t(i)])};
+      if (o.refine) {
+        const auto& rep = refine_reports_[variant].at(size_t(i));
+        row.push_back(refine::status_name(rep.status));
+        row.push_back(fmt::format("{:.5f}", rep.joint_rmse_before));
+        row.push_back(fmt::format("{:.5f}", rep.joint_rmse_after));
+      }
+      csv.row(row);
     }
     sorted.push_back({std::string("single, ") + vk, single});
     sorted.push_back({std::string("Mean x4, ") + vk, qmean});
@@ -600,7 +613,9 @@ EvalResult SyntheticEvaluator::summarize(EvalReport& report) {
     nlohmann::json refine_json;
     for (int v = 0; v < 2; ++v) {
       nlohmann::json rj;
-      for (const auto& [k, n] : status_counts_[v]) rj["status_counts"][k] = n;
+      std::map<std::string, int64_t> counts;
+      for (const auto& rep : refine_reports_[v]) ++counts[refine::status_name(rep.status)];
+      for (const auto& [k, n] : counts) rj["status_counts"][k] = n;
       rj["seconds"] = refine_seconds_[v];
       rj["seconds_per_image"] = refine_seconds_[v] / double(N_);
       refine_json[kVariantKey[v]] = rj;

@@ -5,8 +5,10 @@
 // grouped by body into singles, quadruplets and the two kinds of pairs,
 // combined by PC and by Mean, and scored by PVE-T-SC against the set's β.
 //
-// Outputs: results.md / results.json tables, per_sample.csv (per image),
-// groups.csv (per group), sorted_errors.png, reliability.png.
+// Outputs: results.md / results.json tables, per_sample.csv (per image; with
+// refine, also each image's refinement status and 2D joint RMSE before and
+// after, crop-side fractions), groups.csv (per group), sorted_errors.png,
+// reliability.png.
 
 #include <map>
 #include <memory>
@@ -19,6 +21,7 @@
 #include "pipeline/eval_common.h"
 #include "pipeline/evaluator.h"
 #include "pipeline/synthetic_set.h"
+#include "refine/refine.h"
 
 namespace mshape::pipeline {
 
@@ -58,7 +61,7 @@ class SyntheticEvaluator : public DatasetEvaluator {
   int64_t next_ = 0;
   std::unique_ptr<ProgressBar> bar_;
   std::vector<Distributions> parts_[2];
-  std::map<std::string, int64_t> status_counts_[2];
+  std::vector<refine::ImageReport> refine_reports_[2];  // per image, in set order (with refine)
   double refine_seconds_[2] = {0, 0};
 };
 

@@ -132,6 +132,14 @@ struct Pw3dEvalOptions {
   void check() const;
 };
 
+// The synthetic evaluation's refinement defaults (EvalOptions::refinement).
+inline refine::RefineOptions synthetic_refinement_defaults() {
+  refine::RefineOptions o;
+  o.shape_prior_weight = 1.0;
+  o.noise_reference = 0.007;
+  return o;
+}
+
 struct EvalOptions {
   RuntimeOptions runtime;
   EvalDataset dataset = EvalDataset::kSynthetic;
@@ -162,7 +170,13 @@ struct EvalOptions {
   // the refined Gaussians as usual). Synthetic set only: the proxies' own
   // heatmap maxima and silhouettes are the 2D evidence.
   bool refine = false;
-  refine::RefineOptions refinement;
+  // RefineOptions' defaults (the demo's, tuned on photos) except two, chosen
+  // on the synthetic set (docs/refinement.md "Noisy evidence"): its proxies
+  // are drawn from the true body, so a clean image's joints can be fitted
+  // to ~0.005 of the crop side and the network's own β prior is enough
+  // (shape_prior_weight 1); a corrupted image's cannot, and the tempered
+  // second fit (noise_reference 0.007) keeps its noise out of β and θ.
+  refine::RefineOptions refinement = synthetic_refinement_defaults();
   // With refine: each image's true camera (the set's focal length and
   // principal point, labels.npz `camera`) goes to the refinement as
   // refine::Target::focal / principal, a pinhole fit; false: the

@@ -43,6 +43,9 @@ void RefineOptions::check() const {
   MSHAPE_CHECK(min_joints >= 1 && min_joints <= 17, "min_joints must be in [1, 17], got ",
                min_joints);
   MSHAPE_CHECK(min_joint_weight >= 0, "min_joint_weight must be >= 0");
+  MSHAPE_CHECK(noise_reference >= 0 && std::isfinite(noise_reference),
+               "noise_reference must be >= 0 (0: off; a joint RMSE, fraction of the crop side), got ",
+               noise_reference);
 }
 
 const char* status_name(RefineStatus s) {
@@ -355,6 +358,8 @@ RefineResult refine_group(body::BodyModelImpl& body, const model::Distributions&
   // written off as outliers at the network's answer) and shrinks
   // geometrically to robust_scale over the first anneal_fraction of the steps.
   double tau = opt.robust_scale;  // the final kernel: the start is judged under it
+  // Per-image weight of the data terms (1, or 1/T_i of a tempered second fit).
+  auto data_w = torch::ones({A}, fo);
   const double inv_j2 = 1.0 / (opt.joint_std * opt.joint_std);
   const double inv_s2 = 1.0 / (opt.silhouette_std * opt.silhouette_std);
 
@@ -428,6 +433,7 @@ RefineResult refine_group(body::BodyModelImpl& body, const model::Distributions&
       const auto to_mesh = (robust(d2 * inv_s2, tau) * bmask).sum(1) / bmask.sum(1).clamp_min(1);
       energy = energy + opt.silhouette_weight * 0.5 * has_sil * (to_mask + to_mesh);
     }
+    energy = energy * data_w;
     const auto prior_img = 0.5 * (z_pose.pow(2).sum(1) + z_orient.pow(2).sum(1) +
                                   z_scale.pow(2).sum(1) + z_trans.pow(2).sum(1));
     // The group's β prior, shared out over its images for the per-image report.
@@ -439,74 +445,96 @@ RefineResult refine_group(body::BodyModelImpl& body, const model::Distributions&
     return ((joints_w * sq).sum(1) / joints_w.sum(1).clamp_min(1e-12)).sqrt();
   };
 
-  // 4. The loop.
+  // 4. The loop: one fit, from the network's answer, of the objective with
+  // the current per-image evidence weights data_w.
   std::vector<torch::Tensor> params = {z_pose, z_beta, z_orient, z_scale, z_trans};
-  torch::optim::Adam adam(params, torch::optim::AdamOptions(opt.lr));
   torch::Tensor e0_img, rmse0;
-  {
-    torch::NoGradGuard ng;
-    const auto e = evaluate({});
-    e0_img = e.energy.detach().clone();
-    rmse0 = joint_rmse(e.joint_sq).detach().clone();
-  }
-  const double e0 = e0_img.sum().item<double>();
-  double best = e0;
-  tau = std::max(opt.robust_start, opt.robust_scale);
-  if (tau != opt.robust_scale) best = std::numeric_limits<double>::infinity();
-  std::vector<torch::Tensor> best_params;
-  for (const auto& p : params) best_params.push_back(p.detach().clone());
-  std::vector<double> history;
   int steps = 0;
   bool nonfinite = false;
-  for (int k = 0; k < opt.steps; ++k) {
-    const double lr = opt.lr * std::pow(opt.final_lr_factor, double(k) / std::max(1, opt.steps));
-    const double anneal_steps = std::max(1.0, opt.anneal_fraction * opt.steps);
-    const double tau_k =
-        opt.robust_start > opt.robust_scale
-            ? opt.robust_start * std::pow(opt.robust_scale / opt.robust_start,
-                                          std::min(1.0, double(k) / anneal_steps))
-            : opt.robust_scale;
-    if (tau_k != tau) {
-      // The objective changes with τ: the best iterate is judged anew under
-      // the kernel from here on; at the end each group's answer is compared
-      // with its start under the final τ (step 5).
-      tau = tau_k;
-      best = std::numeric_limits<double>::infinity();
-      history.clear();
+  auto fit = [&] {
+    {
+      torch::NoGradGuard ng;
+      for (auto& p : params) p.zero_();
+      nearest = torch::Tensor();
+      search_step = 0;
+      tau = opt.robust_scale;  // the start is judged under the final kernel
+      const auto e = evaluate({});
+      e0_img = e.energy.detach().clone();
+      if (!rmse0.defined()) rmse0 = joint_rmse(e.joint_sq).detach().clone();
     }
-    static_cast<torch::optim::AdamOptions&>(adam.param_groups()[0].options()).lr(lr);
-    adam.zero_grad();
-    const auto e = evaluate({});
-    const auto total = e.energy.sum();
-    const double tv = total.item<double>();
-    if (!std::isfinite(tv)) {
-      nonfinite = true;
-      break;
+    torch::optim::Adam adam(params, torch::optim::AdamOptions(opt.lr));
+    double best = e0_img.sum().item<double>();
+    tau = std::max(opt.robust_start, opt.robust_scale);
+    if (tau != opt.robust_scale) best = std::numeric_limits<double>::infinity();
+    std::vector<torch::Tensor> best_params;
+    for (const auto& p : params) best_params.push_back(p.detach().clone());
+    std::vector<double> history;
+    steps = 0;
+    nonfinite = false;
+    for (int k = 0; k < opt.steps; ++k) {
+      const double lr = opt.lr * std::pow(opt.final_lr_factor, double(k) / std::max(1, opt.steps));
+      const double anneal_steps = std::max(1.0, opt.anneal_fraction * opt.steps);
+      const double tau_k =
+          opt.robust_start > opt.robust_scale
+              ? opt.robust_start * std::pow(opt.robust_scale / opt.robust_start,
+                                            std::min(1.0, double(k) / anneal_steps))
+              : opt.robust_scale;
+      if (tau_k != tau) {
+        // The objective changes with τ: the best iterate is judged anew under
+        // the kernel from here on; at the end each group's answer is compared
+        // with its start under the final τ (step 5).
+        tau = tau_k;
+        best = std::numeric_limits<double>::infinity();
+        history.clear();
+      }
+      static_cast<torch::optim::AdamOptions&>(adam.param_groups()[0].options()).lr(lr);
+      adam.zero_grad();
+      const auto e = evaluate({});
+      const auto total = e.energy.sum();
+      const double tv = total.item<double>();
+      if (!std::isfinite(tv)) {
+        nonfinite = true;
+        break;
+      }
+      if (tv < best) {
+        best = tv;
+        for (size_t i = 0; i < params.size(); ++i) best_params[i] = params[i].detach().clone();
+      }
+      history.push_back(tv);
+      const size_t h = history.size();
+      if (h > 10 && history[h - 11] - tv < opt.tolerance * std::abs(tv)) break;
+      total.backward();
+      bool finite_grad = true;
+      for (const auto& p : params) finite_grad = finite_grad && torch::isfinite(p.grad()).all().item<bool>();
+      if (!finite_grad) {
+        nonfinite = true;
+        break;
+      }
+      adam.step();
+      ++steps;
     }
-    if (tv < best) {
-      best = tv;
-      for (size_t i = 0; i < params.size(); ++i) best_params[i] = params[i].detach().clone();
-    }
-    history.push_back(tv);
-    const size_t h = history.size();
-    if (h > 10 && history[h - 11] - tv < opt.tolerance * std::abs(tv)) break;
-    total.backward();
-    bool finite_grad = true;
-    for (const auto& p : params) finite_grad = finite_grad && torch::isfinite(p.grad()).all().item<bool>();
-    if (!finite_grad) {
-      nonfinite = true;
-      break;
-    }
-    adam.step();
-    ++steps;
-  }
-  res.steps = steps;
-  // The lowest objective seen (the last step's update is never evaluated, so
-  // it is not trusted).
-  {
+    // The lowest objective seen (the last step's update is never evaluated,
+    // so it is not trusted).
     torch::NoGradGuard ng;
     for (size_t i = 0; i < params.size(); ++i) params[i].copy_(best_params[i]);
+  };
+  fit();
+  int total_steps = steps;
+  if (opt.noise_reference > 0 && !nonfinite) {
+    // Noisy evidence: a residual the fit could not remove is read as noise
+    // the likelihood's σ did not allow for (an occluder, a misplaced joint),
+    // and that image's data terms are tempered by T_i in a second fit from
+    // the network's answer (refine.h). Clean images, whose joints the fit
+    // brings within the reference, keep T = 1 and refit to the same answer.
+    {
+      torch::NoGradGuard ng;
+      const auto rmse = joint_rmse(evaluate({}, /*joints_only=*/true).joint_sq);
+      data_w = (opt.noise_reference / rmse.clamp_min(1e-12)).pow(2).clamp_max(1.0);
+    }
+    fit();  // with autograd: outside the guard
+    total_steps += steps;
   }
+  res.steps = total_steps;
   if (nonfinite) spdlog::warn("refinement: a non-finite value at step {}; kept the best iterate", steps);
 
   // 5. Per-group acceptance and the Laplace posterior at the optimum.
@@ -526,7 +554,9 @@ RefineResult refine_group(body::BodyModelImpl& body, const model::Distributions&
     // Gauss–Newton residuals of the joint term: r = sqrt(c·ρ'(s))·(π(J) − j)/σ,
     // so that ½ Σ c ρ(s) ≈ ½ ‖r‖² to second order at the optimum.
     const auto gn_w = (joints_w * robust_weight(e.joint_sq.detach() * inv_j2, tau)).sqrt();
-    const auto r = ((e.proj - joints_t) * std::sqrt(inv_j2) * gn_w.unsqueeze(-1)).view({A, 34});
+    const auto r = ((e.proj - joints_t) * std::sqrt(inv_j2) *
+                    (gn_w * data_w.sqrt().unsqueeze(1)).unsqueeze(-1))
+                       .view({A, 34});
     auto h_pose = torch::zeros({A, 69}, fo), h_beta = torch::zeros({A, NB}, fo);
     for (int m = 0; m < 34; ++m) {
       const auto g = torch::autograd::grad({r.select(1, m).sum()}, {z_pose, zb_img}, {},

@@ -40,6 +40,9 @@
 // being written off as outliers) and shrinks geometrically to robust_scale
 // over the first anneal_fraction of the steps. The iterate with the lowest
 // objective under the final τ is returned.
+// Noisy evidence (noise_reference > 0): the loop runs a second time from the
+// network's answer, each image's data terms divided by
+// T_i = max(1, (joint RMSE after the first fit / noise_reference)²).
 // Deterministic: no random draw anywhere (the silhouette's boundary points
 // are a fixed stride subsample).
 //
@@ -106,6 +109,14 @@ struct RefineOptions {
   double laplace_temperature = 16.0;  // measured: docs/refinement.md
   int min_joints = 4;              // fewer usable target joints: the network's answer is kept
   double min_joint_weight = 1e-3;  // target joints with a weight below this are not used
+  // Noisy evidence, tempered (0: off). The fit is run once; an image whose
+  // 2D joints it could not bring within noise_reference (joint RMSE, a
+  // fraction of the crop side) is taken to carry noisier evidence than
+  // joint_std / silhouette_std say, and the fit is run again from the
+  // network's answer with that image's joint and silhouette terms divided by
+  // T_i = max(1, (rmse_i / noise_reference)²), as if both σ were √T_i times
+  // wider. Costs a second fit. docs/refinement.md "Noisy evidence".
+  double noise_reference = 0;
   void visit(OptionsVisitor& v) {
     v.field("steps", steps);
     v.field("lr", lr);
@@ -127,6 +138,7 @@ struct RefineOptions {
     v.field("laplace_temperature", laplace_temperature);
     v.field("min_joints", min_joints);
     v.field("min_joint_weight", min_joint_weight);
+    v.field("noise_reference", noise_reference);
   }
   void check() const;
 };

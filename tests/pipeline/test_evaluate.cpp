@@ -252,6 +252,37 @@ TEST_CASE("eval synthetic with refinement: through each image's own camera, or w
   // The same predictions, refined through other cameras: other poses.
   const auto& pk = known.results.at("pose_single").at(0), &pw = weak.results.at("pose_single").at(0);
   CHECK(pk.at("mpjpe_sc_mm").get<double>() != pw.at("mpjpe_sc_mm").get<double>());
+  // per_sample.csv says what refinement did to each image: its status and
+  // the joint RMSE before and after, the counts matching results.json's.
+  const std::string csv = dir.sub("known/per_sample.csv");
+  std::ifstream in(csv);
+  std::string header, line;
+  std::getline(in, header);
+  CHECK_THAT(header, Contains(",refine_status,joint_rmse_before,joint_rmse_after"));
+  int64_t refined_rows = 0;
+  while (std::getline(in, line))
+    if (line.find(",refined,") != std::string::npos) ++refined_rows;
+  int64_t refined_json = 0;
+  for (const char* v : {"clean", "corrupted"}) {
+    const auto& counts = known.results.at("refinement").at(v).at("status_counts");
+    if (counts.contains("refined")) refined_json += counts.at("refined").get<int64_t>();
+  }
+  CHECK(refined_rows == refined_json);
+  CHECK(refined_rows > 0);
+  CHECK(t::csv_mean(csv, "joint_rmse_after") < t::csv_mean(csv, "joint_rmse_before"));
+}
+
+TEST_CASE("eval's refinement defaults are the synthetic set's, the demo's are RefineOptions'",
+          "[pipeline][evaluate]") {
+  // docs/refinement.md "Noisy evidence": the network's own β prior and the
+  // tempered second fit on rendered proxies; photos keep the untempered fit.
+  const p::EvalOptions eval_options;
+  CHECK(eval_options.refinement.shape_prior_weight == 1.0);
+  CHECK(eval_options.refinement.noise_reference == 0.007);
+  CHECK_NOTHROW(eval_options.refinement.check());
+  const mshape::refine::RefineOptions photo;
+  CHECK(photo.noise_reference == 0);
+  CHECK(photo.shape_prior_weight == 10.0);
 }
 
 TEST_CASE("eval ssp3d: groups of N = 1..5, PC and Mean, on the rendered fixture",

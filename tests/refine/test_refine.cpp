@@ -219,6 +219,57 @@ TEST_CASE("refinement through a known pinhole camera fits that camera's evidence
                     Catch::Contains("expected focal >= 0"));
 }
 
+TEST_CASE("noisy evidence is tempered: a second fit with the residual's weight", "[refine]") {
+  const auto t = truth();
+  const int R = 128;
+  const auto proxy = exact_proxy(t, R);
+  const auto prior = perturbed_prior(t);
+  rf::RefineOptions plain;
+  rf::RefineOptions tempered = plain;
+  tempered.noise_reference = 0.01;
+
+  // Exact evidence: the first fit brings the joints within the reference, so
+  // every T is 1 and the second fit, from the same start, gives the same
+  // answer to the bit.
+  const auto clean_target = rf::target_from_proxy(proxy);
+  const auto a = rf::refine_group(*body_model(), prior, {clean_target}, {0}, plain);
+  const auto b = rf::refine_group(*body_model(), prior, {clean_target}, {0}, tempered);
+  REQUIRE(a.images[0].joint_rmse_after < tempered.noise_reference);
+  CHECK(b.images[0].status == rf::RefineStatus::kRefined);
+  CHECK(equal(a.refined, b.refined));
+  CHECK(b.steps > a.steps);  // both fits ran
+
+  // Joints moved by ±4 % of the crop side (a fixed pattern, no random draw):
+  // no body fits them, the residual stays above the reference, and the
+  // tempered fit trusts them less. It stays nearer the network's answer in
+  // pose and shape, and its Laplace spreads are wider.
+  auto noisy = clean_target;
+  for (int k = 0; k < 17; ++k) {
+    noisy.joints[size_t(2 * k)] += float((k % 2 ? 1 : -1) * 0.04 * R);
+    noisy.joints[size_t(2 * k + 1)] += float((k % 3 ? -1 : 1) * 0.04 * R);
+  }
+  const auto c = rf::refine_group(*body_model(), prior, {noisy}, {0}, plain);
+  const auto d = rf::refine_group(*body_model(), prior, {noisy}, {0}, tempered);
+  REQUIRE(c.images[0].status == rf::RefineStatus::kRefined);
+  REQUIRE(d.images[0].status == rf::RefineStatus::kRefined);
+  REQUIRE(c.images[0].joint_rmse_after > 2 * tempered.noise_reference);
+  const auto moved = [&](const mshape::model::Distributions& r) {
+    return std::make_pair((r.pose_mean - prior.pose_mean).norm().item<double>(),
+                          (r.shape_mean - prior.shape_mean).norm().item<double>());
+  };
+  const auto [pose_c, shape_c] = moved(c.refined);
+  const auto [pose_d, shape_d] = moved(d.refined);
+  INFO("pose moved " << pose_c << " -> " << pose_d << ", shape " << shape_c << " -> " << shape_d
+                     << ", joint rmse " << c.images[0].joint_rmse_after);
+  CHECK(pose_d < 0.8 * pose_c);
+  CHECK(shape_d < 0.8 * shape_c);
+  CHECK((d.refined.pose_var >= c.refined.pose_var * (1 - 1e-5)).all().item<bool>());
+  CHECK(d.refined.pose_var.sum().item<double>() > c.refined.pose_var.sum().item<double>());
+
+  tempered.noise_reference = -1;
+  CHECK_THROWS_WITH(tempered.check(), Catch::Contains("noise_reference must be >= 0"));
+}
+
 TEST_CASE("refinement of a group shares one shape", "[refine]") {
   const auto t = truth();
   auto t2 = t;
