@@ -93,6 +93,21 @@ double fit_iou(const mshape::model::Distributions& d, int64_t i, const mshape::e
   return fit_of(d, i, p).silhouette_iou;
 }
 
+// The truth, its exact evidence at R² and the perturbed prior: the scene most
+// cases below refine.
+struct Scene {
+  Truth t;
+  mshape::encoding::Proxy proxy;
+  mshape::model::Distributions prior;
+};
+Scene scene(int R = 128) {
+  Scene sc;
+  sc.t = truth();
+  sc.proxy = exact_proxy(sc.t, R);
+  sc.prior = perturbed_prior(sc.t);
+  return sc;
+}
+
 bool equal(const mshape::model::Distributions& a, const mshape::model::Distributions& b) {
   return a.pose_mean.equal(b.pose_mean) && a.pose_var.equal(b.pose_var) &&
          a.shape_mean.equal(b.shape_mean) && a.shape_var.equal(b.shape_var) &&
@@ -102,10 +117,10 @@ bool equal(const mshape::model::Distributions& a, const mshape::model::Distribut
 }  // namespace
 
 TEST_CASE("refinement fits a perturbed prior to exact evidence", "[refine]") {
-  const auto t = truth();
-  const int R = 128;
-  const auto proxy = exact_proxy(t, R);
-  const auto prior = perturbed_prior(t);
+  const auto sc = scene();
+  const auto& t = sc.t;
+  const auto& proxy = sc.proxy;
+  const auto& prior = sc.prior;
   rf::RefineOptions opt;
   const auto r = rf::refine_group(*body_model(), prior, {rf::target_from_proxy(proxy)}, {0}, opt);
   REQUIRE(r.images.size() == 1);
@@ -220,10 +235,9 @@ TEST_CASE("refinement through a known pinhole camera fits that camera's evidence
 }
 
 TEST_CASE("noisy evidence is tempered: a second fit with the residual's weight", "[refine]") {
-  const auto t = truth();
   const int R = 128;
-  const auto proxy = exact_proxy(t, R);
-  const auto prior = perturbed_prior(t);
+  const auto sc = scene(R);
+  const auto& prior = sc.prior;
   rf::RefineOptions plain;
   rf::RefineOptions tempered = plain;
   tempered.noise_reference = 0.01;
@@ -231,7 +245,7 @@ TEST_CASE("noisy evidence is tempered: a second fit with the residual's weight",
   // Exact evidence: the first fit brings the joints within the reference, so
   // every T is 1 and the second fit, from the same start, gives the same
   // answer to the bit.
-  const auto clean_target = rf::target_from_proxy(proxy);
+  const auto clean_target = rf::target_from_proxy(sc.proxy);
   const auto a = rf::refine_group(*body_model(), prior, {clean_target}, {0}, plain);
   const auto b = rf::refine_group(*body_model(), prior, {clean_target}, {0}, tempered);
   REQUIRE(a.images[0].joint_rmse_after < tempered.noise_reference);
