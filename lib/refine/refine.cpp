@@ -525,7 +525,8 @@ RefineResult refine_group(body::BodyModelImpl& body, const model::Distributions&
     // the likelihood's σ did not allow for (an occluder, a misplaced joint),
     // and that image's data terms are tempered by T_i in a second fit from
     // the network's answer (refine.h). Clean images, whose joints the fit
-    // brings within the reference, keep T = 1 and refit to the same answer.
+    // brings within the reference, keep T = 1 and retrace the same path (Adam
+    // is elementwise); only the batch-wide stopping step can differ.
     {
       torch::NoGradGuard ng;
       const auto rmse = joint_rmse(evaluate({}, /*joints_only=*/true).joint_sq);

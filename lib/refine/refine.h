@@ -115,7 +115,9 @@ struct RefineOptions {
   // joint_std / silhouette_std say, and the fit is run again from the
   // network's answer with that image's joint and silhouette terms divided by
   // T_i = max(1, (rmse_i / noise_reference)²), as if both σ were √T_i times
-  // wider. Costs a second fit. docs/refinement.md "Noisy evidence".
+  // wider. An image within the reference retraces its first fit (alone in
+  // its batch: the same answer, bit for bit). Costs a second fit.
+  // docs/refinement.md "Noisy evidence".
   double noise_reference = 0;
   void visit(OptionsVisitor& v) {
     v.field("steps", steps);
@@ -193,7 +195,7 @@ struct RefineResult {
   // its posterior variance (images kept at the network's answer carry their own).
   model::Distributions refined;
   std::vector<ImageReport> images;  // [N]
-  int steps = 0;                    // Adam steps run (max over groups)
+  int steps = 0;                    // Adam steps run (both fits with noise_reference)
   double seconds = 0;
 };
 
