@@ -460,7 +460,7 @@ RefineResult refine_group(body::BodyModelImpl& body, const model::Distributions&
       tau = opt.robust_scale;  // the start is judged under the final kernel
       const auto e = evaluate({});
       e0_img = e.energy.detach().clone();
-      if (!rmse0.defined()) rmse0 = joint_rmse(e.joint_sq).detach().clone();
+      rmse0 = joint_rmse(e.joint_sq).detach().clone();  // the network's answer, every fit
     }
     torch::optim::Adam adam(params, torch::optim::AdamOptions(opt.lr));
     double best = e0_img.sum().item<double>();

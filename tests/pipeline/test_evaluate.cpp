@@ -255,13 +255,12 @@ TEST_CASE("eval synthetic with refinement: through each image's own camera, or w
   // per_sample.csv says what refinement did to each image: its status and
   // the joint RMSE before and after, the counts matching results.json's.
   const std::string csv = dir.sub("known/per_sample.csv");
-  std::ifstream in(csv);
-  std::string header, line;
-  std::getline(in, header);
-  CHECK_THAT(header, Contains(",refine_status,joint_rmse_before,joint_rmse_after"));
+  const auto rows = t::read_csv(csv);
+  const size_t status_col = t::csv_column(rows, "refine_status");
+  t::csv_column(rows, "joint_rmse_before");  // REQUIREs the columns
+  t::csv_column(rows, "joint_rmse_after");
   int64_t refined_rows = 0;
-  while (std::getline(in, line))
-    if (line.find(",refined,") != std::string::npos) ++refined_rows;
+  for (size_t r = 1; r < rows.size(); ++r) refined_rows += rows[r].at(status_col) == "refined";
   int64_t refined_json = 0;
   for (const char* v : {"clean", "corrupted"}) {
     const auto& counts = known.results.at("refinement").at(v).at("status_counts");
