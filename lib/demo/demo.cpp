@@ -586,6 +586,7 @@ nlohmann::json write_images(const Group& g, const DemoOptions& opt, const Pictur
       rj["joints_used"] = r.report.joints_used;
       rj["energy_before"] = finite_or_null(r.report.energy_before);
       rj["energy_after"] = finite_or_null(r.report.energy_after);
+      rj["temperature"] = r.report.temperature;  // > 1: a tempered second fit (refine.h)
       write_estimate(r, r.ref, "_refined", pics, rj);
       rj["fit_before"] = fit_json(r.net.fit);
       j["refined"] = rj;

@@ -156,92 +156,26 @@ bool finite_positive(const at::Tensor& v) {
   return torch::isfinite(v).all().item<bool>() && (v > 0).all().item<bool>();
 }
 
-}  // namespace
+// What one fit of a set of images leaves besides their reports.
+struct FitOutcome {
+  int steps = 0;             // Adam steps run
+  std::vector<double> rmse;  // per active image: joint RMSE at its group's best iterate,
+                             // accepted or not (crop-side fractions)
+  std::vector<char> failed;  // per active image: its group met a non-finite value
+};
 
-RefineResult refine_group(body::BodyModelImpl& body, const model::Distributions& prior,
-                          const std::vector<Target>& targets, const std::vector<int64_t>& group_of,
-                          const RefineOptions& opt, model::ShapeCombination shape_combination,
-                          double shape_prior_var) {
-  opt.check();
-  TORCH_CHECK(shape_combination != model::ShapeCombination::kPcPrior ||
-                  (shape_prior_var > 0 && std::isfinite(shape_prior_var)),
-              "refine_group: shape combination pc_prior needs the network's training prior "
-              "variance (> 0), got ",
-              shape_prior_var);
-  // The fit needs autograd even where the caller runs under a NoGradGuard.
-  torch::AutoGradMode grad_mode(true);
-  const Timer timer;
-  const int64_t N = prior.size();
+// Steps 2 to 5 of refine_group for the images `active` (each with a valid
+// prior and enough joints), whose data terms are weighted by `weight`
+// (one per active image: 1, or 1/T_i of a tempered fit). The fit starts from
+// the network's answer `net` (CPU float32, [N,...]) and writes each active
+// image's report and its rows of res.refined (the refined answer, or `net`'s
+// where its group's fit is not accepted).
+FitOutcome fit_images(body::BodyModelImpl& body, const model::Distributions& net,
+                      const std::vector<Target>& targets, const std::vector<int64_t>& group_of,
+                      const std::vector<int64_t>& active, const std::vector<float>& weight,
+                      const RefineOptions& opt, model::ShapeCombination shape_combination,
+                      double shape_prior_var, RefineResult& res) {
   const int64_t NB = body.num_betas();
-  TORCH_CHECK(N >= 1, "refine_group: no image");
-  TORCH_CHECK(int64_t(targets.size()) == N && int64_t(group_of.size()) == N,
-              "refine_group: ", N, " prior rows but ", targets.size(), " targets and ",
-              group_of.size(), " group indices");
-  for (int64_t i = 0; i < N; ++i) {
-    const auto& t = targets[size_t(i)];
-    TORCH_CHECK(std::isfinite(t.focal) && t.focal >= 0 && std::isfinite(t.principal[0]) &&
-                    std::isfinite(t.principal[1]),
-                "refine_group: target ", i, " has focal ", t.focal, " and principal point (",
-                t.principal[0], ", ", t.principal[1], "); expected focal >= 0 (0: weak "
-                "perspective) and a finite principal point");
-  }
-  TORCH_CHECK(prior.shape_mean.sizes() == at::IntArrayRef({N, NB}) &&
-                  prior.shape_var.sizes() == at::IntArrayRef({N, NB}),
-              "refine_group: shape_mean/shape_var must be [N,", NB, "]");
-  TORCH_CHECK(prior.pose_mean.sizes() == at::IntArrayRef({N, 69}) &&
-                  prior.pose_var.sizes() == at::IntArrayRef({N, 69}),
-              "refine_group: pose_mean/pose_var must be [N,69]");
-  TORCH_CHECK(prior.global_orient.sizes() == at::IntArrayRef({N, 3}) &&
-                  prior.cam.sizes() == at::IntArrayRef({N, 3}),
-              "refine_group: global_orient and cam must be [N,3]");
-
-  // The answer starts as the network's; images that are refined overwrite it.
-  auto cpu = [](const at::Tensor& t) { return t.detach().to(torch::kCPU, torch::kFloat).clone(); };
-  RefineResult res;
-  res.refined.shape_mean = cpu(prior.shape_mean);
-  res.refined.shape_var = cpu(prior.shape_var);
-  res.refined.pose_mean = cpu(prior.pose_mean);
-  res.refined.pose_var = cpu(prior.pose_var);
-  res.refined.global_orient = cpu(prior.global_orient);
-  res.refined.cam = cpu(prior.cam);
-  res.images.resize(size_t(N));
-
-  // 1. Which images take part.
-  std::vector<int64_t> active;
-  for (int64_t i = 0; i < N; ++i) {
-    auto& rep = res.images[size_t(i)];
-    const auto& t = targets[size_t(i)];
-    TORCH_CHECK(t.resolution > 0, "refine_group: target ", i, " has no resolution");
-    TORCH_CHECK(t.silhouette.empty() || t.silhouette.size() == size_t(t.resolution) * t.resolution,
-                "refine_group: target ", i, " silhouette is not R x R");
-    for (int k = 0; k < 17; ++k) {
-      const float w = t.weight[size_t(k)];
-      const float u = t.joints[size_t(2 * k)], v = t.joints[size_t(2 * k + 1)];
-      rep.joints_used += std::isfinite(w) && w >= opt.min_joint_weight && std::isfinite(u) &&
-                         std::isfinite(v);
-    }
-    const bool prior_ok =
-        finite_positive(res.refined.pose_var[i]) && finite_positive(res.refined.shape_var[i]) &&
-        torch::isfinite(res.refined.pose_mean[i]).all().item<bool>() &&
-        torch::isfinite(res.refined.shape_mean[i]).all().item<bool>() &&
-        torch::isfinite(res.refined.global_orient[i]).all().item<bool>() &&
-        torch::isfinite(res.refined.cam[i]).all().item<bool>() &&
-        res.refined.cam[i][0].item<float>() > 0;
-    if (!prior_ok) {
-      rep.status = RefineStatus::kInvalidPrior;
-      rep.reason = "the network's distribution has a non-finite or non-positive value";
-    } else if (rep.joints_used < opt.min_joints) {
-      rep.status = RefineStatus::kTooFewJoints;
-      rep.reason = str_cat(rep.joints_used, " usable joint(s), refinement needs ", opt.min_joints);
-    } else {
-      active.push_back(i);
-    }
-  }
-  if (active.empty() || opt.steps == 0) {
-    res.seconds = timer.seconds();
-    return res;
-  }
-
   // 2. The active images' data on the body's device and dtype.
   const auto dev = body.device();
   const auto dt = body.dtype();
@@ -249,10 +183,10 @@ RefineResult refine_group(body::BodyModelImpl& body, const model::Distributions&
   const int64_t A = int64_t(active.size());
   const auto aidx = torch::tensor(active, torch::kInt64);
   auto take = [&](const at::Tensor& t) { return t.index_select(0, aidx).to(dev, dt); };
-  const auto mu_pose = take(res.refined.pose_mean);
-  const auto sd_pose = take(res.refined.pose_var).sqrt().clamp_max(opt.prior_max_pose_std);
-  const auto orient0 = take(res.refined.global_orient);
-  const auto cam0 = take(res.refined.cam);
+  const auto mu_pose = take(net.pose_mean);
+  const auto sd_pose = take(net.pose_var).sqrt().clamp_max(opt.prior_max_pose_std);
+  const auto orient0 = take(net.global_orient);
+  const auto cam0 = take(net.cam);
   // Groups of active images, renumbered 0..G-1 in first-seen order.
   std::map<int64_t, int64_t> gid;
   std::vector<int64_t> g_of(static_cast<size_t>(A));
@@ -266,7 +200,7 @@ RefineResult refine_group(body::BodyModelImpl& body, const model::Distributions&
   // β prior per group: its images' Gaussians fused by `shape_combination`
   // (model/combine.h; by default the paper's product, Eqn. 4), the same
   // fusion as the demo's network answer.
-  const auto means_a = take(res.refined.shape_mean), vars_a = take(res.refined.shape_var);
+  const auto means_a = take(net.shape_mean), vars_a = take(net.shape_var);
   // Members listed once from g_of (not a mask over all images per group:
   // eval refines thousands of one-image groups).
   std::vector<std::vector<int64_t>> members(static_cast<size_t>(G));
@@ -358,8 +292,9 @@ RefineResult refine_group(body::BodyModelImpl& body, const model::Distributions&
   // written off as outliers at the network's answer) and shrinks
   // geometrically to robust_scale over the first anneal_fraction of the steps.
   double tau = opt.robust_scale;  // the final kernel: the start is judged under it
-  // Per-image weight of the data terms (1, or 1/T_i of a tempered second fit).
-  auto data_w = torch::ones({A}, fo);
+  // Per-image weight of the data terms: 1, or 1/T_i in a tempered second fit.
+  const auto data_w =
+      torch::from_blob(const_cast<float*>(weight.data()), {A}, torch::kFloat).to(dev, dt).clone();
   const double inv_j2 = 1.0 / (opt.joint_std * opt.joint_std);
   const double inv_s2 = 1.0 / (opt.silhouette_std * opt.silhouette_std);
 
@@ -445,98 +380,130 @@ RefineResult refine_group(body::BodyModelImpl& body, const model::Distributions&
     return ((joints_w * sq).sum(1) / joints_w.sum(1).clamp_min(1e-12)).sqrt();
   };
 
-  // 4. The loop: one fit, from the network's answer, of the objective with
-  // the current per-image evidence weights data_w.
+  // 4. The loop: one fit from the network's answer. Every group keeps its
+  // own best iterate and its own stopping test, and a finished group is held
+  // at its best while the others go on: the groups share no parameter and
+  // Adam is elementwise, so a group's answer does not depend on which other
+  // groups share its batch (up to rounding).
   std::vector<torch::Tensor> params = {z_pose, z_beta, z_orient, z_scale, z_trans};
+  // z_beta (index 1) has a row per group; the others a row per image.
+  auto rows_of = [&](size_t i, const torch::Tensor& mask_g) {
+    return (i == 1 ? mask_g : mask_g.index_select(0, gidx)).unsqueeze(1);
+  };
+  auto per_group = [&](const torch::Tensor& e_img) {  // [A] -> G doubles
+    const auto eg = torch::zeros({G}, fo).index_add_(0, gidx, e_img.detach())
+                        .to(torch::kCPU, torch::kDouble).contiguous();
+    return std::vector<double>(eg.data_ptr<double>(), eg.data_ptr<double>() + G);
+  };
+  auto group_mask = [&](const std::vector<char>& flag) {  // G flags -> [G] bool on dev
+    std::vector<uint8_t> f(flag.begin(), flag.end());
+    return torch::from_blob(f.data(), {G}, torch::kUInt8).to(torch::kBool).to(dev).clone();
+  };
   torch::Tensor e0_img, rmse0;
+  {
+    torch::NoGradGuard ng;
+    tau = opt.robust_scale;  // the start is judged under the final kernel
+    const auto e = evaluate({});
+    e0_img = e.energy.detach().clone();
+    rmse0 = joint_rmse(e.joint_sq).detach().clone();
+  }
+  const auto e0_g = per_group(e0_img);
+  tau = std::max(opt.robust_start, opt.robust_scale);
+  const double inf = std::numeric_limits<double>::infinity();
+  std::vector<double> best(static_cast<size_t>(G), inf);
+  if (tau == opt.robust_scale) best = e0_g;
+  std::vector<torch::Tensor> best_params;
+  for (const auto& p : params) best_params.push_back(p.detach().clone());
+  std::vector<std::vector<double>> history(static_cast<size_t>(G));
+  std::vector<char> done(static_cast<size_t>(G), 0), failed(static_cast<size_t>(G), 0);
+  torch::optim::Adam adam(params, torch::optim::AdamOptions(opt.lr));
   int steps = 0;
-  bool nonfinite = false;
-  auto fit = [&] {
+  for (int k = 0; k < opt.steps; ++k) {
+    const double lr = opt.lr * std::pow(opt.final_lr_factor, double(k) / std::max(1, opt.steps));
+    const double anneal_steps = std::max(1.0, opt.anneal_fraction * opt.steps);
+    const double tau_k =
+        opt.robust_start > opt.robust_scale
+            ? opt.robust_start * std::pow(opt.robust_scale / opt.robust_start,
+                                          std::min(1.0, double(k) / anneal_steps))
+            : opt.robust_scale;
+    if (tau_k != tau) {
+      // The objective changes with τ: the best iterate is judged anew under
+      // the kernel from here on; at the end each group's answer is compared
+      // with its start under the final τ (step 5).
+      tau = tau_k;
+      for (int64_t g = 0; g < G; ++g)
+        if (!done[size_t(g)]) {
+          best[size_t(g)] = inf;
+          history[size_t(g)].clear();
+        }
+    }
+    static_cast<torch::optim::AdamOptions&>(adam.param_groups()[0].options()).lr(lr);
+    adam.zero_grad();
+    const auto e = evaluate({});
+    const auto eg = per_group(e.energy);
+    std::vector<char> better(static_cast<size_t>(G), 0);
+    for (int64_t g = 0; g < G; ++g) {
+      const size_t gi = size_t(g);
+      if (done[gi]) continue;
+      const double v = eg[gi];
+      if (!std::isfinite(v)) {  // that group stops at its best iterate so far
+        failed[gi] = done[gi] = 1;
+        continue;
+      }
+      if (v < best[gi]) {
+        best[gi] = v;
+        better[gi] = 1;
+      }
+      auto& h = history[gi];
+      h.push_back(v);
+      if (h.size() > 10 && h[h.size() - 11] - v < opt.tolerance * std::abs(v)) done[gi] = 1;
+    }
     {
       torch::NoGradGuard ng;
-      for (auto& p : params) p.zero_();
-      nearest = torch::Tensor();
-      search_step = 0;
-      tau = opt.robust_scale;  // the start is judged under the final kernel
-      const auto e = evaluate({});
-      e0_img = e.energy.detach().clone();
-      rmse0 = joint_rmse(e.joint_sq).detach().clone();  // the network's answer, every fit
+      const auto b = group_mask(better);
+      for (size_t i = 0; i < params.size(); ++i)
+        best_params[i] = torch::where(rows_of(i, b), params[i].detach(), best_params[i]);
     }
-    torch::optim::Adam adam(params, torch::optim::AdamOptions(opt.lr));
-    double best = e0_img.sum().item<double>();
-    tau = std::max(opt.robust_start, opt.robust_scale);
-    if (tau != opt.robust_scale) best = std::numeric_limits<double>::infinity();
-    std::vector<torch::Tensor> best_params;
-    for (const auto& p : params) best_params.push_back(p.detach().clone());
-    std::vector<double> history;
-    steps = 0;
-    nonfinite = false;
-    for (int k = 0; k < opt.steps; ++k) {
-      const double lr = opt.lr * std::pow(opt.final_lr_factor, double(k) / std::max(1, opt.steps));
-      const double anneal_steps = std::max(1.0, opt.anneal_fraction * opt.steps);
-      const double tau_k =
-          opt.robust_start > opt.robust_scale
-              ? opt.robust_start * std::pow(opt.robust_scale / opt.robust_start,
-                                            std::min(1.0, double(k) / anneal_steps))
-              : opt.robust_scale;
-      if (tau_k != tau) {
-        // The objective changes with τ: the best iterate is judged anew under
-        // the kernel from here on; at the end each group's answer is compared
-        // with its start under the final τ (step 5).
-        tau = tau_k;
-        best = std::numeric_limits<double>::infinity();
-        history.clear();
+    if (std::all_of(done.begin(), done.end(), [](char d) { return d != 0; })) break;
+    // Only the running groups' energies are differentiated; a finished one is
+    // reset to its best after the update anyway.
+    const auto live = group_mask(done).logical_not().index_select(0, gidx);
+    torch::where(live, e.energy, torch::zeros_like(e.energy)).sum().backward();
+    {
+      torch::NoGradGuard ng;
+      // A non-finite gradient stops its group (at its best iterate so far).
+      auto bad_g = torch::zeros({G}, fo);
+      for (size_t i = 0; i < params.size(); ++i) {
+        const auto bad = torch::isfinite(params[i].grad()).all(1).logical_not().to(dt);
+        bad_g += i == 1 ? bad : torch::zeros({G}, fo).index_add_(0, gidx, bad);
       }
-      static_cast<torch::optim::AdamOptions&>(adam.param_groups()[0].options()).lr(lr);
-      adam.zero_grad();
-      const auto e = evaluate({});
-      const auto total = e.energy.sum();
-      const double tv = total.item<double>();
-      if (!std::isfinite(tv)) {
-        nonfinite = true;
-        break;
-      }
-      if (tv < best) {
-        best = tv;
-        for (size_t i = 0; i < params.size(); ++i) best_params[i] = params[i].detach().clone();
-      }
-      history.push_back(tv);
-      const size_t h = history.size();
-      if (h > 10 && history[h - 11] - tv < opt.tolerance * std::abs(tv)) break;
-      total.backward();
-      bool finite_grad = true;
-      for (const auto& p : params) finite_grad = finite_grad && torch::isfinite(p.grad()).all().item<bool>();
-      if (!finite_grad) {
-        nonfinite = true;
-        break;
-      }
-      adam.step();
-      ++steps;
+      const auto bg = (bad_g > 0).to(torch::kCPU).contiguous();
+      const bool* bad = bg.data_ptr<bool>();
+      for (int64_t g = 0; g < G; ++g)
+        if (!done[size_t(g)] && bad[g]) failed[size_t(g)] = done[size_t(g)] = 1;
+      for (auto& p : params) p.grad().nan_to_num_(0, 0, 0);
     }
-    // The lowest objective seen (the last step's update is never evaluated,
-    // so it is not trusted).
+    adam.step();
+    ++steps;
+    {
+      torch::NoGradGuard ng;
+      const auto d = group_mask(done);
+      for (size_t i = 0; i < params.size(); ++i)
+        params[i].copy_(torch::where(rows_of(i, d), best_params[i], params[i]));
+    }
+  }
+  // Every group's lowest objective seen (the last step's update is never
+  // evaluated, so it is not trusted).
+  {
     torch::NoGradGuard ng;
     for (size_t i = 0; i < params.size(); ++i) params[i].copy_(best_params[i]);
-  };
-  fit();
-  int total_steps = steps;
-  if (opt.noise_reference > 0 && !nonfinite) {
-    // Noisy evidence: a residual the fit could not remove is read as noise
-    // the likelihood's σ did not allow for (an occluder, a misplaced joint),
-    // and that image's data terms are tempered by T_i in a second fit from
-    // the network's answer (refine.h). Clean images, whose joints the fit
-    // brings within the reference, keep T = 1 and retrace the same path (Adam
-    // is elementwise); only the batch-wide stopping step can differ.
-    {
-      torch::NoGradGuard ng;
-      const auto rmse = joint_rmse(evaluate({}, /*joints_only=*/true).joint_sq);
-      data_w = (opt.noise_reference / rmse.clamp_min(1e-12)).pow(2).clamp_max(1.0);
-    }
-    fit();  // with autograd: outside the guard
-    total_steps += steps;
   }
-  res.steps = total_steps;
-  if (nonfinite) spdlog::warn("refinement: a non-finite value at step {}; kept the best iterate", steps);
+  const int64_t n_failed = std::count(failed.begin(), failed.end(), char(1));
+  if (n_failed > 0)
+    spdlog::warn("refinement: {} of {} group(s) met a non-finite value and keep the network's "
+                 "answer",
+                 n_failed, G);
+  tau = opt.robust_scale;  // step 5 judges and linearises under the final kernel
 
   // 5. Per-group acceptance and the Laplace posterior at the optimum.
   torch::Tensor e1_img, rmse1, post_pose_var, post_beta_var;
@@ -574,9 +541,7 @@ RefineResult refine_group(body::BodyModelImpl& body, const model::Distributions&
     const auto sd_net = prec_g.rsqrt().clamp_max(opt.prior_max_shape_std);
     post_beta_var = 1.0 / (sd_net.pow(-2) + inv_t * h_g / sd_g.pow(2));
   }
-  const auto e0_g = torch::zeros({G}, fo).index_add_(0, gidx, e0_img);
-  const auto e1_g = torch::zeros({G}, fo).index_add_(0, gidx, e1_img);
-  const auto improved = (e1_g < e0_g) & torch::isfinite(e1_g);
+  const auto e1_g = per_group(e1_img);
 
   torch::NoGradGuard ng;
   const auto beta_g = (mu_g + sd_g * z_beta).to(torch::kCPU, torch::kFloat);
@@ -588,20 +553,34 @@ RefineResult refine_group(body::BodyModelImpl& body, const model::Distributions&
   const auto t = (cam0.slice(1, 1, 3) + opt.camera_std * z_trans).to(torch::kCPU, torch::kFloat);
   const auto e0c = e0_img.to(torch::kCPU, torch::kDouble), e1c = e1_img.to(torch::kCPU, torch::kDouble);
   const auto r0c = rmse0.to(torch::kCPU, torch::kDouble), r1c = rmse1.to(torch::kCPU, torch::kDouble);
-  const auto imp = improved.to(torch::kCPU);
+  FitOutcome out;
+  out.steps = steps;
   for (int64_t a = 0; a < A; ++a) {
     const int64_t i = active[size_t(a)], g = g_of[size_t(a)];
+    out.rmse.push_back(r1c[a].item<double>());
+    out.failed.push_back(failed[size_t(g)]);
     auto& rep = res.images[size_t(i)];
     rep.energy_before = e0c[a].item<double>();
     rep.joint_rmse_before = r0c[a].item<double>();
-    if (!imp[g].item<bool>()) {
+    const double after = e1_g[size_t(g)];
+    if (failed[size_t(g)] || !std::isfinite(after) || !(after < e0_g[size_t(g)])) {
       rep.status = RefineStatus::kNoImprovement;
-      rep.reason = nonfinite ? "a non-finite value during the fit; the network's answer is kept"
-                             : "the fit did not lower the objective; the network's answer is kept";
+      rep.reason = failed[size_t(g)]
+                       ? "a non-finite value during the fit; the network's answer is kept"
+                       : "the fit did not lower the objective; the network's answer is kept";
       rep.energy_after = rep.energy_before;
       rep.joint_rmse_after = rep.joint_rmse_before;
+      // An earlier fit of this image may have written its answer here.
+      res.refined.pose_mean[i].copy_(net.pose_mean[i]);
+      res.refined.pose_var[i].copy_(net.pose_var[i]);
+      res.refined.shape_mean[i].copy_(net.shape_mean[i]);
+      res.refined.shape_var[i].copy_(net.shape_var[i]);
+      res.refined.global_orient[i].copy_(net.global_orient[i]);
+      res.refined.cam[i].copy_(net.cam[i]);
       continue;
     }
+    rep.status = RefineStatus::kRefined;
+    rep.reason.clear();
     rep.energy_after = e1c[a].item<double>();
     rep.joint_rmse_after = r1c[a].item<double>();
     res.refined.pose_mean[i].copy_(pose[a]);
@@ -611,6 +590,145 @@ RefineResult refine_group(body::BodyModelImpl& body, const model::Distributions&
     res.refined.global_orient[i].copy_(orient[a]);
     res.refined.cam[i][0] = s[a][0];
     res.refined.cam[i].slice(0, 1, 3).copy_(t[a]);
+  }
+  return out;
+}
+
+}  // namespace
+
+RefineResult refine_group(body::BodyModelImpl& body, const model::Distributions& prior,
+                          const std::vector<Target>& targets, const std::vector<int64_t>& group_of,
+                          const RefineOptions& opt, model::ShapeCombination shape_combination,
+                          double shape_prior_var) {
+  opt.check();
+  TORCH_CHECK(shape_combination != model::ShapeCombination::kPcPrior ||
+                  (shape_prior_var > 0 && std::isfinite(shape_prior_var)),
+              "refine_group: shape combination pc_prior needs the network's training prior "
+              "variance (> 0), got ",
+              shape_prior_var);
+  // The fit needs autograd even where the caller runs under a NoGradGuard.
+  torch::AutoGradMode grad_mode(true);
+  const Timer timer;
+  const int64_t N = prior.size();
+  const int64_t NB = body.num_betas();
+  TORCH_CHECK(N >= 1, "refine_group: no image");
+  TORCH_CHECK(int64_t(targets.size()) == N && int64_t(group_of.size()) == N,
+              "refine_group: ", N, " prior rows but ", targets.size(), " targets and ",
+              group_of.size(), " group indices");
+  for (int64_t i = 0; i < N; ++i) {
+    const auto& t = targets[size_t(i)];
+    TORCH_CHECK(std::isfinite(t.focal) && t.focal >= 0 && std::isfinite(t.principal[0]) &&
+                    std::isfinite(t.principal[1]),
+                "refine_group: target ", i, " has focal ", t.focal, " and principal point (",
+                t.principal[0], ", ", t.principal[1], "); expected focal >= 0 (0: weak "
+                "perspective) and a finite principal point");
+  }
+  TORCH_CHECK(prior.shape_mean.sizes() == at::IntArrayRef({N, NB}) &&
+                  prior.shape_var.sizes() == at::IntArrayRef({N, NB}),
+              "refine_group: shape_mean/shape_var must be [N,", NB, "]");
+  TORCH_CHECK(prior.pose_mean.sizes() == at::IntArrayRef({N, 69}) &&
+                  prior.pose_var.sizes() == at::IntArrayRef({N, 69}),
+              "refine_group: pose_mean/pose_var must be [N,69]");
+  TORCH_CHECK(prior.global_orient.sizes() == at::IntArrayRef({N, 3}) &&
+                  prior.cam.sizes() == at::IntArrayRef({N, 3}),
+              "refine_group: global_orient and cam must be [N,3]");
+
+  // The answer starts as the network's; images that are refined overwrite it.
+  auto cpu = [](const at::Tensor& t) { return t.detach().to(torch::kCPU, torch::kFloat).clone(); };
+  model::Distributions net;
+  net.shape_mean = cpu(prior.shape_mean);
+  net.shape_var = cpu(prior.shape_var);
+  net.pose_mean = cpu(prior.pose_mean);
+  net.pose_var = cpu(prior.pose_var);
+  net.global_orient = cpu(prior.global_orient);
+  net.cam = cpu(prior.cam);
+  RefineResult res;
+  res.refined.shape_mean = net.shape_mean.clone();
+  res.refined.shape_var = net.shape_var.clone();
+  res.refined.pose_mean = net.pose_mean.clone();
+  res.refined.pose_var = net.pose_var.clone();
+  res.refined.global_orient = net.global_orient.clone();
+  res.refined.cam = net.cam.clone();
+  res.images.resize(size_t(N));
+
+  // 1. Which images take part.
+  std::vector<int64_t> active;
+  for (int64_t i = 0; i < N; ++i) {
+    auto& rep = res.images[size_t(i)];
+    const auto& t = targets[size_t(i)];
+    TORCH_CHECK(t.resolution > 0, "refine_group: target ", i, " has no resolution");
+    TORCH_CHECK(t.silhouette.empty() || t.silhouette.size() == size_t(t.resolution) * t.resolution,
+                "refine_group: target ", i, " silhouette is not R x R");
+    for (int k = 0; k < 17; ++k) {
+      const float w = t.weight[size_t(k)];
+      const float u = t.joints[size_t(2 * k)], v = t.joints[size_t(2 * k + 1)];
+      rep.joints_used += std::isfinite(w) && w >= opt.min_joint_weight && std::isfinite(u) &&
+                         std::isfinite(v);
+    }
+    const bool prior_ok =
+        finite_positive(res.refined.pose_var[i]) && finite_positive(res.refined.shape_var[i]) &&
+        torch::isfinite(res.refined.pose_mean[i]).all().item<bool>() &&
+        torch::isfinite(res.refined.shape_mean[i]).all().item<bool>() &&
+        torch::isfinite(res.refined.global_orient[i]).all().item<bool>() &&
+        torch::isfinite(res.refined.cam[i]).all().item<bool>() &&
+        res.refined.cam[i][0].item<float>() > 0;
+    if (!prior_ok) {
+      rep.status = RefineStatus::kInvalidPrior;
+      rep.reason = "the network's distribution has a non-finite or non-positive value";
+    } else if (rep.joints_used < opt.min_joints) {
+      rep.status = RefineStatus::kTooFewJoints;
+      rep.reason = str_cat(rep.joints_used, " usable joint(s), refinement needs ", opt.min_joints);
+    } else {
+      active.push_back(i);
+    }
+  }
+  if (active.empty() || opt.steps == 0) {
+    res.seconds = timer.seconds();
+    return res;
+  }
+
+
+  // 2-5. The fit of every active image.
+  const auto first = fit_images(body, net, targets, group_of, active,
+                                std::vector<float>(active.size(), 1.f), opt, shape_combination,
+                                shape_prior_var, res);
+  res.steps = first.steps;
+  if (opt.noise_reference > 0) {
+    // Noisy evidence: a residual the fit could not remove is read as noise
+    // the likelihood's σ did not allow for (an occluder, a misplaced joint),
+    // and that image's data terms are tempered by T_i in a second fit from
+    // the network's answer (refine.h). T_i comes from the first fit's best
+    // iterate, accepted or not. Only groups with a tempered image are fitted
+    // again, all their images together (they share β); the others keep their
+    // first fit, which is what a second fit at T = 1 would retrace. A group
+    // that met a non-finite value is not fitted again.
+    struct Again {
+      bool finite = true, tempered = false;
+    };
+    std::map<int64_t, Again> again_g;  // per group
+    std::vector<double> temp(active.size(), 1.0);
+    for (size_t a = 0; a < active.size(); ++a) {
+      const double q = first.rmse[a] / opt.noise_reference;
+      temp[a] = std::max(1.0, q * q);
+      auto& f = again_g[group_of[size_t(active[a])]];
+      f.finite = f.finite && !first.failed[a];
+      f.tempered = f.tempered || temp[a] > 1;
+    }
+    std::vector<int64_t> again;
+    std::vector<float> weight;
+    for (size_t a = 0; a < active.size(); ++a) {
+      const auto& f = again_g[group_of[size_t(active[a])]];
+      if (!f.finite || !f.tempered) continue;
+      again.push_back(active[a]);
+      weight.push_back(float(1.0 / temp[a]));
+    }
+    if (!again.empty()) {
+      res.steps += fit_images(body, net, targets, group_of, again, weight, opt, shape_combination,
+                              shape_prior_var, res)
+                       .steps;
+      for (size_t j = 0; j < again.size(); ++j)
+        res.images[size_t(again[j])].temperature = 1.0 / double(weight[j]);
+    }
   }
   res.seconds = timer.seconds();
   return res;

@@ -33,16 +33,23 @@
 // the Geman–McClure-type robust kernel ρ(e) = e² / (1 + e²/τ²), τ = robust_scale
 // (quadratic for small residuals, bounded by τ² for outliers).
 //
-// Loop: Adam at lr·(final_lr_factor)^(step/steps), at most `steps` steps,
-// early stop when the objective improved by less than `tolerance` (relative)
-// over the last 10 steps. Graduated non-convexity: τ starts at robust_start
-// (nearly quadratic, so joints far from the network's answer pull instead of
-// being written off as outliers) and shrinks geometrically to robust_scale
-// over the first anneal_fraction of the steps. The iterate with the lowest
-// objective under the final τ is returned.
-// Noisy evidence (noise_reference > 0): the loop runs a second time from the
-// network's answer, each image's data terms divided by
-// T_i = max(1, (joint RMSE after the first fit / noise_reference)²).
+// Loop: Adam at lr·(final_lr_factor)^(step/steps), at most `steps` steps.
+// Each group stops on its own when its objective improved by less than
+// `tolerance` (relative) over its last 10 steps, and is then held at its
+// best iterate while the other groups go on; the loop ends when every group
+// has stopped. Graduated non-convexity: τ starts at robust_start (nearly
+// quadratic, so joints far from the network's answer pull instead of being
+// written off as outliers) and shrinks geometrically to robust_scale over
+// the first anneal_fraction of the steps. Each group's iterate with the
+// lowest objective under the final τ is returned. Groups share no parameter
+// and Adam is elementwise, so a group's answer does not depend on the other
+// groups in the call (equal up to rounding; tested).
+// Noisy evidence (noise_reference > 0): the groups with an image whose joint
+// RMSE at the first fit's best iterate (accepted or not) is above
+// noise_reference are fitted a second time from the network's answer, each
+// of their images' data terms divided by T_i = max(1, (that RMSE /
+// noise_reference)²) (ImageReport::temperature); the other groups keep their
+// first fit. A group that met a non-finite value is not fitted again.
 // Deterministic: no random draw anywhere (the silhouette's boundary points
 // are a fixed stride subsample).
 //
@@ -51,8 +58,9 @@
 //    answer (kTooFewJoints) and does not take part (no silhouette either);
 //  - a non-finite or non-positive prior variance, or a non-finite mean:
 //    kInvalidPrior, the network's answer;
-//  - the group's objective not lowered, or any non-finite value during the
-//    loop: kNoImprovement, the network's answer for the whole group.
+//  - the group's objective not lowered, or a non-finite energy or gradient
+//    of the group during the loop: kNoImprovement, the network's answer for
+//    the whole group (the other groups go on).
 //
 // Uncertainty after refinement (pose_var, shape_var of `refined`): a diagonal
 // Laplace approximation at the optimum, in the whitened coordinates:
@@ -115,8 +123,8 @@ struct RefineOptions {
   // joint_std / silhouette_std say, and the fit is run again from the
   // network's answer with that image's joint and silhouette terms divided by
   // T_i = max(1, (rmse_i / noise_reference)²), as if both σ were √T_i times
-  // wider. An image within the reference retraces its first fit (alone in
-  // its batch: the same answer, bit for bit). Costs a second fit.
+  // wider. Only groups with an image over the reference are fitted again
+  // (all of their images: they share β); the others keep their first fit.
   // docs/refinement.md "Noisy evidence".
   double noise_reference = 0;
   void visit(OptionsVisitor& v) {
@@ -187,6 +195,9 @@ struct ImageReport {
   double energy_before = 0;   // this image's share of E at the network's answer (data + prior)
   double energy_after = 0;    // and at the returned answer
   double joint_rmse_before = 0, joint_rmse_after = 0;  // crop-side fractions, used joints (weighted)
+  // T_i of the tempered second fit (noise_reference > 0) that gave this
+  // answer; 1: the first, untempered fit's (or no fit).
+  double temperature = 1;
 };
 
 struct RefineResult {
@@ -195,7 +206,7 @@ struct RefineResult {
   // its posterior variance (images kept at the network's answer carry their own).
   model::Distributions refined;
   std::vector<ImageReport> images;  // [N]
-  int steps = 0;                    // Adam steps run (both fits with noise_reference)
+  int steps = 0;                    // Adam steps run (the first fit's plus any second fit's)
   double seconds = 0;
 };
 

@@ -108,6 +108,28 @@ Scene scene(int R = 128) {
   return sc;
 }
 
+// The rows of two distributions stacked ([2,...]).
+mshape::model::Distributions cat2(const mshape::model::Distributions& a,
+                                  const mshape::model::Distributions& b) {
+  mshape::model::Distributions d;
+  d.pose_mean = torch::cat({a.pose_mean, b.pose_mean});
+  d.pose_var = torch::cat({a.pose_var, b.pose_var});
+  d.shape_mean = torch::cat({a.shape_mean, b.shape_mean});
+  d.shape_var = torch::cat({a.shape_var, b.shape_var});
+  d.global_orient = torch::cat({a.global_orient, b.global_orient});
+  d.cam = torch::cat({a.cam, b.cam});
+  return d;
+}
+
+// Row i of a against row j of b, every field within atol.
+bool close_row(const mshape::model::Distributions& a, int64_t i,
+               const mshape::model::Distributions& b, int64_t j, double atol) {
+  auto c = [&](const at::Tensor& x, const at::Tensor& y) { return x[i].allclose(y[j], 0, atol); };
+  return c(a.pose_mean, b.pose_mean) && c(a.pose_var, b.pose_var) &&
+         c(a.shape_mean, b.shape_mean) && c(a.shape_var, b.shape_var) &&
+         c(a.global_orient, b.global_orient) && c(a.cam, b.cam);
+}
+
 bool equal(const mshape::model::Distributions& a, const mshape::model::Distributions& b) {
   return a.pose_mean.equal(b.pose_mean) && a.pose_var.equal(b.pose_var) &&
          a.shape_mean.equal(b.shape_mean) && a.shape_var.equal(b.shape_var) &&
@@ -243,15 +265,15 @@ TEST_CASE("noisy evidence is tempered: a second fit with the residual's weight",
   tempered.noise_reference = 0.01;
 
   // Exact evidence: the first fit brings the joints within the reference, so
-  // every T is 1 and the second fit, from the same start, gives the same
-  // answer to the bit.
+  // T is 1 and there is no second fit: the same answer to the bit.
   const auto clean_target = rf::target_from_proxy(sc.proxy);
   const auto a = rf::refine_group(*body_model(), prior, {clean_target}, {0}, plain);
   const auto b = rf::refine_group(*body_model(), prior, {clean_target}, {0}, tempered);
   REQUIRE(a.images[0].joint_rmse_after < tempered.noise_reference);
   CHECK(b.images[0].status == rf::RefineStatus::kRefined);
   CHECK(equal(a.refined, b.refined));
-  CHECK(b.steps > a.steps);  // both fits ran
+  CHECK(b.steps == a.steps);
+  CHECK(b.images[0].temperature == 1);
 
   // Joints moved by ±4 % of the crop side (a fixed pattern, no random draw):
   // no body fits them, the residual stays above the reference, and the
@@ -279,6 +301,29 @@ TEST_CASE("noisy evidence is tempered: a second fit with the residual's weight",
   CHECK(shape_d < 0.8 * shape_c);
   CHECK((d.refined.pose_var >= c.refined.pose_var * (1 - 1e-5)).all().item<bool>());
   CHECK(d.refined.pose_var.sum().item<double>() > c.refined.pose_var.sum().item<double>());
+  const double q = c.images[0].joint_rmse_after / tempered.noise_reference;
+  CHECK(d.images[0].temperature == Approx(q * q).epsilon(1e-4));
+  CHECK(c.images[0].temperature == 1);
+
+  // Both in one call, as two groups: only the noisy one is fitted again, and
+  // each gets the answer it gets alone. In float64, where no rounding is
+  // amplified (in float32 Adam's normalised steps turn the batch's rounding
+  // differences into ~1e-4 rad over 100 steps).
+  {
+    struct InDouble {  // the shared body model in float64 for this block
+      InDouble() { body_model()->to(torch::kDouble); }
+      ~InDouble() { body_model()->to(torch::kFloat); }
+    } in_double;
+    const auto both = cat2(prior, prior);
+    const auto e = rf::refine_group(*body_model(), both, {clean_target, noisy}, {0, 1}, tempered);
+    const auto e0 = rf::refine_group(*body_model(), prior, {clean_target}, {0}, tempered);
+    const auto e1 = rf::refine_group(*body_model(), prior, {noisy}, {0}, tempered);
+    CHECK(e.images[0].temperature == 1);
+    CHECK(e.images[1].temperature == Approx(e1.images[0].temperature).epsilon(1e-9));
+    CHECK(e1.images[0].temperature > 1);
+    CHECK(close_row(e.refined, 0, e0.refined, 0, 1e-9));
+    CHECK(close_row(e.refined, 1, e1.refined, 0, 1e-9));
+  }
 
   tempered.noise_reference = -1;
   CHECK_THROWS_WITH(tempered.check(), Catch::Contains("noise_reference must be >= 0"));
@@ -292,13 +337,8 @@ TEST_CASE("refinement of a group shares one shape", "[refine]") {
   const int R = 96;
   const auto p1 = exact_proxy(t, R), p2 = exact_proxy(t2, R);
   auto a = perturbed_prior(t), b = perturbed_prior(t2);
-  mshape::model::Distributions d;
-  d.pose_mean = torch::cat({a.pose_mean, b.pose_mean});
-  d.pose_var = torch::cat({a.pose_var, b.pose_var});
-  d.shape_mean = torch::cat({a.shape_mean, b.shape_mean * 1.5});
-  d.shape_var = torch::cat({a.shape_var, b.shape_var});
-  d.global_orient = torch::cat({a.global_orient, b.global_orient});
-  d.cam = torch::cat({a.cam, b.cam});
+  b.shape_mean = b.shape_mean * 1.5;
+  auto d = cat2(a, b);
   rf::RefineOptions opt;
   opt.silhouette_weight = 0;  // the joints-only path
   const auto r = rf::refine_group(*body_model(), d,
@@ -399,6 +439,19 @@ TEST_CASE("refinement never diverges: degenerate evidence and bad priors keep th
     CHECK(torch::isfinite(r.refined.pose_mean).all().item<bool>());
     // Robust kernel: absurd joints are bounded outliers, the prior holds the body.
     CHECK((r.refined.pose_mean - prior.pose_mean).abs().max().item<double>() < 1.0);
+  }
+  SECTION("a non-finite objective stops its own group only") {
+    // Joints ~1e20 px away: finite inputs whose squared residual overflows
+    // float32, so this group's energy is not finite from the first step.
+    auto absurd = rf::target_from_proxy(proxy);
+    for (int k = 0; k < 17; ++k) absurd.joints[size_t(2 * k)] = 1e20f;
+    const auto r = rf::refine_group(*body_model(), cat2(prior, prior),
+                                    {absurd, rf::target_from_proxy(proxy)}, {0, 1}, opt);
+    CHECK(r.images[0].status == rf::RefineStatus::kNoImprovement);
+    CHECK_THAT(r.images[0].reason, Catch::Contains("non-finite"));
+    CHECK(close_row(r.refined, 0, prior, 0, 0));
+    CHECK(r.images[1].status == rf::RefineStatus::kRefined);
+    CHECK(fit_distance(r.refined, 1, proxy) < 0.5 * fit_distance(prior, 0, proxy));
   }
   SECTION("no steps") {
     opt.steps = 0;
