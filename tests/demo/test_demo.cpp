@@ -259,7 +259,7 @@ TEST_CASE("demo refinement: refined outputs beside the network's, which stay unc
   // On: the network's pictures, meshes and numbers are those of the run
   // without refinement, byte for byte (its samples use their own generator).
   for (const auto& r : samples())
-    for (const std::string f : {"images/" + r.name + "_mesh.png",
+    for (const std::string& f : {"images/" + r.name + "_mesh.png",
                                 "images/" + r.name + "_uncertainty.png",
                                 "meshes/" + r.name + "_posed.obj", "meshes/" + r.name + "_posed.ply"}) {
       INFO(f);
