@@ -200,7 +200,7 @@ void SyntheticEvaluator::process(const EvalInputs& in, const Distributions& outp
       if (c_.options.refine_known_camera) {
         // Normalised crop coordinates are resolution-free: n = 2u/R − 1.
         const auto c = cam[in.begin + k];
-        t.focal = 2.0 * c[0] / Rs;
+        t.focal = 2.0 * c[0] / Rs * c_.options.refine_focal_scale;
         t.principal = {2.0 * c[2] / Rs - 1.0, 2.0 * c[3] / Rs - 1.0};
       }
       targets.push_back(std::move(t));
@@ -504,7 +504,8 @@ EvalResult SyntheticEvaluator::summarize(EvalReport& report) {
                                       "shape_std_mean", "pose_std_mean", "mpjpe_sc_mm",
                                       "pa_mpjpe_mm", "orient_err_deg"};
   if (o.refine)
-    for (const char* c : {"refine_status", "joint_rmse_before", "joint_rmse_after"})
+    for (const char* c :
+         {"refine_status", "joint_rmse_before", "joint_rmse_after", "refine_temperature"})
       columns.push_back(c);
   CsvTable csv(columns);
   std::vector<Scores> scores;
@@ -531,6 +532,7 @@ EvalResult SyntheticEvaluator::summarize(EvalReport& report) {
         row.push_back(refine::status_name(rep.status));
         row.push_back(fmt::format("{:.5f}", rep.joint_rmse_before));
         row.push_back(fmt::format("{:.5f}", rep.joint_rmse_after));
+        row.push_back(fmt::format("{:.4f}", rep.temperature));
       }
       csv.row(row);
     }
@@ -551,9 +553,15 @@ EvalResult SyntheticEvaluator::summarize(EvalReport& report) {
     md += str_cat("Every prediction **refined** at test time (`refine=true`, refine/refine.h) "
                   "against its proxy's heatmap maxima and silhouette before scoring, ",
                   o.refine_known_camera
-                      ? "through each image's true camera (`refine_known_camera=true`: the set's "
-                        "focal length and principal point)"
-                      : "through the weak-perspective camera (`refine_known_camera=false`)",
+                      ? (o.refine_focal_scale == 1.0
+                             ? std::string("through each image's true camera "
+                                           "(`refine_known_camera=true`: the set's focal length "
+                                           "and principal point)")
+                             : str_cat("through each image's camera with its focal length × ",
+                                       o.refine_focal_scale, " (`refine_focal_scale`) and its "
+                                       "true principal point"))
+                      : std::string("through the weak-perspective camera "
+                                    "(`refine_known_camera=false`)"),
                   ".\n\n");
   md += "PVE-T-SC (mm), lower is better; paper figures beside ours.\n\n";
   MarkdownTable t1({"Input groups", "Method", "Clean (ours)", "Clean (paper)", "Corrupted (ours)",
@@ -621,6 +629,7 @@ EvalResult SyntheticEvaluator::summarize(EvalReport& report) {
       refine_json[kVariantKey[v]] = rj;
     }
     refine_json["camera"] = o.refine_known_camera ? "known" : "weak_perspective";
+    if (o.refine_known_camera) refine_json["focal_scale"] = o.refine_focal_scale;
     res.results["refinement"] = refine_json;
   }
   res.markdown = md;

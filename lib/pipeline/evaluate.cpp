@@ -45,6 +45,9 @@ void EvalOptions::check() const {
                "refine: test-time refinement is implemented for dataset=synthetic only (the ",
                enum_name(dataset), " path does not refine yet)");
   refinement.check();
+  MSHAPE_CHECK(refine_focal_scale > 0 && std::isfinite(refine_focal_scale),
+               "refine_focal_scale must be > 0 (1: the true focal length), got ",
+               refine_focal_scale);
   MSHAPE_CHECK(calibration_varied_std >= 0 && std::isfinite(calibration_varied_std),
                "calibration_varied_std must be finite and >= 0 (0: no split), got ",
                calibration_varied_std);

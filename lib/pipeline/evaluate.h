@@ -182,6 +182,11 @@ struct EvalOptions {
   // refine::Target::focal / principal, a pinhole fit; false: the
   // weak-perspective fit the demo makes on photos, whose camera is unknown.
   bool refine_known_camera = true;
+  // With refine_known_camera: the true focal length is multiplied by this
+  // before it goes to the refinement (1: the true camera; the principal
+  // point stays true). A stand-in for a photo's assumed focal length: what
+  // a wrong guess costs (docs/refinement.md "A known camera"). > 0.
+  double refine_focal_scale = 1.0;
   void visit(OptionsVisitor& v) {
     v.field("runtime", runtime);
     v.field("dataset", dataset);
@@ -205,6 +210,7 @@ struct EvalOptions {
     v.field("refine", refine);
     v.field("refinement", refinement);
     v.field("refine_known_camera", refine_known_camera);
+    v.field("refine_focal_scale", refine_focal_scale);
   }
   void check() const;
 };

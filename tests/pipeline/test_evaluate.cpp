@@ -243,8 +243,20 @@ TEST_CASE("eval synthetic with refinement: through each image's own camera, or w
   auto o = base_options("synthetic", dir.sub("set"));
   o.refine = true;
   const auto known = p::run_evaluation(o, dir.sub("known"));
+  // A wrong focal length, as a photo's guess would be: the true one × 2.
+  o.refine_focal_scale = 2;
+  const auto longer = p::run_evaluation(o, dir.sub("focal2"));
+  CHECK(longer.results.at("refinement").at("focal_scale").get<double>() == 2);
+  CHECK(known.results.at("refinement").at("focal_scale").get<double>() == 1);
+  CHECK_THAT(longer.markdown, Contains("with its focal length × 2"));
+  CHECK(longer.results.at("pose_single").at(0).at("mpjpe_sc_mm").get<double>() !=
+        known.results.at("pose_single").at(0).at("mpjpe_sc_mm").get<double>());
+  o.refine_focal_scale = 0;
+  CHECK_THROWS_WITH(o.check(), Contains("refine_focal_scale must be > 0"));
+  o.refine_focal_scale = 1;
   o.refine_known_camera = false;
   const auto weak = p::run_evaluation(o, dir.sub("weak"));
+  CHECK(!weak.results.at("refinement").contains("focal_scale"));
   CHECK(known.results.at("refinement").at("camera").get<std::string>() == "known");
   CHECK(weak.results.at("refinement").at("camera").get<std::string>() == "weak_perspective");
   CHECK_THAT(known.markdown, Contains("through each image's true camera"));
@@ -252,13 +264,16 @@ TEST_CASE("eval synthetic with refinement: through each image's own camera, or w
   // The same predictions, refined through other cameras: other poses.
   const auto& pk = known.results.at("pose_single").at(0), &pw = weak.results.at("pose_single").at(0);
   CHECK(pk.at("mpjpe_sc_mm").get<double>() != pw.at("mpjpe_sc_mm").get<double>());
-  // per_sample.csv says what refinement did to each image: its status and
-  // the joint RMSE before and after, the counts matching results.json's.
+  // per_sample.csv says what refinement did to each image: its status, the
+  // joint RMSE before and after, and the evidence's temperature (1: one
+  // untempered fit), the counts matching results.json's.
   const std::string csv = dir.sub("known/per_sample.csv");
   const auto rows = t::read_csv(csv);
   const size_t status_col = t::csv_column(rows, "refine_status");
   t::csv_column(rows, "joint_rmse_before");  // REQUIREs the columns
   t::csv_column(rows, "joint_rmse_after");
+  const size_t temp_col = t::csv_column(rows, "refine_temperature");
+  for (size_t r = 1; r < rows.size(); ++r) CHECK(std::stod(rows[r].at(temp_col)) >= 1.0);
   int64_t refined_rows = 0;
   for (size_t r = 1; r < rows.size(); ++r) refined_rows += rows[r].at(status_col) == "refined";
   int64_t refined_json = 0;
