@@ -129,6 +129,49 @@ encoding::Proxy DetectorProxies::make(const std::string& image_path, double cx, 
   }
 }
 
+Distributions RefinementLog::refine_each(const EvalContext& c, const Distributions& p,
+                                         const std::vector<refine::Target>& targets) {
+  MSHAPE_CHECK(int64_t(targets.size()) == p.size(), "refinement: ", targets.size(),
+               " targets for ", p.size(), " predictions");
+  std::vector<int64_t> group_of(targets.size());
+  for (size_t k = 0; k < group_of.size(); ++k) group_of[k] = int64_t(k);
+  auto rr = refine::refine_group(*c.predictor.body(), p, targets, group_of, c.options.refinement);
+  for (auto& rep : rr.images) reports_.push_back(std::move(rep));
+  seconds_ += rr.seconds;
+  return std::move(rr.refined);
+}
+
+void RefinementLog::clear() {
+  reports_.clear();
+  seconds_ = 0;
+}
+
+nlohmann::json RefinementLog::json() const {
+  std::map<std::string, int64_t> counts;
+  for (const auto& rep : reports_) ++counts[refine::status_name(rep.status)];
+  nlohmann::json j;
+  j["status_counts"] = nlohmann::json::object();
+  for (const auto& [k, n] : counts) j["status_counts"][k] = n;
+  j["seconds"] = seconds_;
+  j["seconds_per_image"] = reports_.empty() ? 0.0 : seconds_ / double(reports_.size());
+  return j;
+}
+
+std::string RefinementLog::md(const std::string& evidence, const std::string& camera) {
+  return "Every prediction **refined** at test time (`refine=true`, refine/refine.h), each image "
+         "its own group, against " + evidence + " before scoring, " + camera + ".\n\n";
+}
+
+std::vector<std::string> RefinementLog::csv_columns() {
+  return {"refine_status", "joint_rmse_before", "joint_rmse_after", "refine_temperature"};
+}
+
+std::vector<std::string> RefinementLog::csv_cells(size_t image) const {
+  const auto& rep = reports_.at(image);
+  return {refine::status_name(rep.status), fmt::format("{:.5f}", rep.joint_rmse_before),
+          fmt::format("{:.5f}", rep.joint_rmse_after), fmt::format("{:.4f}", rep.temperature)};
+}
+
 nlohmann::json protocol_json(const EvalOptions& o, const DetectorProxies* det) {
   nlohmann::json j;
   j["proxies"] = std::string(enum_name(o.proxies));

@@ -19,6 +19,7 @@
 #include "pipeline/distribution_predictor.h"
 #include "pipeline/evaluate.h"
 #include "proxy/front_end.h"
+#include "refine/refine.h"
 
 namespace mshape::pipeline {
 
@@ -90,6 +91,37 @@ class DetectorProxies {
   std::unique_ptr<proxy::ProxyFrontEnd> front_end_;
   std::vector<std::string> failures_;
 };
+
+// With options.refine: each image of a chunk refined as its own group
+// (refine/refine.h, options.refinement) before it is scored, and what
+// refinement did to every image of the run, in the dataset's order.
+class RefinementLog {
+ public:
+  // Refines the rows of `p` against `targets` (one per row, same order),
+  // logs the reports and time, and returns the refined distributions.
+  Distributions refine_each(const EvalContext& c, const Distributions& p,
+                            const std::vector<refine::Target>& targets);
+  void clear();
+  const std::vector<refine::ImageReport>& reports() const { return reports_; }
+  // results.json: {"status_counts": {status: n}, "seconds", "seconds_per_image"}.
+  nlohmann::json json() const;
+  // per_sample.csv: the columns refinement adds and one image's cells.
+  static std::vector<std::string> csv_columns();
+  std::vector<std::string> csv_cells(size_t image) const;
+  // The report's line: "Every prediction refined ... against <evidence> ...,
+  // <camera>."
+  static std::string md(const std::string& evidence, const std::string& camera);
+
+ private:
+  std::vector<refine::ImageReport> reports_;
+  double seconds_ = 0;
+};
+
+// The real datasets' refinement: the demo's evidence and camera (their
+// cameras are not used; see docs/refinement.md "A known camera").
+inline constexpr const char* kFrontEndEvidence =
+    "its proxy's kept joints (weighted by their confidence) and silhouette, as in the demo";
+inline constexpr const char* kWeakCamera = "through the weak-perspective camera";
 
 // results.json "protocol": the input protocol (det: null for proxies = dataset).
 nlohmann::json protocol_json(const EvalOptions& o, const DetectorProxies* det);

@@ -54,6 +54,7 @@ void Pw3dEvaluator::reset() {
   pending_vt_ = at::Tensor();
   e_sc_.clear();
   e_pa_.clear();
+  refined_.clear();
 }
 
 std::optional<EvalInputs> Pw3dEvaluator::next_inputs() {
@@ -81,6 +82,8 @@ std::optional<EvalInputs> Pw3dEvaluator::next_inputs() {
   EvalInputs in;
   in.begin = i;
   in.proxies = encoding::stack_proxies(proxies);
+  if (c_.options.refine)
+    for (const auto& p : proxies) in.targets.push_back(refine::target_from_proxy(p));
   next_ += n;
   return in;
 }
@@ -147,9 +150,11 @@ std::vector<encoding::Proxy> Pw3dEvaluator::rendered_proxies(int64_t i, int64_t 
   return proxies;
 }
 
-void Pw3dEvaluator::process(const EvalInputs& in, const Distributions& p) {
+void Pw3dEvaluator::process(const EvalInputs& in, const Distributions& outputs) {
   MSHAPE_CHECK(pending_vt_.defined() && pending_vt_.size(0) == in.size(),
                "3dpw: process() without the inputs of next_inputs()");
+  const Distributions p =
+      c_.options.refine ? refined_.refine_each(c_, outputs, in.targets) : outputs;
   const auto vp = c_.predictor.posed_vertices(p.shape_mean, p.pose_mean,
                                               camera_frame_orient(p.global_orient));
   const auto jp = data::regress_lsp14(vp, regressor_),
@@ -179,6 +184,7 @@ EvalResult Pw3dEvaluator::summarize(EvalReport& report) {
                          d_.joints2d_source);
   md += fmt::format("Data: `{}` ({} samples), H36M regressor `{}`, 14 LSP joints. {}.\n\n",
                     d_.npz_path, N_, o.pw3d.regressor, inputs);
+  if (o.refine) md += RefinementLog::md(kFrontEndEvidence, kWeakCamera);
   MarkdownTable t5({"Input", "MPJPE-SC (mm)", "MPJPE-PA (mm)"});
   t5.row({"Ours (this run)", mm(sc), mm(pa)});
   t5.row({"Paper, GT synthetic inputs (Table 6)",
@@ -188,10 +194,18 @@ EvalResult Pw3dEvaluator::summarize(EvalReport& report) {
           mm(published_figure("3dpw", "predicted/mpjpe_pa"))});
   md += t5.str();
   md += "\nFiles: per_sample.csv, sorted_errors.png, config.yaml.\n";
-  CsvTable csv({"index", "imgname", "gender", "mpjpe_sc_mm", "mpjpe_pa_mm"});
-  for (int64_t i = 0; i < N_; ++i)
-    csv.row({std::to_string(i), d_.imgnames[size_t(i)], std::string(1, d_.genders[size_t(i)]),
-             f3(e_sc_[size_t(i)]), f3(e_pa_[size_t(i)])});
+  std::vector<std::string> columns = {"index", "imgname", "gender", "mpjpe_sc_mm", "mpjpe_pa_mm"};
+  if (o.refine)
+    for (const auto& c : RefinementLog::csv_columns()) columns.push_back(c);
+  CsvTable csv(columns);
+  for (int64_t i = 0; i < N_; ++i) {
+    std::vector<std::string> row = {std::to_string(i), d_.imgnames[size_t(i)],
+                                    std::string(1, d_.genders[size_t(i)]), f3(e_sc_[size_t(i)]),
+                                    f3(e_pa_[size_t(i)])};
+    if (o.refine)
+      for (auto& cell : refined_.csv_cells(size_t(i))) row.push_back(std::move(cell));
+    csv.row(row);
+  }
   report.write_csv("per_sample.csv", csv);
   report.sorted_errors_plot("sorted_errors.png", "3DPW: sorted per-sample errors", "mm",
                             {{"MPJPE-SC", e_sc_}, {"MPJPE-PA", e_pa_}});
@@ -212,6 +226,10 @@ EvalResult Pw3dEvaluator::summarize(EvalReport& report) {
   t["paper_gt_synthetic_inputs"]["mpjpe_sc_mm"] = figure("gt_synthetic/mpjpe_sc");
   t["paper_gt_synthetic_inputs"]["mpjpe_pa_mm"] = figure("gt_synthetic/mpjpe_pa");
   res.results["table5"] = t;
+  if (o.refine) {
+    res.results["refinement"] = refined_.json();
+    res.results["refinement"]["camera"] = "weak_perspective";
+  }
   res.markdown = md;
   return res;
 }

@@ -45,6 +45,7 @@ class Pw3dEvaluator : public DatasetEvaluator {
   encoding::ProxyInputOptions input_;
   std::unique_ptr<GroundTruthBodies> gt_;
   std::optional<DetectorProxies> det_;
+  RefinementLog refined_;  // with options.refine
   // Progress; the ground-truth meshes of the chunk last given (process scores them).
   int64_t next_ = 0;
   std::unique_ptr<ProgressBar> bar_;

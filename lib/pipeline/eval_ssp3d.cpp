@@ -42,6 +42,7 @@ void Ssp3dEvaluator::reset() {
   gt_tpose_.clear();
   single_.clear();
   pve_pa_.clear();
+  refined_.clear();
 }
 
 std::optional<EvalInputs> Ssp3dEvaluator::next_inputs() {
@@ -66,12 +67,18 @@ std::optional<EvalInputs> Ssp3dEvaluator::next_inputs() {
   EvalInputs in;
   in.begin = next_;
   in.proxies = encoding::stack_proxies(proxies);
+  if (c_.options.refine)
+    for (const auto& p : proxies) in.targets.push_back(refine::target_from_proxy(p));
   next_ += n;
   return in;
 }
 
-void Ssp3dEvaluator::process(const EvalInputs& in, const Distributions& p) {
+void Ssp3dEvaluator::process(const EvalInputs& in, const Distributions& outputs) {
   const int64_t i = in.begin, n = in.size();
+  // Each image refined as its own group; groups are fused afterwards
+  // (summarize), from the refined Gaussians, as from the network's.
+  const Distributions p =
+      c_.options.refine ? refined_.refine_each(c_, outputs, in.targets) : outputs;
   const std::vector<char> g(d_.genders.begin() + i, d_.genders.begin() + i + n);
   const auto betas = d_.shapes.slice(0, i, i + n).slice(1, 0, NB_);
   const auto tt = gt_->tpose(betas, g);
@@ -170,6 +177,7 @@ EvalResult Ssp3dEvaluator::summarize(EvalReport& report) {
       "Data: `{}`, {} images of {} subjects; {}; groups of at most N images per subject after a "
       "seeded shuffle (seed {}, {} shuffle(s)); each image is scored with its group's shape.\n\n",
       o.data_root, N_, d_.num_subjects, inputs, o.ssp3d.group_seed, o.ssp3d.num_shuffles);
+  if (o.refine) md += RefinementLog::md(kFrontEndEvidence, kWeakCamera);
   md += "PVE-T-SC (mm):\n\n";
   MarkdownTable t2({"Max. input group size", "Method", "Ours", "Paper (predicted inputs)"});
   nlohmann::json table = nlohmann::json::array();
@@ -212,15 +220,23 @@ EvalResult Ssp3dEvaluator::summarize(EvalReport& report) {
   const int Gmax = o.ssp3d.group_sizes.empty()
                        ? 1
                        : *std::max_element(o.ssp3d.group_sizes.begin(), o.ssp3d.group_sizes.end());
-  CsvTable csv({"index", "fname", "subject", "gender", "pve_t_sc_single_mm", "pve_pa_single_mm",
-                fmt::format("pve_t_sc_pc_n{}_mm", Gmax), fmt::format("pve_t_sc_mean_n{}_mm", Gmax)});
+  std::vector<std::string> columns = {"index", "fname", "subject", "gender", "pve_t_sc_single_mm",
+                                      "pve_pa_single_mm", fmt::format("pve_t_sc_pc_n{}_mm", Gmax),
+                                      fmt::format("pve_t_sc_mean_n{}_mm", Gmax)};
+  if (o.refine)
+    for (const auto& c : RefinementLog::csv_columns()) columns.push_back(c);
+  CsvTable csv(columns);
   const auto& pcN = cells[{Gmax, "pc"}].first_shuffle_per_image;
   const auto& meanN = cells[{Gmax, "mean"}].first_shuffle_per_image;
-  for (int64_t i = 0; i < N_; ++i)
-    csv.row({std::to_string(i), d_.fnames[size_t(i)], std::to_string(d_.subject[size_t(i)]),
-             std::string(1, d_.genders[size_t(i)]), f3(single_[size_t(i)]),
-             f3(pve_pa_[size_t(i)]), f3(pcN.empty() ? NAN : pcN[size_t(i)]),
-             f3(meanN.empty() ? NAN : meanN[size_t(i)])});
+  for (int64_t i = 0; i < N_; ++i) {
+    std::vector<std::string> row = {
+        std::to_string(i), d_.fnames[size_t(i)], std::to_string(d_.subject[size_t(i)]),
+        std::string(1, d_.genders[size_t(i)]), f3(single_[size_t(i)]), f3(pve_pa_[size_t(i)]),
+        f3(pcN.empty() ? NAN : pcN[size_t(i)]), f3(meanN.empty() ? NAN : meanN[size_t(i)])};
+    if (o.refine)
+      for (auto& cell : refined_.csv_cells(size_t(i))) row.push_back(std::move(cell));
+    csv.row(row);
+  }
   report.write_csv("per_sample.csv", csv);
   report.write_csv("groups.csv", gcsv);
   std::vector<std::pair<std::string, std::vector<double>>> curves = {{"single", single_}};
@@ -239,6 +255,10 @@ EvalResult Ssp3dEvaluator::summarize(EvalReport& report) {
   res.results["table2_pve_t_sc_mm"] = table;
   res.results["single_pve_t_sc_mm"] = num_or_null(sg);
   res.results["single_pve_pa_mm"] = num_or_null(pa);
+  if (o.refine) {
+    res.results["refinement"] = refined_.json();
+    res.results["refinement"]["camera"] = "weak_perspective";
+  }
   res.markdown = md;
   return res;
 }

@@ -41,6 +41,7 @@ class Ssp3dEvaluator : public DatasetEvaluator {
   encoding::ProxyInputOptions input_;
   std::unique_ptr<GroundTruthBodies> gt_;
   std::optional<DetectorProxies> det_;
+  RefinementLog refined_;  // with options.refine
   // Progress and what process() kept.
   int64_t next_ = 0;
   std::unique_ptr<ProgressBar> bar_;

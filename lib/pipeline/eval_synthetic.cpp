@@ -157,8 +157,7 @@ void SyntheticEvaluator::reset() {
   bar_.reset();
   for (int v = 0; v < 2; ++v) {
     parts_[v].clear();
-    refine_reports_[v].clear();
-    refine_seconds_[v] = 0;
+    refined_[v].clear();
   }
 }
 
@@ -179,19 +178,10 @@ std::optional<EvalInputs> SyntheticEvaluator::next_inputs() {
   in.variant = variant_;
   in.begin = next_;
   in.proxies = make_synthetic_proxies(set_, variant_, next_, n, encoding_);
-  next_ += n;
-  return in;
-}
-
-void SyntheticEvaluator::process(const EvalInputs& in, const Distributions& outputs) {
-  Distributions dist = outputs;
   if (c_.options.refine) {
-    // Each image its own group; the proxy's heatmap maxima and silhouette
-    // are the evidence (what the front end would give).
-    std::vector<refine::Target> targets;
-    std::vector<int64_t> group_of;
-    // camera [M,4,2,4] = (fx, fy, cx, cy) in stored pixels, per view and variant;
-    // the generator's pixels are square (fx = fy).
+    // The proxy's heatmap maxima and silhouette are the evidence (what the
+    // front end would give). camera [M,4,2,4] = (fx, fy, cx, cy) in stored
+    // pixels, per view and variant; the generator's pixels are square (fx = fy).
     const auto cam_t = set_.camera.view({-1, 2, 4}).select(1, in.variant).contiguous();  // [M*4,4]
     const auto cam = cam_t.accessor<float, 2>();
     const double Rs = set_.resolution;
@@ -203,15 +193,17 @@ void SyntheticEvaluator::process(const EvalInputs& in, const Distributions& outp
         t.focal = 2.0 * c[0] / Rs * c_.options.refine_focal_scale;
         t.principal = {2.0 * c[2] / Rs - 1.0, 2.0 * c[3] / Rs - 1.0};
       }
-      targets.push_back(std::move(t));
-      group_of.push_back(k);
+      in.targets.push_back(std::move(t));
     }
-    auto rr = refine::refine_group(*c_.predictor.body(), dist, targets, group_of,
-                                   c_.options.refinement);
-    for (auto& rep : rr.images) refine_reports_[in.variant].push_back(std::move(rep));
-    refine_seconds_[in.variant] += rr.seconds;
-    dist = std::move(rr.refined);
   }
+  next_ += n;
+  return in;
+}
+
+void SyntheticEvaluator::process(const EvalInputs& in, const Distributions& outputs) {
+  // Each image its own group.
+  Distributions dist =
+      c_.options.refine ? refined_[in.variant].refine_each(c_, outputs, in.targets) : outputs;
   parts_[in.variant].push_back(std::move(dist));
   if (bar_) bar_->tick(in.size());
 }
@@ -504,9 +496,7 @@ EvalResult SyntheticEvaluator::summarize(EvalReport& report) {
                                       "shape_std_mean", "pose_std_mean", "mpjpe_sc_mm",
                                       "pa_mpjpe_mm", "orient_err_deg"};
   if (o.refine)
-    for (const char* c :
-         {"refine_status", "joint_rmse_before", "joint_rmse_after", "refine_temperature"})
-      columns.push_back(c);
+    for (const auto& c : RefinementLog::csv_columns()) columns.push_back(c);
   CsvTable csv(columns);
   std::vector<Scores> scores;
   std::vector<std::pair<std::string, std::vector<double>>> sorted;
@@ -527,13 +517,8 @@ EvalResult SyntheticEvaluator::summarize(EvalReport& report) {
           f3(single[size_t(i)]), f3(qpc[size_t(b)]), f3(qmean[size_t(b)]),
           fmt::format("{:.5f}", sstd[size_t(i)]), fmt::format("{:.5f}", pstd[size_t(i)]),
           f3(s.mpjpe_sc[size_t(i)]), f3(s.pa_mpjpe[size_t(i)]), f3(s.orient_deg[size_t(i)])};
-      if (o.refine) {
-        const auto& rep = refine_reports_[variant].at(size_t(i));
-        row.push_back(refine::status_name(rep.status));
-        row.push_back(fmt::format("{:.5f}", rep.joint_rmse_before));
-        row.push_back(fmt::format("{:.5f}", rep.joint_rmse_after));
-        row.push_back(fmt::format("{:.4f}", rep.temperature));
-      }
+      if (o.refine)
+        for (auto& cell : refined_[variant].csv_cells(size_t(i))) row.push_back(std::move(cell));
       csv.row(row);
     }
     sorted.push_back({std::string("single, ") + vk, single});
@@ -550,19 +535,16 @@ EvalResult SyntheticEvaluator::summarize(EvalReport& report) {
       "proxies rebuilt at {}².\n\n",
       root_, M_, set_.resolution, encoding_.resolution);
   if (o.refine)
-    md += str_cat("Every prediction **refined** at test time (`refine=true`, refine/refine.h) "
-                  "against its proxy's heatmap maxima and silhouette before scoring, ",
-                  o.refine_known_camera
-                      ? (o.refine_focal_scale == 1.0
-                             ? std::string("through each image's true camera "
-                                           "(`refine_known_camera=true`: the set's focal length "
-                                           "and principal point)")
-                             : str_cat("through each image's camera with its focal length × ",
-                                       o.refine_focal_scale, " (`refine_focal_scale`) and its "
-                                       "true principal point"))
-                      : std::string("through the weak-perspective camera "
-                                    "(`refine_known_camera=false`)"),
-                  ".\n\n");
+    md += RefinementLog::md(
+        "its proxy's heatmap maxima and silhouette",
+        o.refine_known_camera
+            ? (o.refine_focal_scale == 1.0
+                   ? std::string("through each image's true camera (`refine_known_camera=true`: "
+                                 "the set's focal length and principal point)")
+                   : str_cat("through each image's camera with its focal length × ",
+                             o.refine_focal_scale,
+                             " (`refine_focal_scale`) and its true principal point"))
+            : std::string("through the weak-perspective camera (`refine_known_camera=false`)"));
   md += "PVE-T-SC (mm), lower is better; paper figures beside ours.\n\n";
   MarkdownTable t1({"Input groups", "Method", "Clean (ours)", "Clean (paper)", "Corrupted (ours)",
                     "Corrupted (paper)"});
@@ -619,15 +601,7 @@ EvalResult SyntheticEvaluator::summarize(EvalReport& report) {
   res.results["pose_single"] = pose_rows;
   if (o.refine) {
     nlohmann::json refine_json;
-    for (int v = 0; v < 2; ++v) {
-      nlohmann::json rj;
-      std::map<std::string, int64_t> counts;
-      for (const auto& rep : refine_reports_[v]) ++counts[refine::status_name(rep.status)];
-      for (const auto& [k, n] : counts) rj["status_counts"][k] = n;
-      rj["seconds"] = refine_seconds_[v];
-      rj["seconds_per_image"] = refine_seconds_[v] / double(N_);
-      refine_json[kVariantKey[v]] = rj;
-    }
+    for (int v = 0; v < 2; ++v) refine_json[kVariantKey[v]] = refined_[v].json();
     refine_json["camera"] = o.refine_known_camera ? "known" : "weak_perspective";
     if (o.refine_known_camera) refine_json["focal_scale"] = o.refine_focal_scale;
     res.results["refinement"] = refine_json;

@@ -61,8 +61,7 @@ class SyntheticEvaluator : public DatasetEvaluator {
   int64_t next_ = 0;
   std::unique_ptr<ProgressBar> bar_;
   std::vector<Distributions> parts_[2];
-  std::vector<refine::ImageReport> refine_reports_[2];  // per image, in set order (with refine)
-  double refine_seconds_[2] = {0, 0};
+  RefinementLog refined_[2];  // per variant (with refine)
 };
 
 }  // namespace mshape::pipeline

@@ -41,9 +41,6 @@ void EvalOptions::check() const {
   MSHAPE_CHECK(detector_context >= 1.0 && detector_context <= 10.0,
                "detector_context must be in [1,10], got ", detector_context);
   MSHAPE_CHECK(max_samples >= 0, "max_samples must be >= 0, got ", max_samples);
-  MSHAPE_CHECK(!refine || dataset == EvalDataset::kSynthetic,
-               "refine: test-time refinement is implemented for dataset=synthetic only (the ",
-               enum_name(dataset), " path does not refine yet)");
   refinement.check();
   MSHAPE_CHECK(refine_focal_scale > 0 && std::isfinite(refine_focal_scale),
                "refine_focal_scale must be > 0 (1: the true focal length), got ",

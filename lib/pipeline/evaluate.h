@@ -167,8 +167,11 @@ struct EvalOptions {
   bool allow_body_model_mismatch = false;  // score SMPL labels with a non-SMPL network anyway
   // Test-time refinement of every prediction (refine/refine.h) before it is
   // scored, each image on its own (its own β; groups are then combined from
-  // the refined Gaussians as usual). Synthetic set only: the proxies' own
-  // heatmap maxima and silhouettes are the 2D evidence.
+  // the refined Gaussians as usual). The 2D evidence: on the synthetic set
+  // the proxies' own heatmap maxima and silhouettes, through each image's
+  // true camera (refine_known_camera); on SSP-3D and 3DPW the proxies' kept
+  // joints (confidence-weighted) and silhouettes, as in the demo, through
+  // the weak-perspective camera (the datasets' cameras are not used).
   bool refine = false;
   // RefineOptions' defaults (the demo's, tuned on photos) except two, chosen
   // on the synthetic set (docs/refinement.md "Noisy evidence"): its proxies
@@ -176,8 +179,11 @@ struct EvalOptions {
   // to ~0.005 of the crop side and the network's own β prior is enough
   // (shape_prior_weight 1); a corrupted image's cannot, and the tempered
   // second fit (noise_reference 0.007) keeps its noise out of β and θ.
+  // The same on every dataset; on photos (the real datasets with
+  // proxies = detector) the demo's settings measured better:
+  // --set refinement.shape_prior_weight=10 --set refinement.noise_reference=0.
   refine::RefineOptions refinement = synthetic_refinement_defaults();
-  // With refine: each image's true camera (the set's focal length and
+  // Synthetic set, with refine: each image's true camera (the set's focal length and
   // principal point, labels.npz `camera`) goes to the refinement as
   // refine::Target::focal / principal, a pinhole fit; false: the
   // weak-perspective fit the demo makes on photos, whose camera is unknown.

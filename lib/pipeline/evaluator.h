@@ -22,12 +22,14 @@
 
 #include <cstdint>
 #include <optional>
+#include <vector>
 
 #include <ATen/core/Tensor.h>
 
 #include "pipeline/distribution_predictor.h"
 #include "pipeline/eval_report.h"
 #include "pipeline/evaluate.h"
+#include "refine/refine.h"
 
 namespace mshape::pipeline {
 
@@ -37,6 +39,9 @@ struct EvalInputs {
   int variant = 0;
   int64_t begin = 0;
   at::Tensor proxies;  // [n,18,R,R] float32, CPU
+  // With options.refine: each proxy's 2D evidence for the test-time
+  // refinement (refine::Target, same order); empty otherwise.
+  std::vector<refine::Target> targets;
   int64_t size() const { return proxies.defined() ? proxies.size(0) : 0; }
 };
 

@@ -381,6 +381,52 @@ TEST_CASE("eval 3dpw: 14-joint MPJPE-SC and MPJPE-PA on the rendered fixture",
   CHECK_THAT(err, Contains("SPIN"));
 }
 
+TEST_CASE("eval ssp3d and 3dpw with refinement: each image refined against its proxy",
+          "[pipeline][evaluate]") {
+  t::TempDir dir;
+  // What refinement did, per image and in results.json, the same counts.
+  const auto check_refined = [](const nlohmann::json& results, const std::string& csv,
+                                int64_t n) {
+    const auto& ref = results.at("refinement");
+    CHECK(ref.at("camera").get<std::string>() == "weak_perspective");
+    int64_t total = 0, refined = 0;
+    for (const auto& [k, v] : ref.at("status_counts").items()) {
+      total += v.get<int64_t>();
+      if (k == "refined") refined = v.get<int64_t>();
+    }
+    CHECK(total == n);
+    CHECK(refined > 0);
+    const auto rows = t::read_csv(csv);
+    const size_t col = t::csv_column(rows, "refine_status");
+    int64_t refined_rows = 0;
+    for (size_t r = 1; r < rows.size(); ++r) refined_rows += rows[r].at(col) == "refined";
+    CHECK(refined_rows == refined);
+    CHECK(t::csv_mean(csv, "joint_rmse_after") < t::csv_mean(csv, "joint_rmse_before"));
+  };
+
+  auto o = base_options("ssp3d", ssp3d_root());
+  const auto plain = p::run_evaluation(o, dir.sub("ssp3d"));
+  o.refine = true;
+  const auto r = p::run_evaluation(o, dir.sub("ssp3d_refined"));
+  check_refined(r.results, dir.sub("ssp3d_refined/per_sample.csv"), 9);
+  CHECK_THAT(r.markdown, Contains("refined** at test time"));
+  CHECK(!plain.results.contains("refinement"));
+  CHECK(r.results.at("single_pve_t_sc_mm").get<double>() !=
+        plain.results.at("single_pve_t_sc_mm").get<double>());
+  CHECK(r.results.at("table2_pve_t_sc_mm").size() == plain.results.at("table2_pve_t_sc_mm").size());
+
+  const auto& fx = pw3d_fixture();
+  auto o3 = base_options("3dpw", fx.root);
+  o3.pw3d.regressor = fx.regressor_path;
+  const auto plain3 = p::run_evaluation(o3, dir.sub("pw3d"));
+  o3.refine = true;
+  const auto r3 = p::run_evaluation(o3, dir.sub("pw3d_refined"));
+  check_refined(r3.results, dir.sub("pw3d_refined/per_sample.csv"), 5);
+  CHECK_THAT(r3.markdown, Contains("refined** at test time"));
+  CHECK(r3.results.at("table5").at("mpjpe_pa_mm").get<double>() !=
+        plain3.results.at("table5").at("mpjpe_pa_mm").get<double>());
+}
+
 TEST_CASE("eval: missing model and dataset files are one-line errors", "[pipeline][evaluate]") {
   t::TempDir dir;
   auto o = base_options("ssp3d", dir.sub("no_ssp3d"));
