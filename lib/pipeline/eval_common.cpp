@@ -146,7 +146,7 @@ void RefinementLog::clear() {
   seconds_ = 0;
 }
 
-nlohmann::json RefinementLog::json() const {
+nlohmann::json RefinementLog::json(const std::string& camera) const {
   std::map<std::string, int64_t> counts;
   for (const auto& rep : reports_) ++counts[refine::status_name(rep.status)];
   nlohmann::json j;
@@ -154,6 +154,7 @@ nlohmann::json RefinementLog::json() const {
   for (const auto& [k, n] : counts) j["status_counts"][k] = n;
   j["seconds"] = seconds_;
   j["seconds_per_image"] = reports_.empty() ? 0.0 : seconds_ / double(reports_.size());
+  if (!camera.empty()) j["camera"] = camera;
   return j;
 }
 
@@ -162,14 +163,18 @@ std::string RefinementLog::md(const std::string& evidence, const std::string& ca
          "its own group, against " + evidence + " before scoring, " + camera + ".\n\n";
 }
 
-std::vector<std::string> RefinementLog::csv_columns() {
-  return {"refine_status", "joint_rmse_before", "joint_rmse_after", "refine_temperature"};
+void RefinementLog::add_csv_columns(std::vector<std::string>& columns) {
+  for (const char* c : {"refine_status", "joint_rmse_before", "joint_rmse_after",
+                        "refine_temperature"})
+    columns.push_back(c);
 }
 
-std::vector<std::string> RefinementLog::csv_cells(size_t image) const {
+void RefinementLog::add_csv_cells(std::vector<std::string>& row, size_t image) const {
   const auto& rep = reports_.at(image);
-  return {refine::status_name(rep.status), fmt::format("{:.5f}", rep.joint_rmse_before),
-          fmt::format("{:.5f}", rep.joint_rmse_after), fmt::format("{:.4f}", rep.temperature)};
+  row.push_back(refine::status_name(rep.status));
+  row.push_back(fmt::format("{:.5f}", rep.joint_rmse_before));
+  row.push_back(fmt::format("{:.5f}", rep.joint_rmse_after));
+  row.push_back(fmt::format("{:.4f}", rep.temperature));
 }
 
 nlohmann::json protocol_json(const EvalOptions& o, const DetectorProxies* det) {

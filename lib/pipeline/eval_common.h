@@ -102,12 +102,12 @@ class RefinementLog {
   Distributions refine_each(const EvalContext& c, const Distributions& p,
                             const std::vector<refine::Target>& targets);
   void clear();
-  const std::vector<refine::ImageReport>& reports() const { return reports_; }
-  // results.json: {"status_counts": {status: n}, "seconds", "seconds_per_image"}.
-  nlohmann::json json() const;
-  // per_sample.csv: the columns refinement adds and one image's cells.
-  static std::vector<std::string> csv_columns();
-  std::vector<std::string> csv_cells(size_t image) const;
+  // results.json: {"status_counts": {status: n}, "seconds", "seconds_per_image"},
+  // and "camera": camera unless it is empty.
+  nlohmann::json json(const std::string& camera = "") const;
+  // per_sample.csv: appends the columns refinement adds, and one image's cells.
+  static void add_csv_columns(std::vector<std::string>& columns);
+  void add_csv_cells(std::vector<std::string>& row, size_t image) const;
   // The report's line: "Every prediction refined ... against <evidence> ...,
   // <camera>."
   static std::string md(const std::string& evidence, const std::string& camera);

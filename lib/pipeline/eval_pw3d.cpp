@@ -195,15 +195,13 @@ EvalResult Pw3dEvaluator::summarize(EvalReport& report) {
   md += t5.str();
   md += "\nFiles: per_sample.csv, sorted_errors.png, config.yaml.\n";
   std::vector<std::string> columns = {"index", "imgname", "gender", "mpjpe_sc_mm", "mpjpe_pa_mm"};
-  if (o.refine)
-    for (const auto& c : RefinementLog::csv_columns()) columns.push_back(c);
+  if (o.refine) RefinementLog::add_csv_columns(columns);
   CsvTable csv(columns);
   for (int64_t i = 0; i < N_; ++i) {
     std::vector<std::string> row = {std::to_string(i), d_.imgnames[size_t(i)],
                                     std::string(1, d_.genders[size_t(i)]), f3(e_sc_[size_t(i)]),
                                     f3(e_pa_[size_t(i)])};
-    if (o.refine)
-      for (auto& cell : refined_.csv_cells(size_t(i))) row.push_back(std::move(cell));
+    if (o.refine) refined_.add_csv_cells(row, size_t(i));
     csv.row(row);
   }
   report.write_csv("per_sample.csv", csv);
@@ -226,10 +224,7 @@ EvalResult Pw3dEvaluator::summarize(EvalReport& report) {
   t["paper_gt_synthetic_inputs"]["mpjpe_sc_mm"] = figure("gt_synthetic/mpjpe_sc");
   t["paper_gt_synthetic_inputs"]["mpjpe_pa_mm"] = figure("gt_synthetic/mpjpe_pa");
   res.results["table5"] = t;
-  if (o.refine) {
-    res.results["refinement"] = refined_.json();
-    res.results["refinement"]["camera"] = "weak_perspective";
-  }
+  if (o.refine) res.results["refinement"] = refined_.json("weak_perspective");
   res.markdown = md;
   return res;
 }

@@ -223,8 +223,7 @@ EvalResult Ssp3dEvaluator::summarize(EvalReport& report) {
   std::vector<std::string> columns = {"index", "fname", "subject", "gender", "pve_t_sc_single_mm",
                                       "pve_pa_single_mm", fmt::format("pve_t_sc_pc_n{}_mm", Gmax),
                                       fmt::format("pve_t_sc_mean_n{}_mm", Gmax)};
-  if (o.refine)
-    for (const auto& c : RefinementLog::csv_columns()) columns.push_back(c);
+  if (o.refine) RefinementLog::add_csv_columns(columns);
   CsvTable csv(columns);
   const auto& pcN = cells[{Gmax, "pc"}].first_shuffle_per_image;
   const auto& meanN = cells[{Gmax, "mean"}].first_shuffle_per_image;
@@ -233,8 +232,7 @@ EvalResult Ssp3dEvaluator::summarize(EvalReport& report) {
         std::to_string(i), d_.fnames[size_t(i)], std::to_string(d_.subject[size_t(i)]),
         std::string(1, d_.genders[size_t(i)]), f3(single_[size_t(i)]), f3(pve_pa_[size_t(i)]),
         f3(pcN.empty() ? NAN : pcN[size_t(i)]), f3(meanN.empty() ? NAN : meanN[size_t(i)])};
-    if (o.refine)
-      for (auto& cell : refined_.csv_cells(size_t(i))) row.push_back(std::move(cell));
+    if (o.refine) refined_.add_csv_cells(row, size_t(i));
     csv.row(row);
   }
   report.write_csv("per_sample.csv", csv);
@@ -255,10 +253,7 @@ EvalResult Ssp3dEvaluator::summarize(EvalReport& report) {
   res.results["table2_pve_t_sc_mm"] = table;
   res.results["single_pve_t_sc_mm"] = num_or_null(sg);
   res.results["single_pve_pa_mm"] = num_or_null(pa);
-  if (o.refine) {
-    res.results["refinement"] = refined_.json();
-    res.results["refinement"]["camera"] = "weak_perspective";
-  }
+  if (o.refine) res.results["refinement"] = refined_.json("weak_perspective");
   res.markdown = md;
   return res;
 }

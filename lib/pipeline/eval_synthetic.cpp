@@ -495,8 +495,7 @@ EvalResult SyntheticEvaluator::summarize(EvalReport& report) {
                                       "quadruplet_pc_pve_t_sc_mm", "quadruplet_mean_pve_t_sc_mm",
                                       "shape_std_mean", "pose_std_mean", "mpjpe_sc_mm",
                                       "pa_mpjpe_mm", "orient_err_deg"};
-  if (o.refine)
-    for (const auto& c : RefinementLog::csv_columns()) columns.push_back(c);
+  if (o.refine) RefinementLog::add_csv_columns(columns);
   CsvTable csv(columns);
   std::vector<Scores> scores;
   std::vector<std::pair<std::string, std::vector<double>>> sorted;
@@ -517,8 +516,7 @@ EvalResult SyntheticEvaluator::summarize(EvalReport& report) {
           f3(single[size_t(i)]), f3(qpc[size_t(b)]), f3(qmean[size_t(b)]),
           fmt::format("{:.5f}", sstd[size_t(i)]), fmt::format("{:.5f}", pstd[size_t(i)]),
           f3(s.mpjpe_sc[size_t(i)]), f3(s.pa_mpjpe[size_t(i)]), f3(s.orient_deg[size_t(i)])};
-      if (o.refine)
-        for (auto& cell : refined_[variant].csv_cells(size_t(i))) row.push_back(std::move(cell));
+      if (o.refine) refined_[variant].add_csv_cells(row, size_t(i));
       csv.row(row);
     }
     sorted.push_back({std::string("single, ") + vk, single});
