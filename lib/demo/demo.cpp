@@ -18,6 +18,7 @@
 #include "core/fs.h"
 #include "core/timer.h"
 #include "demo/figures.h"
+#include "geometry/projection.h"
 #include "geometry/rotation.h"
 #include "io/image.h"
 #include "io/json_file.h"
@@ -44,6 +45,9 @@ void DemoOptions::check() const {
                height_cm);
   MSHAPE_CHECK(std::isfinite(outlier_threshold) && outlier_threshold > 0,
                "outlier_threshold must be a chi-squared value > 0, got ", outlier_threshold);
+  MSHAPE_CHECK(std::isfinite(focal_35mm) && focal_35mm >= 0,
+               "focal_35mm must be >= 0 (0: weak perspective; a 35 mm-equivalent focal length in "
+               "mm), got ", focal_35mm);
 }
 
 std::string DemoResult::timing_summary() const {
@@ -69,6 +73,9 @@ struct Estimate {
   at::Tensor shape_mean, shape_var;  // [1,NB] β and σ²β
   at::Tensor orient, rotmat;         // [1,3] γ (body frame) and [1,3,3] its rotation
   at::Tensor cam;                    // [1,3] weak-perspective (s, tx, ty)
+  // The pinhole the refinement fitted through (DemoOptions::focal_35mm):
+  // [3] (1/f, cx, cy), crop-normalised (refine::Target); undefined: weak perspective.
+  at::Tensor lens;
   std::vector<float> vertices;       // [V,3] mean-parameter posed mesh, body frame
   FitMeasure fit;                    // of that mesh to the proxy
   std::vector<float> uncertainty;    // [V] metres
@@ -129,6 +136,19 @@ Estimate estimate_of(const model::Distributions& d, const at::Tensor& rotmat, in
   return e;
 }
 
+// Body-frame points [M,3] as the orthographic pictures and the fit measure
+// must see them: unchanged for the weak-perspective camera, moved so that
+// their weak projection through e.cam is e.lens's pinhole one
+// (geometry::weak_equivalent_points) otherwise.
+at::Tensor through_lens(const at::Tensor& points_body, const Estimate& e) {
+  if (!e.lens.defined()) return points_body;
+  const auto flip = torch::tensor({1.f, -1.f, -1.f});  // body <-> camera frame
+  const auto q = geometry::weak_equivalent_points((points_body * flip).unsqueeze(0), e.cam,
+                                                  e.lens.slice(0, 0, 1),
+                                                  e.lens.slice(0, 1, 3).unsqueeze(0));
+  return (q[0] * flip).contiguous();
+}
+
 // The mean-parameter mesh of `e`, its fit to the proxy (what a user reads to
 // decide whether to trust the result), and the per-vertex uncertainty: S
 // samples of (θ, β) through the body model, mean distance of each vertex from
@@ -137,8 +157,9 @@ void pose_estimate(Estimate& e, body::BodyModelImpl& body, const at::Tensor& fac
                    const encoding::Proxy& proxy, int S, at::Generator& gen) {
   const auto mean_out = body.forward(e.shape_mean, e.pose_mean, e.orient);
   e.vertices = to_vec(mean_out.vertices[0]);
-  e.fit = fit_measure(mean_out.coco_joints.defined() ? mean_out.coco_joints[0] : at::Tensor(),
-                      mean_out.vertices[0], faces, e.cam.view({3}), proxy);
+  e.fit = fit_measure(mean_out.coco_joints.defined() ? through_lens(mean_out.coco_joints[0], e)
+                                                    : at::Tensor(),
+                      through_lens(mean_out.vertices[0], e), faces, e.cam.view({3}), proxy);
   const auto pose_s = model::sample_gaussian(e.pose_mean, e.pose_var.log(), S, gen).view({S, -1});
   const auto shape_s =
       model::sample_gaussian(e.shape_mean, e.shape_var.log(), S, gen).view({S, -1});
@@ -248,8 +269,10 @@ struct Pictures {
 void write_estimate(const Record& r, const Estimate& e, const std::string& tag, const Pictures& p,
                     nlohmann::json& j) {
   const auto& faces = *p.faces;
-  // Mean mesh over the photo through the estimate's weak-perspective camera.
-  const auto vc = camera_from_body(e.vertices.data(), p.nv);
+  // Mean mesh over the photo through the estimate's camera.
+  const auto v2d = to_vec(through_lens(
+      torch::from_blob(const_cast<float*>(e.vertices.data()), {p.nv, 3}, torch::kFloat32), e));
+  const auto vc = camera_from_body(v2d.data(), p.nv);
   const auto cam = to_vec(e.cam);
   const auto view =
       weak_perspective_view(cam.data(), r.proxy.crop, r.photo_scale, r.photo.cols, r.photo.rows);
@@ -286,6 +309,11 @@ void write_estimate(const Record& r, const Estimate& e, const std::string& tag, 
   j["global_orient"] = json_array(to_vec(e.orient));
   j["global_rotmat"] = json_array(to_vec(e.rotmat));
   j["camera"] = json_array(to_vec(e.cam));
+  if (e.lens.defined()) {
+    const auto l = to_vec(e.lens);
+    j["pinhole"]["focal_crop"] = 1.0 / l[0];  // normalised crop coordinates, refine::Target
+    j["pinhole"]["principal_crop"] = json_array({l[1], l[2]});
+  }
   j["uncertainty_mean_cm"] = e.unc_mean_cm;
   j["uncertainty_max_cm"] = e.unc_max_cm;
   j["fit"] = fit_json(e.fit);
@@ -505,8 +533,19 @@ void refine_group(Group& g, const DemoOptions& opt, double shape_prior_var,
   std::vector<refine::Target> targets;
   std::vector<int64_t> group_of;
   for (int64_t i = 0; i < N; ++i) {
-    targets.push_back(refine::target_from_proxy(g.recs[size_t(i)].proxy));
-    group_of.push_back(g.recs[size_t(i)].fused ? 0 : i + 1);
+    const Record& r = g.recs[size_t(i)];
+    refine::Target t = refine::target_from_proxy(r.proxy);
+    if (opt.focal_35mm > 0) {
+      // The photo's pinhole in the crop's normalised frame (n = 2u'/R − 1,
+      // u' = scale·u + offset): focal 2·f·scale/R, the photo's centre.
+      const auto& c = r.proxy.crop;
+      const double f_px = opt.focal_35mm / 36.0 * std::max(r.width, r.height);
+      t.focal = 2.0 * f_px * c.scale / c.resolution;
+      t.principal = {2.0 * (0.5 * r.width * c.scale + c.offset_x) / c.resolution - 1.0,
+                     2.0 * (0.5 * r.height * c.scale + c.offset_y) / c.resolution - 1.0};
+    }
+    targets.push_back(std::move(t));
+    group_of.push_back(r.fused ? 0 : i + 1);
   }
   // The fused images' β prior is fused as the network's answer was (combine).
   const auto rr = refine::refine_group(body, g.net, targets, group_of, opt.refinement,
@@ -525,6 +564,10 @@ void refine_group(Group& g, const DemoOptions& opt, double shape_prior_var,
                    r.report.reason);
     } else {
       r.ref = estimate_of(rr.refined, rot, i);
+      const auto& t = targets[size_t(i)];
+      if (t.focal > 0)
+        r.ref.lens = torch::tensor({float(1.0 / t.focal), float(t.principal[0]),
+                                    float(t.principal[1])});
       pose_estimate(r.ref, body, faces_t, r.proxy, S, gen_ref);
     }
     res.refined_fit.push_back(r.ref.fit);

@@ -88,6 +88,15 @@ struct DemoOptions {
   // (the outputs are then exactly those of the demo without refinement).
   bool refine = true;
   refine::RefineOptions refinement;
+  // The photos' camera for the refinement (0: unknown, the weak-perspective
+  // fit, the default). > 0: the 35 mm-equivalent focal length of every photo
+  // of the run (f = focal_35mm / 36 × the photo's longer side, in pixels;
+  // principal point at the photo's centre), e.g. EXIF's
+  // FocalLengthIn35mmFilm. The refined fit then goes through that pinhole,
+  // and so do its fit measure and overlay. A guess should err long: twice
+  // the true focal length costs little, half of it loses the shape gain
+  // (docs/refinement.md "A known camera").
+  double focal_35mm = 0;
   ViewerOptions viewer;  // the 3D viewer in index.html (demo/viewer.h)
   void visit(OptionsVisitor& v) {
     v.field("images", images);
@@ -103,6 +112,7 @@ struct DemoOptions {
     v.field("keep_outliers", keep_outliers);
     v.field("refine", refine);
     v.field("refinement", refinement);
+    v.field("focal_35mm", focal_35mm);
     v.field("viewer", viewer);
   }
   void check() const;

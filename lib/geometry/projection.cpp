@@ -61,4 +61,30 @@ at::Tensor weak_perspective_project(const at::Tensor& points, const at::Tensor& 
   return s * (points.narrow(2, 0, 2) + t);
 }
 
+at::Tensor pinhole_from_weak_project(const at::Tensor& points_cam, const at::Tensor& cam,
+                                     const at::Tensor& inv_focal, const at::Tensor& principal) {
+  const int64_t b = points_cam.size(0);
+  TORCH_CHECK(inv_focal.dim() == 1 && inv_focal.size(0) == b,
+              "pinhole_from_weak_project: argument 'inv_focal' must be [B] with B=", b, ", got ",
+              inv_focal.sizes());
+  TORCH_CHECK(principal.dim() == 2 && principal.size(0) == b && principal.size(1) == 2,
+              "pinhole_from_weak_project: argument 'principal' must be [B,2] with B=", b,
+              ", got ", principal.sizes());
+  const auto n_weak = weak_perspective_project(points_cam, cam);  // [B,N,2]
+  const auto c = principal.unsqueeze(1);                          // [B,1,2]
+  const auto s = cam.narrow(1, 0, 1).unsqueeze(1);                // [B,1,1]
+  // The perspective divide relative to the root's depth f/s (clamped so a
+  // point at or behind the camera cannot flip or explode).
+  const auto k = (1 + s * points_cam.narrow(2, 2, 1) * inv_focal.view({b, 1, 1})).clamp_min(0.1);
+  return c + (n_weak - c) / k;
+}
+
+at::Tensor weak_equivalent_points(const at::Tensor& points_cam, const at::Tensor& cam,
+                                  const at::Tensor& inv_focal, const at::Tensor& principal) {
+  const auto n = pinhole_from_weak_project(points_cam, cam, inv_focal, principal);
+  const auto s = cam.narrow(1, 0, 1).unsqueeze(1);
+  const auto t = cam.narrow(1, 1, 2).unsqueeze(1);
+  return at::cat({n / s - t, points_cam.narrow(2, 2, 1)}, 2);
+}
+
 }  // namespace mshape::geometry

@@ -22,4 +22,22 @@ at::Tensor perspective_project(const at::Tensor& points_cam, double focal, doubl
 // `points` [B,N,3]; `cam` [B,3] = (s, tx, ty). Returns [B,N,2].
 at::Tensor weak_perspective_project(const at::Tensor& points, const at::Tensor& cam);
 
+// The weak-perspective camera made a pinhole one with the same scale at the
+// body's origin: a camera of normalised focal length f and principal point c
+// (both in the [−1, 1] frame above), the body at the depth its scale implies
+// (t_z = f/s), so that
+//   n = c + (s·(xy + t) − c) / max(0.1, 1 + s·z / f).
+// It equals the weak-perspective n for z = 0 and for 1/f = 0 (an infinitely
+// long focal length). `points_cam` [B,N,3] camera frame (x right, y down,
+// z forward, origin at the body's root), metres; `cam` [B,3] (s, tx, ty);
+// `inv_focal` [B] 1/f (0: weak perspective); `principal` [B,2] c.
+// Returns [B,N,2] normalised image coordinates.
+at::Tensor pinhole_from_weak_project(const at::Tensor& points_cam, const at::Tensor& cam,
+                                     const at::Tensor& inv_focal, const at::Tensor& principal);
+// Camera-frame points [B,N,3] moved in x and y so that their weak-perspective
+// projection through `cam` is pinhole_from_weak_project's (z kept): draws a
+// pinhole fit with the orthographic pictures and measures of demo/figures.h.
+at::Tensor weak_equivalent_points(const at::Tensor& points_cam, const at::Tensor& cam,
+                                  const at::Tensor& inv_focal, const at::Tensor& principal);
+
 }  // namespace mshape::geometry

@@ -3,4 +3,5 @@
 # Below eval's pipeline and the demo, which both use it.
 mshape_library(refine TORCH
   SOURCES refine.cpp
-  DEPS mshape::core mshape::body mshape::encoding mshape::model spdlog::spdlog ${OpenCV_LIBS})
+  DEPS mshape::core mshape::geometry mshape::body mshape::encoding mshape::model spdlog::spdlog
+       ${OpenCV_LIBS})

@@ -16,6 +16,7 @@
 
 #include "core/error.h"
 #include "core/timer.h"
+#include "geometry/projection.h"
 
 namespace mshape::refine {
 
@@ -265,8 +266,8 @@ FitOutcome fit_images(body::BodyModelImpl& body, const model::Distributions& net
   const int64_t V = body.num_vertices();
   const int64_t K = std::min<int64_t>(opt.silhouette_vertices, V);
   const auto sub_v = torch::div(torch::arange(K, torch::kInt64) * V, K, "floor").to(dev);
-  const auto flip = torch::tensor({1.0, -1.0}, fo);  // camera y = −body y (diag(1,−1,−1))
-  // Per image: 1/focal (0: weak perspective) [A,1,1] and the principal point [A,1,2].
+  const auto cam_from_body = torch::tensor({1.0, -1.0, -1.0}, fo);  // diag(1,−1,−1)
+  // Per image: 1/focal (0: weak perspective) [A] and the principal point [A,2].
   torch::Tensor inv_focal, principal;
   {
     std::vector<float> fi(size_t(A), 0.f), pp(size_t(A) * 2, 0.f);
@@ -277,8 +278,8 @@ FitOutcome fit_images(body::BodyModelImpl& body, const model::Distributions& net
       pp[size_t(a) * 2] = float(t.principal[0]);
       pp[size_t(a) * 2 + 1] = float(t.principal[1]);
     }
-    inv_focal = torch::from_blob(fi.data(), {A, 1, 1}, torch::kFloat).to(dev, dt).clone();
-    principal = torch::from_blob(pp.data(), {A, 1, 2}, torch::kFloat).to(dev, dt).clone();
+    inv_focal = torch::from_blob(fi.data(), {A}, torch::kFloat).to(dev, dt).clone();
+    principal = torch::from_blob(pp.data(), {A, 2}, torch::kFloat).to(dev, dt).clone();
   }
 
   // 3. The parameters (whitened offsets from the network's answer).
@@ -322,16 +323,17 @@ FitOutcome fit_images(body::BodyModelImpl& body, const model::Distributions& net
     TORCH_CHECK(out.coco_joints.defined(), "refine_group: the body model has no COCO joints");
     // Crop-side fractions: (n + 1)/2 with n = s·(flip·xy + t) (demo/fit.h),
     // or with a known camera n = c + (that − c)/(1 + s·z_cam/focal): a pinhole
-    // whose depth t_z = focal/s makes both agree at z_cam = 0. The training
-    // renders are pinhole (300 px at 256², a 46° field of view), so for a
-    // body ~0.3 m deep at 2.5 m the weak-perspective fit mistakes
-    // foreshortening for rotation (docs/refinement.md "A known camera").
-    auto project = [&](const torch::Tensor& p) {  // [A,M,3] -> [A,M,2]
-      const auto xy = p.slice(2, 0, 2) * flip;
-      const auto n_weak = s.unsqueeze(1) * (xy + t.unsqueeze(1));
-      const auto z_cam = -p.slice(2, 2, 3);  // camera z = −body z
-      const auto k = (1 + s.unsqueeze(1) * z_cam * inv_focal).clamp_min(0.1);
-      return (principal + (n_weak - principal) / k + 1) * 0.5;
+    // whose depth t_z = focal/s makes both agree at z_cam = 0
+    // (geometry::pinhole_from_weak_project). The training renders are pinhole
+    // (300 px at 256², a 46° field of view), so for a body ~0.3 m deep at
+    // 2.5 m the weak-perspective fit mistakes foreshortening for rotation
+    // (docs/refinement.md "A known camera").
+    const auto cam_now = torch::cat({s, t}, 1);  // [A,3]
+    auto project = [&](const torch::Tensor& p) {  // [A,M,3] body frame -> [A,M,2]
+      return (geometry::pinhole_from_weak_project(p * cam_from_body, cam_now, inv_focal,
+                                                  principal) +
+              1) *
+             0.5;
     };
     e.proj = project(out.coco_joints);
     e.joint_sq = (e.proj - joints_t).pow(2).sum(-1);                      // [A,17]

@@ -119,6 +119,21 @@ int count_temp_files(const fs::path& dir) {
   return n;
 }
 
+// The sample group written as photos under dir/photos (returned), and
+// options that refine it quickly (few samples, small views, 30 steps).
+fs::path sample_photos(const fs::path& dir) {
+  const auto in = dir / "photos";
+  mshape::demo::write_sample_group(in.string(), samples());
+  return in;
+}
+mshape::demo::DemoOptions quick_refine_options() {
+  mshape::demo::DemoOptions opt;
+  opt.uncertainty_samples = 20;
+  opt.view_size = 128;
+  opt.refinement.steps = 30;
+  return opt;
+}
+
 }  // namespace
 
 TEST_CASE("sample renders show a person with exact masks and keypoints", "[demo]") {
@@ -235,12 +250,8 @@ TEST_CASE("demo end to end on the sample group writes every output", "[demo]") {
 TEST_CASE("demo refinement: refined outputs beside the network's, which stay unchanged",
           "[demo][refine]") {
   const auto dir = temp_dir("refine");
-  const auto in = dir / "photos";
-  mshape::demo::write_sample_group(in.string(), samples());
-  mshape::demo::DemoOptions opt;
-  opt.uncertainty_samples = 20;
-  opt.view_size = 128;
-  opt.refinement.steps = 30;
+  const auto in = sample_photos(dir);
+  auto opt = quick_refine_options();
   const auto on = dir / "on", off = dir / "off";
   const auto front = mask_front_end(stems_of(samples()));
   const auto r_on =
@@ -305,6 +316,47 @@ TEST_CASE("demo refinement: refined outputs beside the network's, which stay unc
   CHECK(html.find("images/sample_2_walk_refined_mesh.png") != std::string::npos);
   CHECK(html.find("After refinement") != std::string::npos);
   CHECK(count_temp_files(on) == 0);
+}
+
+TEST_CASE("demo refinement through the photos' focal length: fitted, measured and drawn through "
+          "that pinhole",
+          "[demo][refine]") {
+  const auto dir = temp_dir("refine_pinhole");
+  const auto in = sample_photos(dir);
+  auto opt = quick_refine_options();
+  const auto front = mask_front_end(stems_of(samples()));
+  const auto weak = dir / "weak", pin = dir / "pinhole";
+  const auto r_weak =
+      mshape::demo::run_demo({in.string()}, weak.string(), opt, *body_model(), front, predictor());
+  // The samples' own camera: f = 1.4 × 480 px on a 480 px longer side (demo/samples.cpp).
+  opt.focal_35mm = 1.4 * 36;
+  const auto r_pin =
+      mshape::demo::run_demo({in.string()}, pin.string(), opt, *body_model(), front, predictor());
+  REQUIRE(r_pin.usable == 4);
+  const auto jw = mshape::io::load_json_file((weak / "results.json").string());
+  const auto jp = mshape::io::load_json_file((pin / "results.json").string());
+  for (size_t i = 0; i < 4; ++i) {
+    const auto& a = jp.at("images").at(i);
+    INFO(a.at("path").get<std::string>());
+    // The network's answer does not depend on the camera the refinement assumes.
+    CHECK(mshape::io::dump_json(a.at("fit")) == mshape::io::dump_json(jw.at("images").at(i).at("fit")));
+    CHECK(!jw.at("images").at(i).at("refined").contains("pinhole"));
+    const auto& ph = a.at("refined").at("pinhole");
+    // f = 2·f_px·scale/R in the crop's normalised frame: the crop is about
+    // the person's box × 1.2, so a bit over 2 × 672 / (1.2 × ~420 px).
+    CHECK(ph.at("focal_crop").get<double>() > 1.0);
+    CHECK(ph.at("focal_crop").get<double>() < 10.0);
+    CHECK(ph.at("principal_crop").size() == 2);
+  }
+  // Drawn through the pinhole: another refined overlay, the same network one.
+  CHECK(mshape::read_text_file((pin / "images/sample_1_front_refined_mesh.png").string()) !=
+        mshape::read_text_file((weak / "images/sample_1_front_refined_mesh.png").string()));
+  CHECK(mshape::read_text_file((pin / "images/sample_1_front_mesh.png").string()) ==
+        mshape::read_text_file((weak / "images/sample_1_front_mesh.png").string()));
+  // The renders are pinhole images: their own camera fits them at least as well.
+  CHECK(r_pin.refined_fit_mean.joint_distance <= r_weak.refined_fit_mean.joint_distance + 2e-3);
+  opt.focal_35mm = -1;
+  CHECK_THROWS_WITH(opt.check(), Catch::Contains("focal_35mm must be >= 0"));
 }
 
 TEST_CASE("bad inputs are skipped one line each and the rest is processed", "[demo]") {

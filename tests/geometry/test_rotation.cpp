@@ -186,6 +186,34 @@ TEST_CASE("perspective and weak-perspective projection", "[geometry]") {
   CHECK(gradcheck_error(weak, {pts, torch::randn({2, 3}, kF64)}) <= 1.0);
 }
 
+TEST_CASE("the weak-perspective camera made a pinhole one, and its weak-equivalent points",
+          "[geometry]") {
+  // Independently: a pinhole of focal f and principal point c with the body
+  // at depth f/s and offset t − c/s projects p to c + f·(xy + t − c/s)/(z + f/s).
+  const auto pts = torch::randn({2, 6, 3}, kF64) * 0.3;
+  const auto cam = torch::tensor({{0.9, 0.1, -0.2}, {0.6, -0.05, 0.3}}, kF64);
+  const auto f = torch::tensor({2.3, 4.0}, kF64);
+  const auto c = torch::tensor({{0.1, -0.05}, {-0.2, 0.0}}, kF64);
+  const auto s = cam.narrow(1, 0, 1), t = cam.narrow(1, 1, 2);
+  const auto shifted = pts + at::cat({t - c / s, f.unsqueeze(1) / s}, 1).unsqueeze(1);
+  const auto want = g::perspective_project(shifted, f, c);
+  const auto n = g::pinhole_from_weak_project(pts, cam, f.reciprocal(), c);
+  CHECK(max_abs(n - want) < 1e-12);
+  // 1/f = 0 is the weak camera; so is any point at the root's depth.
+  CHECK(max_abs(g::pinhole_from_weak_project(pts, cam, torch::zeros({2}, kF64), c) -
+                g::weak_perspective_project(pts, cam)) < 1e-12);
+  auto flat = pts.clone();
+  flat.select(2, 2).zero_();
+  CHECK(max_abs(g::pinhole_from_weak_project(flat, cam, f.reciprocal(), c) -
+                g::weak_perspective_project(flat, cam)) < 1e-12);
+  // The weak-equivalent points: the same depth, the pinhole's image.
+  const auto q = g::weak_equivalent_points(pts, cam, f.reciprocal(), c);
+  CHECK(max_abs(g::weak_perspective_project(q, cam) - n) < 1e-12);
+  CHECK(max_abs(q.select(2, 2) - pts.select(2, 2)) < 1e-15);
+  CHECK_THROWS_WITH(g::pinhole_from_weak_project(pts, cam, torch::ones({3}, kF64), c),
+                    Catch::Contains("inv_focal"));
+}
+
 TEST_CASE("rotation_mean: the geodesic midpoint of two, the rotation itself of copies",
           "[geometry][rotation]") {
   const auto a = g::axis_angle_to_matrix(axes_with_angle(16, 0.7, 11));
