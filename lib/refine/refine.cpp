@@ -388,9 +388,10 @@ FitOutcome fit_images(body::BodyModelImpl& body, const model::Distributions& net
   // Adam is elementwise, so a group's answer does not depend on which other
   // groups share its batch (up to rounding).
   std::vector<torch::Tensor> params = {z_pose, z_beta, z_orient, z_scale, z_trans};
-  // z_beta (index 1) has a row per group; the others a row per image.
+  // z_beta has a row per group; the others a row per image.
+  constexpr size_t kBetaParam = 1;
   auto rows_of = [&](size_t i, const torch::Tensor& mask_g) {
-    return (i == 1 ? mask_g : mask_g.index_select(0, gidx)).unsqueeze(1);
+    return (i == kBetaParam ? mask_g : mask_g.index_select(0, gidx)).unsqueeze(1);
   };
   auto per_group = [&](const torch::Tensor& e_img) {  // [A] -> G doubles
     const auto eg = torch::zeros({G}, fo).index_add_(0, gidx, e_img.detach())
@@ -477,7 +478,7 @@ FitOutcome fit_images(body::BodyModelImpl& body, const model::Distributions& net
       auto bad_g = torch::zeros({G}, fo);
       for (size_t i = 0; i < params.size(); ++i) {
         const auto bad = torch::isfinite(params[i].grad()).all(1).logical_not().to(dt);
-        bad_g += i == 1 ? bad : torch::zeros({G}, fo).index_add_(0, gidx, bad);
+        bad_g += i == kBetaParam ? bad : torch::zeros({G}, fo).index_add_(0, gidx, bad);
       }
       const auto bg = (bad_g > 0).to(torch::kCPU).contiguous();
       const bool* bad = bg.data_ptr<bool>();
