@@ -269,10 +269,16 @@ struct Pictures {
 void write_estimate(const Record& r, const Estimate& e, const std::string& tag, const Pictures& p,
                     nlohmann::json& j) {
   const auto& faces = *p.faces;
-  // Mean mesh over the photo through the estimate's camera.
-  const auto v2d = to_vec(through_lens(
-      torch::from_blob(const_cast<float*>(e.vertices.data()), {p.nv, 3}, torch::kFloat32), e));
-  const auto vc = camera_from_body(v2d.data(), p.nv);
+  // Mean mesh over the photo through the estimate's camera (a pinhole's
+  // image moved for the orthographic render, through_lens).
+  const auto vc = camera_from_body(
+      e.lens.defined()
+          ? to_vec(through_lens(torch::from_blob(const_cast<float*>(e.vertices.data()),
+                                                 {p.nv, 3}, torch::kFloat32),
+                                e))
+                .data()
+          : e.vertices.data(),
+      p.nv);
   const auto cam = to_vec(e.cam);
   const auto view =
       weak_perspective_view(cam.data(), r.proxy.crop, r.photo_scale, r.photo.cols, r.photo.rows);

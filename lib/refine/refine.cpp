@@ -157,6 +157,29 @@ bool finite_positive(const at::Tensor& v) {
   return torch::isfinite(v).all().item<bool>() && (v > 0).all().item<bool>();
 }
 
+// Every field detached, on the CPU in float32, in tensors of its own.
+model::Distributions cpu_copy(const model::Distributions& d) {
+  auto cpu = [](const at::Tensor& t) { return t.detach().to(torch::kCPU, torch::kFloat).clone(); };
+  model::Distributions c;
+  c.shape_mean = cpu(d.shape_mean);
+  c.shape_var = cpu(d.shape_var);
+  c.pose_mean = cpu(d.pose_mean);
+  c.pose_var = cpu(d.pose_var);
+  c.global_orient = cpu(d.global_orient);
+  c.cam = cpu(d.cam);
+  return c;
+}
+
+// Row i of every field of `src` into `dst` (both CPU float32).
+void copy_row(model::Distributions& dst, int64_t i, const model::Distributions& src) {
+  dst.shape_mean[i].copy_(src.shape_mean[i]);
+  dst.shape_var[i].copy_(src.shape_var[i]);
+  dst.pose_mean[i].copy_(src.pose_mean[i]);
+  dst.pose_var[i].copy_(src.pose_var[i]);
+  dst.global_orient[i].copy_(src.global_orient[i]);
+  dst.cam[i].copy_(src.cam[i]);
+}
+
 // What one fit of a set of images leaves besides their reports.
 struct FitOutcome {
   int steps = 0;             // Adam steps run
@@ -445,12 +468,14 @@ FitOutcome fit_images(body::BodyModelImpl& body, const model::Distributions& net
     const auto e = evaluate({});
     const auto eg = per_group(e.energy);
     std::vector<char> better(static_cast<size_t>(G), 0);
+    bool failed_now = false;  // a group met a non-finite value at this step
     for (int64_t g = 0; g < G; ++g) {
       const size_t gi = size_t(g);
       if (done[gi]) continue;
       const double v = eg[gi];
       if (!std::isfinite(v)) {  // that group stops at its best iterate so far
         failed[gi] = done[gi] = 1;
+        failed_now = true;
         continue;
       }
       if (v < best[gi]) {
@@ -483,12 +508,18 @@ FitOutcome fit_images(body::BodyModelImpl& body, const model::Distributions& net
       const auto bg = (bad_g > 0).to(torch::kCPU).contiguous();
       const bool* bad = bg.data_ptr<bool>();
       for (int64_t g = 0; g < G; ++g)
-        if (!done[size_t(g)] && bad[g]) failed[size_t(g)] = done[size_t(g)] = 1;
-      for (auto& p : params) p.grad().nan_to_num_(0, 0, 0);
+        if (!done[size_t(g)] && bad[g]) {
+          failed[size_t(g)] = done[size_t(g)] = 1;
+          failed_now = true;
+        }
+      // A group failed at this step may have a non-finite gradient: zeroed so
+      // that Adam's state stays finite (its rows are reset to their best below).
+      if (failed_now)
+        for (auto& p : params) p.grad().nan_to_num_(0, 0, 0);
     }
     adam.step();
     ++steps;
-    {
+    if (std::any_of(done.begin(), done.end(), [](char d) { return d != 0; })) {
       torch::NoGradGuard ng;
       const auto d = group_mask(done);
       for (size_t i = 0; i < params.size(); ++i)
@@ -573,13 +604,7 @@ FitOutcome fit_images(body::BodyModelImpl& body, const model::Distributions& net
                        : "the fit did not lower the objective; the network's answer is kept";
       rep.energy_after = rep.energy_before;
       rep.joint_rmse_after = rep.joint_rmse_before;
-      // An earlier fit of this image may have written its answer here.
-      res.refined.pose_mean[i].copy_(net.pose_mean[i]);
-      res.refined.pose_var[i].copy_(net.pose_var[i]);
-      res.refined.shape_mean[i].copy_(net.shape_mean[i]);
-      res.refined.shape_var[i].copy_(net.shape_var[i]);
-      res.refined.global_orient[i].copy_(net.global_orient[i]);
-      res.refined.cam[i].copy_(net.cam[i]);
+      copy_row(res.refined, i, net);  // an earlier fit of this image may have written here
       continue;
     }
     rep.status = RefineStatus::kRefined;
@@ -637,21 +662,9 @@ RefineResult refine_group(body::BodyModelImpl& body, const model::Distributions&
               "refine_group: global_orient and cam must be [N,3]");
 
   // The answer starts as the network's; images that are refined overwrite it.
-  auto cpu = [](const at::Tensor& t) { return t.detach().to(torch::kCPU, torch::kFloat).clone(); };
-  model::Distributions net;
-  net.shape_mean = cpu(prior.shape_mean);
-  net.shape_var = cpu(prior.shape_var);
-  net.pose_mean = cpu(prior.pose_mean);
-  net.pose_var = cpu(prior.pose_var);
-  net.global_orient = cpu(prior.global_orient);
-  net.cam = cpu(prior.cam);
+  const model::Distributions net = cpu_copy(prior);
   RefineResult res;
-  res.refined.shape_mean = net.shape_mean.clone();
-  res.refined.shape_var = net.shape_var.clone();
-  res.refined.pose_mean = net.pose_mean.clone();
-  res.refined.pose_var = net.pose_var.clone();
-  res.refined.global_orient = net.global_orient.clone();
-  res.refined.cam = net.cam.clone();
+  res.refined = cpu_copy(net);
   res.images.resize(size_t(N));
 
   // 1. Which images take part.
@@ -690,7 +703,6 @@ RefineResult refine_group(body::BodyModelImpl& body, const model::Distributions&
     return res;
   }
 
-
   // 2-5. The fit of every active image.
   const auto first = fit_images(body, net, targets, group_of, active,
                                 std::vector<float>(active.size(), 1.f), opt, shape_combination,
@@ -719,18 +731,20 @@ RefineResult refine_group(body::BodyModelImpl& body, const model::Distributions&
     }
     std::vector<int64_t> again;
     std::vector<float> weight;
+    std::vector<double> again_temp;
     for (size_t a = 0; a < active.size(); ++a) {
       const auto& f = again_g[group_of[size_t(active[a])]];
       if (!f.finite || !f.tempered) continue;
       again.push_back(active[a]);
       weight.push_back(float(1.0 / temp[a]));
+      again_temp.push_back(temp[a]);
     }
     if (!again.empty()) {
       res.steps += fit_images(body, net, targets, group_of, again, weight, opt, shape_combination,
                               shape_prior_var, res)
                        .steps;
       for (size_t j = 0; j < again.size(); ++j)
-        res.images[size_t(again[j])].temperature = 1.0 / double(weight[j]);
+        res.images[size_t(again[j])].temperature = again_temp[j];
     }
   }
   res.seconds = timer.seconds();

@@ -97,6 +97,25 @@ std::string common_args() {
 }
 #endif
 
+// per_sample.csv says what refinement did to each image: its status, the
+// joint RMSE before and after and the evidence's temperature (1: one
+// untempered fit); its refined rows are results.json's `refined_in_json`.
+void check_refine_columns(const std::string& csv, int64_t refined_in_json) {
+  const auto rows = t::read_csv(csv);
+  const size_t status_col = t::csv_column(rows, "refine_status");
+  t::csv_column(rows, "joint_rmse_before");  // REQUIREs the columns
+  t::csv_column(rows, "joint_rmse_after");
+  const size_t temp_col = t::csv_column(rows, "refine_temperature");
+  int64_t refined_rows = 0;
+  for (size_t r = 1; r < rows.size(); ++r) {
+    CHECK(std::stod(rows[r].at(temp_col)) >= 1.0);
+    refined_rows += rows[r].at(status_col) == "refined";
+  }
+  CHECK(refined_rows == refined_in_json);
+  CHECK(refined_rows > 0);
+  CHECK(t::csv_mean(csv, "joint_rmse_after") < t::csv_mean(csv, "joint_rmse_before"));
+}
+
 }  // namespace
 
 TEST_CASE("eval synthetic: Table 1 and calibration on a generated tiny set",
@@ -264,26 +283,13 @@ TEST_CASE("eval synthetic with refinement: through each image's own camera, or w
   // The same predictions, refined through other cameras: other poses.
   const auto& pk = known.results.at("pose_single").at(0), &pw = weak.results.at("pose_single").at(0);
   CHECK(pk.at("mpjpe_sc_mm").get<double>() != pw.at("mpjpe_sc_mm").get<double>());
-  // per_sample.csv says what refinement did to each image: its status, the
-  // joint RMSE before and after, and the evidence's temperature (1: one
-  // untempered fit), the counts matching results.json's.
-  const std::string csv = dir.sub("known/per_sample.csv");
-  const auto rows = t::read_csv(csv);
-  const size_t status_col = t::csv_column(rows, "refine_status");
-  t::csv_column(rows, "joint_rmse_before");  // REQUIREs the columns
-  t::csv_column(rows, "joint_rmse_after");
-  const size_t temp_col = t::csv_column(rows, "refine_temperature");
-  for (size_t r = 1; r < rows.size(); ++r) CHECK(std::stod(rows[r].at(temp_col)) >= 1.0);
-  int64_t refined_rows = 0;
-  for (size_t r = 1; r < rows.size(); ++r) refined_rows += rows[r].at(status_col) == "refined";
+  // per_sample.csv's refinement columns, the counts matching results.json's.
   int64_t refined_json = 0;
   for (const char* v : {"clean", "corrupted"}) {
     const auto& counts = known.results.at("refinement").at(v).at("status_counts");
     if (counts.contains("refined")) refined_json += counts.at("refined").get<int64_t>();
   }
-  CHECK(refined_rows == refined_json);
-  CHECK(refined_rows > 0);
-  CHECK(t::csv_mean(csv, "joint_rmse_after") < t::csv_mean(csv, "joint_rmse_before"));
+  check_refine_columns(dir.sub("known/per_sample.csv"), refined_json);
 }
 
 TEST_CASE("eval's refinement defaults are the synthetic set's, the demo's are RefineOptions'",
@@ -395,13 +401,7 @@ TEST_CASE("eval ssp3d and 3dpw with refinement: each image refined against its p
       if (k == "refined") refined = v.get<int64_t>();
     }
     CHECK(total == n);
-    CHECK(refined > 0);
-    const auto rows = t::read_csv(csv);
-    const size_t col = t::csv_column(rows, "refine_status");
-    int64_t refined_rows = 0;
-    for (size_t r = 1; r < rows.size(); ++r) refined_rows += rows[r].at(col) == "refined";
-    CHECK(refined_rows == refined);
-    CHECK(t::csv_mean(csv, "joint_rmse_after") < t::csv_mean(csv, "joint_rmse_before"));
+    check_refine_columns(csv, refined);
   };
 
   auto o = base_options("ssp3d", ssp3d_root());
