@@ -132,14 +132,6 @@ struct Pw3dEvalOptions {
   void check() const;
 };
 
-// The synthetic evaluation's refinement defaults (EvalOptions::refinement).
-inline refine::RefineOptions synthetic_refinement_defaults() {
-  refine::RefineOptions o;
-  o.shape_prior_weight = 1.0;
-  o.noise_reference = 0.007;
-  return o;
-}
-
 struct EvalOptions {
   RuntimeOptions runtime;
   EvalDataset dataset = EvalDataset::kSynthetic;
@@ -173,16 +165,12 @@ struct EvalOptions {
   // joints (confidence-weighted) and silhouettes, as in the demo, through
   // the weak-perspective camera (the datasets' cameras are not used).
   bool refine = false;
-  // RefineOptions' defaults (the demo's, tuned on photos) except two, chosen
-  // on the synthetic set (docs/refinement.md "Noisy evidence"): its proxies
-  // are drawn from the true body, so a clean image's joints can be fitted
-  // to ~0.005 of the crop side and the network's own β prior is enough
-  // (shape_prior_weight 1); a corrupted image's cannot, and the tempered
-  // second fit (noise_reference 0.007) keeps its noise out of β and θ.
-  // The same on every dataset; on photos (the real datasets with
-  // proxies = detector) the demo's settings measured better:
+  // refine::evaluation_preset() (refine.h: the demo's defaults but w_β 1 and
+  // the tempered second fit, chosen on the synthetic set). The same on every
+  // dataset; on photos (the real datasets with proxies = detector) the demo's
+  // settings measured better:
   // --set refinement.shape_prior_weight=10 --set refinement.noise_reference=0.
-  refine::RefineOptions refinement = synthetic_refinement_defaults();
+  refine::RefineOptions refinement = refine::evaluation_preset();
   // Synthetic set, with refine: each image's true camera (the set's focal length and
   // principal point, labels.npz `camera`) goes to the refinement as
   // refine::Target::focal / principal, a pinhole fit; false: the

@@ -153,6 +153,21 @@ struct RefineOptions {
   void check() const;
 };
 
+// The preset `eval` refines with on every dataset (pipeline::EvalOptions::
+// refinement): RefineOptions' defaults, which are the demo's and were tuned
+// on photos, except two chosen on the synthetic set (docs/refinement.md
+// "Noisy evidence"). Evidence rendered from the true body fits a clean
+// image's joints to ~0.005 of the crop side, so the network's own β prior is
+// enough (shape_prior_weight 1); a corrupted image's cannot be fitted so
+// close, and the tempered second fit (noise_reference 0.007) keeps its noise
+// out of β and θ.
+inline RefineOptions evaluation_preset() {
+  RefineOptions o;
+  o.shape_prior_weight = 1.0;
+  o.noise_reference = 0.007;
+  return o;
+}
+
 // The 2D evidence of one image, in the crop frame of its proxy (R x R pixels,
 // the continuous pixel frame of render/camera.h).
 struct Target {

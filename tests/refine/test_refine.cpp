@@ -19,6 +19,7 @@
 #include "bodybuild/open_model.h"
 #include "common/open_body.h"
 #include "encoding/proxy.h"
+#include "io/config.h"
 #include "demo/figures.h"
 #include "demo/fit.h"
 #include "refine/refine.h"
@@ -472,6 +473,16 @@ TEST_CASE("refinement options and inputs are checked", "[refine]") {
   const auto prior = perturbed_prior(t);
   CHECK_THROWS(rf::refine_group(*body_model(), prior, {}, {}, rf::RefineOptions{}));
   CHECK(std::string(rf::status_name(rf::RefineStatus::kTooFewJoints)) == "too_few_joints");
+  // eval's preset: the defaults but for its two documented fields.
+  const auto ev = rf::evaluation_preset();
+  CHECK_NOTHROW(ev.check());
+  CHECK(ev.shape_prior_weight == 1.0);
+  CHECK(ev.noise_reference == 0.007);
+  auto same = ev;
+  same.shape_prior_weight = rf::RefineOptions{}.shape_prior_weight;
+  same.noise_reference = rf::RefineOptions{}.noise_reference;
+  rf::RefineOptions defaults;
+  CHECK(mshape::io::resolved_yaml(same) == mshape::io::resolved_yaml(defaults));
 }
 
 TEST_CASE("heatmap targets: joints at the drawn peaks, dropped joints unused", "[refine]") {
