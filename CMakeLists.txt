@@ -19,21 +19,7 @@ option(MSHAPE_FUZZ "Build libFuzzer targets (needs clang; enables ASan+UBSan)" O
 option(MSHAPE_USE_PCH "Precompile the torch API (lib/core/torch_api.h)" ON)
 
 find_package(Torch REQUIRED)
-find_package(Eigen3 3.3 REQUIRED NO_MODULE)
-find_package(spdlog REQUIRED)
-find_package(yaml-cpp REQUIRED)
-find_package(ZLIB REQUIRED)
-find_package(JPEG REQUIRED)
-find_package(Threads REQUIRED)
-find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs)
-find_package(CLI11 CONFIG REQUIRED)          # apps' command lines (core/cli.h)
-find_package(nlohmann_json 3.10 REQUIRED)    # JSON files (io/json_file.h)
-# npz archives (io/npy_format.cpp). Through pkg-config: Debian's libzip CMake
-# config also imports the zipcmp/zipmerge/ziptool programs, which libzip-dev
-# does not ship, and fails without them.
-find_package(PkgConfig REQUIRED)
-pkg_check_modules(LIBZIP REQUIRED IMPORTED_TARGET libzip>=1.7)
-add_library(libzip::zip ALIAS PkgConfig::LIBZIP)
+include(cmake/dependencies.cmake)
 
 include(cmake/mshape.cmake)
 

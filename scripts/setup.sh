@@ -21,6 +21,7 @@ PACKAGES=(
   libeigen3-dev libyaml-cpp-dev libspdlog-dev catch2 zlib1g-dev
   libopencv-dev           # images: core, imgproc, imgcodecs
   libjpeg-dev libpng-dev  # integrity checks of JPEG/PNG input (io/image.cpp)
+  libexif-dev             # a photo's EXIF focal length (io/exif.cpp)
   libcli11-dev            # command-line parsing (core/cli.h)
   nlohmann-json3-dev      # JSON files (io/json_file.h)
   libzip-dev              # npz (zip) archives (io/npy_format.cpp)

@@ -20,6 +20,7 @@
 #include "demo/figures.h"
 #include "geometry/projection.h"
 #include "geometry/rotation.h"
+#include "io/exif.h"
 #include "io/image.h"
 #include "io/json_file.h"
 #include "io/mesh.h"
@@ -82,9 +83,25 @@ struct Estimate {
   double unc_mean_cm = 0, unc_max_cm = 0;
 };
 
+// Where a photo's focal length for the refinement came from.
+enum class FocalSource { kNone, kOption, kExif };
+const char* focal_source_name(FocalSource s) {
+  switch (s) {
+    case FocalSource::kOption: return "option";
+    case FocalSource::kExif: return "exif";
+    case FocalSource::kNone: break;
+  }
+  return "none";
+}
+
 struct Record {
   std::string path, stem;
   int width = 0, height = 0;  // decoded photo
+  // 35 mm-equivalent focal length the refinement projects through (0: weak
+  // perspective): DemoOptions::focal_35mm, or the photo's EXIF one.
+  double focal_35mm = 0;
+  FocalSource focal_source = FocalSource::kNone;
+  io::ExifCamera exif;        // as read from the file
   cv::Mat photo;              // downscaled for pictures
   double photo_scale = 1;     // picture pixels per photo pixel
   encoding::Proxy proxy;
@@ -397,6 +414,22 @@ std::vector<Record> read_inputs(const std::vector<std::string>& inputs, const De
     r.stem = unique_stem(path, stems);
     r.width = img.rgb.cols;
     r.height = img.rgb.rows;
+    r.exif = img.exif;
+    if (opt.focal_from_exif && img.exif.focal_35mm > 0) {
+      r.focal_35mm = img.exif.focal_35mm;
+      r.focal_source = FocalSource::kExif;
+    } else if (opt.focal_35mm > 0) {
+      r.focal_35mm = opt.focal_35mm;
+      r.focal_source = FocalSource::kOption;
+    }
+    if (opt.focal_from_exif && r.focal_source != FocalSource::kExif)
+      spdlog::info("{}: no EXIF FocalLengthIn35mmFilm{}; refined through {}", path,
+                   img.exif.focal_mm > 0
+                       ? fmt::format(" (FocalLength {:.3g} mm, but the sensor size is unknown)",
+                                     img.exif.focal_mm)
+                       : std::string(),
+                   r.focal_35mm > 0 ? fmt::format("focal_35mm {:g} mm", r.focal_35mm)
+                                    : std::string("the weak-perspective camera"));
     r.photo_scale = std::min(1.0, double(opt.max_output_side) / std::max(r.width, r.height));
     if (r.photo_scale < 1)
       cv::resize(img.rgb, r.photo,
@@ -541,11 +574,11 @@ void refine_group(Group& g, const DemoOptions& opt, double shape_prior_var,
   for (int64_t i = 0; i < N; ++i) {
     const Record& r = g.recs[size_t(i)];
     refine::Target t = refine::target_from_proxy(r.proxy);
-    if (opt.focal_35mm > 0) {
+    if (r.focal_35mm > 0) {
       // The photo's pinhole in the crop's normalised frame (n = 2u'/R − 1,
       // u' = scale·u + offset): focal 2·f·scale/R, the photo's centre.
       const auto& c = r.proxy.crop;
-      const double f_px = opt.focal_35mm / 36.0 * std::max(r.width, r.height);
+      const double f_px = r.focal_35mm / 36.0 * std::max(r.width, r.height);
       t.focal = 2.0 * f_px * c.scale / c.resolution;
       t.principal = {2.0 * (0.5 * r.width * c.scale + c.offset_x) / c.resolution - 1.0,
                      2.0 * (0.5 * r.height * c.scale + c.offset_y) / c.resolution - 1.0};
@@ -613,6 +646,11 @@ nlohmann::json write_images(const Group& g, const DemoOptions& opt, const Pictur
     j["stem"] = r.stem;
     j["width"] = r.width;
     j["height"] = r.height;
+    // The camera refinement assumed (DemoOptions::focal_35mm / focal_from_exif).
+    j["focal_35mm"] = r.focal_35mm > 0 ? nlohmann::json(r.focal_35mm) : nlohmann::json(nullptr);
+    j["focal_source"] = focal_source_name(r.focal_source);
+    if (r.exif.focal_35mm > 0) j["exif"]["focal_35mm"] = r.exif.focal_35mm;
+    if (r.exif.focal_mm > 0) j["exif"]["focal_mm"] = r.exif.focal_mm;
     j["crop"]["scale"] = r.proxy.crop.scale;
     j["crop"]["offset_x"] = r.proxy.crop.offset_x;
     j["crop"]["offset_y"] = r.proxy.crop.offset_y;

@@ -97,6 +97,12 @@ struct DemoOptions {
   // the true focal length costs little, half of it loses the shape gain
   // (docs/refinement.md "A known camera").
   double focal_35mm = 0;
+  // Each photo's own focal length from its EXIF FocalLengthIn35mmFilm (JPEG;
+  // io/exif.h), where it has one: that photo is refined through its pinhole
+  // as with focal_35mm. A photo without it falls back to focal_35mm (0: weak
+  // perspective) and its log line says so. results.json gives each image's
+  // `focal_35mm` and `focal_source` (exif, option or none).
+  bool focal_from_exif = false;
   ViewerOptions viewer;  // the 3D viewer in index.html (demo/viewer.h)
   void visit(OptionsVisitor& v) {
     v.field("images", images);
@@ -113,6 +119,7 @@ struct DemoOptions {
     v.field("refine", refine);
     v.field("refinement", refinement);
     v.field("focal_35mm", focal_35mm);
+    v.field("focal_from_exif", focal_from_exif);
     v.field("viewer", viewer);
   }
   void check() const;

@@ -67,6 +67,7 @@ bool load_input_image(const std::string& path, const ImageInputOptions& opt, Inp
     }
     out->path = path;
     out->rgb = std::move(rgb);
+    out->exif = io::read_exif_camera(bytes.data(), bytes.size());
     return true;
   } catch (const std::exception& e) {
     // io's messages already start with the file name.

@@ -9,6 +9,7 @@
 #include <opencv2/core.hpp>
 
 #include "core/options.h"
+#include "io/exif.h"
 
 namespace mshape::demo {
 
@@ -32,10 +33,12 @@ std::vector<std::string> list_inputs(const std::vector<std::string>& args,
 struct InputImage {
   std::string path;
   cv::Mat rgb;  // CV_8UC3 RGB, EXIF orientation applied (io::load_image_rgb)
+  io::ExifCamera exif;  // the file's EXIF focal lengths (io/exif.h; zero: absent)
 };
 
 // Decodes `path` (io::load_image_rgb: grayscale, alpha, 16-bit, EXIF rotation
-// handled) and checks its size. Returns false with a one-line `why` naming
+// handled) and checks its size, and reads its EXIF focal lengths (a damaged
+// EXIF block is only absent: io/exif.h). Returns false with a one-line `why` naming
 // the file: unreadable, empty, not an image, corrupt, too small, too large.
 bool load_input_image(const std::string& path, const ImageInputOptions& options, InputImage* out,
                       std::string* why);

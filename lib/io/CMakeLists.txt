@@ -10,4 +10,5 @@ mshape_library(io TORCH
     config.cpp
     plot.cpp
     mesh.cpp
-  DEPS mshape::core nlohmann_json::nlohmann_json libzip::zip ZLIB::ZLIB JPEG::JPEG yaml-cpp ${OpenCV_LIBS})
+    exif.cpp
+  DEPS mshape::core nlohmann_json::nlohmann_json libzip::zip ZLIB::ZLIB JPEG::JPEG yaml-cpp libexif::exif ${OpenCV_LIBS})

@@ -8,6 +8,7 @@
 
 #include <unistd.h>
 
+#include <algorithm>
 #include <filesystem>
 #include <fstream>
 #include <iterator>
@@ -357,6 +358,59 @@ TEST_CASE("demo refinement through the photos' focal length: fitted, measured an
   CHECK(r_pin.refined_fit_mean.joint_distance <= r_weak.refined_fit_mean.joint_distance + 2e-3);
   opt.focal_35mm = -1;
   CHECK_THROWS_WITH(opt.check(), Catch::Contains("focal_35mm must be >= 0"));
+}
+
+TEST_CASE("demo focal_from_exif: each JPEG's own EXIF focal length, weak perspective without one",
+          "[demo][refine]") {
+  const auto dir = temp_dir("refine_exif");
+  const auto photos = sample_photos(dir);
+  // The samples (JPEGs) copied byte for byte, the first three with an EXIF
+  // block inserted after SOI: FocalLengthIn35mmFilm 50 (big-endian TIFF) and
+  // a FocalLength; the last without.
+  const auto in = dir / "jpeg";
+  fs::create_directories(in);
+  std::vector<std::string> names;
+  for (const auto& e : fs::directory_iterator(photos))
+    if (e.path().extension() == ".jpg") names.push_back(e.path().filename().string());
+  std::sort(names.begin(), names.end());
+  REQUIRE(names.size() == 4);
+  for (size_t i = 0; i < names.size(); ++i) {
+    auto jpg = mshape::read_file((photos / names[i]).string());
+    REQUIRE(jpg.size() > 2);
+    if (i < 3) {
+      const auto seg = mshape::test::exif_focal_segment(50, 61, 10, /*big_endian=*/true);
+      jpg.insert(jpg.begin() + 2, seg.begin(), seg.end());
+    }
+    std::ofstream((in / names[i]).string(), std::ios::binary)
+        .write(reinterpret_cast<const char*>(jpg.data()), std::streamsize(jpg.size()));
+  }
+  auto opt = quick_refine_options();
+  opt.focal_from_exif = true;
+  const auto out = dir / "out";
+  const auto r = mshape::demo::run_demo({in.string()}, out.string(), opt, *body_model(),
+                                        mask_front_end(stems_of(samples())), predictor());
+  REQUIRE(r.usable == 4);
+  const auto j = mshape::io::load_json_file((out / "results.json").string());
+  for (size_t i = 0; i < 4; ++i) {
+    const auto& a = j.at("images").at(i);
+    INFO(a.at("path").get<std::string>());
+    if (i < 3) {
+      CHECK(a.at("focal_source") == "exif");
+      CHECK(a.at("focal_35mm").get<double>() == 50.0);
+      CHECK(a.at("exif").at("focal_mm").get<double>() == Approx(6.1));
+      // f = 50/36 × the longer side in photo pixels, into the crop's normalised frame.
+      const auto& c = a.at("crop");
+      const double f_px = 50.0 / 36.0 * std::max(a.at("width").get<int>(), a.at("height").get<int>());
+      CHECK(a.at("refined").at("pinhole").at("focal_crop").get<double>() ==
+            Approx(2.0 * f_px * c.at("scale").get<double>() / c.at("resolution").get<int>())
+                .epsilon(1e-6));
+    } else {
+      CHECK(a.at("focal_source") == "none");
+      CHECK(a.at("focal_35mm").is_null());
+      CHECK(!a.contains("exif"));
+      CHECK(!a.at("refined").contains("pinhole"));
+    }
+  }
 }
 
 TEST_CASE("bad inputs are skipped one line each and the rest is processed", "[demo]") {
