@@ -31,9 +31,10 @@ PACKAGES=(
   # -dev: headers, .so links, CMake configs (find_package in CMakeLists.txt)
   libyaml-cpp-dev libspdlog-dev libfmt-dev libeigen3-dev catch2 zlib1g-dev
   libjpeg62-turbo-dev libopencv-core-dev libopencv-imgproc-dev libopencv-imgcodecs-dev
+  libcli11-dev nlohmann-json3-dev libzip-dev libexif-dev
   # runtime libraries of those
   libyaml-cpp0.7 libspdlog1.10 libfmt9 zlib1g libjpeg62-turbo
-  libopencv-core406 libopencv-imgproc406 libopencv-imgcodecs406
+  libopencv-core406 libopencv-imgproc406 libopencv-imgcodecs406 libzip4 libexif12
 )
 # Linked by OpenCV, never called by this project (JPEG/PNG only).
 # BLAS/LAPACK: OpenCV calls them only in solve/invert/SVD/gemm paths the
@@ -158,26 +159,30 @@ cat >"$PROBE/CMakeLists.txt" <<'EOF'
 cmake_minimum_required(VERSION 3.25)
 project(carry_probe LANGUAGES CXX)
 set(CMAKE_CXX_STANDARD 17)
-find_package(Eigen3 3.3 REQUIRED NO_MODULE)
-find_package(spdlog REQUIRED)
-find_package(yaml-cpp REQUIRED)
-find_package(ZLIB REQUIRED)
-find_package(JPEG REQUIRED)
-find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs)
+# The project's own dependency list (torch aside), so that nothing it finds
+# is missed here.
+include(${MSHAPE_ROOT}/cmake/dependencies.cmake)
 find_package(Catch2 REQUIRED)
 include(Catch)
-foreach(v ZLIB_INCLUDE_DIRS JPEG_INCLUDE_DIRS OpenCV_INCLUDE_DIRS Eigen3_DIR spdlog_DIR yaml-cpp_DIR Catch2_DIR)
+foreach(v ZLIB_INCLUDE_DIRS JPEG_INCLUDE_DIRS OpenCV_INCLUDE_DIRS Eigen3_DIR spdlog_DIR yaml-cpp_DIR
+          Catch2_DIR CLI11_DIR nlohmann_json_DIR MSHAPE_zip_LIBRARY MSHAPE_exif_LIBRARY)
   message(STATUS "probe ${v}=${${v}}")
 endforeach()
 add_executable(probe probe.cpp)
-target_link_libraries(probe PRIVATE ${OpenCV_LIBS} spdlog::spdlog yaml-cpp ZLIB::ZLIB JPEG::JPEG Eigen3::Eigen)
+target_link_libraries(probe PRIVATE ${OpenCV_LIBS} spdlog::spdlog yaml-cpp ZLIB::ZLIB JPEG::JPEG
+                      Eigen3::Eigen CLI11::CLI11 nlohmann_json::nlohmann_json libzip::zip
+                      libexif::exif)
 EOF
 cat >"$PROBE/probe.cpp" <<'EOF'
+#include <CLI/CLI.hpp>
 #include <Eigen/Dense>
+#include <libexif/exif-data.h>
+#include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 #include <spdlog/spdlog.h>
 #include <yaml-cpp/yaml.h>
+#include <zip.h>
 #include <zlib.h>
 #include <cstdio>
 #include <vector>
@@ -192,13 +197,19 @@ int main() {
   }
   YAML::Node n = YAML::Load("a: 3");
   Eigen::Matrix3d r = Eigen::Matrix3d::Identity();
-  spdlog::info("carry probe: opencv {} png+jpeg ok, yaml a={}, zlib {}, eigen {}", CV_VERSION,
-               n["a"].as<int>(), zlibVersion(), r.trace());
+  const auto j = nlohmann::json::parse(R"({"b": 4})");
+  CLI::App app("probe");
+  ExifData* ed = exif_data_new();
+  if (ed == nullptr) return 3;
+  exif_data_unref(ed);
+  spdlog::info("carry probe: opencv {} png+jpeg ok, yaml a={}, json b={}, zlib {}, libzip {}, "
+               "eigen {}, libexif ok", CV_VERSION, n["a"].as<int>(), j["b"].get<int>(),
+               zlibVersion(), zip_libzip_version(), r.trace());
   return 0;
 }
 EOF
 echo "[carry] probe: configure against the carry alone"
-cmake -S "$PROBE" -B "$PROBE/b" -G Ninja -DCMAKE_BUILD_TYPE=Release \
+cmake -S "$PROBE" -B "$PROBE/b" -G Ninja -DCMAKE_BUILD_TYPE=Release -DMSHAPE_ROOT="$ROOT_DIR" \
   -DCMAKE_PREFIX_PATH="$ROOT_DIR/$DEST/usr" -DCMAKE_FIND_USE_CMAKE_SYSTEM_PATH=OFF \
   -DCMAKE_FIND_USE_SYSTEM_ENVIRONMENT_PATH=OFF -DCMAKE_MAKE_PROGRAM="$(command -v ninja)" \
   -DCMAKE_CXX_COMPILER="$(command -v g++)" >"$PROBE/configure.log" 2>&1 \
