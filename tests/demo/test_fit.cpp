@@ -43,13 +43,6 @@ mshape::body::BodyOutput subject() {
 
 at::Tensor faces() { return body_model()->faces().to(torch::kInt32).contiguous(); }
 
-// The crop-frame view of cam: crop pixels of an R x R proxy.
-mshape::demo::OrthoView crop_view(const float cam[3], int R) {
-  mshape::encoding::CropTransform id;
-  id.resolution = R;
-  return mshape::demo::weak_perspective_view(cam, id, 1.0, R, R);
-}
-
 mshape::encoding::Proxy exact_proxy(const mshape::body::BodyOutput& b, const float cam[3], int R) {
   return mshape::test::exact_proxy(b, cam, R, faces());
 }
