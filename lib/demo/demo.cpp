@@ -78,6 +78,9 @@ struct Estimate {
   // [3] (1/f, cx, cy), crop-normalised (refine::Target); undefined: weak perspective.
   at::Tensor lens;
   std::vector<float> vertices;       // [V,3] mean-parameter posed mesh, body frame
+  // With a lens: those vertices moved so that their weak projection through
+  // cam is the pinhole's (through_lens), for the overlay; empty otherwise.
+  std::vector<float> overlay_vertices;
   FitMeasure fit;                    // of that mesh to the proxy
   std::vector<float> uncertainty;    // [V] metres
   double unc_mean_cm = 0, unc_max_cm = 0;
@@ -174,9 +177,11 @@ void pose_estimate(Estimate& e, body::BodyModelImpl& body, const at::Tensor& fac
                    const encoding::Proxy& proxy, int S, at::Generator& gen) {
   const auto mean_out = body.forward(e.shape_mean, e.pose_mean, e.orient);
   e.vertices = to_vec(mean_out.vertices[0]);
+  const auto seen = through_lens(mean_out.vertices[0], e);
+  if (e.lens.defined()) e.overlay_vertices = to_vec(seen);
   e.fit = fit_measure(mean_out.coco_joints.defined() ? through_lens(mean_out.coco_joints[0], e)
                                                     : at::Tensor(),
-                      through_lens(mean_out.vertices[0], e), faces, e.cam.view({3}), proxy);
+                      seen, faces, e.cam.view({3}), proxy);
   const auto pose_s = model::sample_gaussian(e.pose_mean, e.pose_var.log(), S, gen).view({S, -1});
   const auto shape_s =
       model::sample_gaussian(e.shape_mean, e.shape_var.log(), S, gen).view({S, -1});
@@ -289,13 +294,7 @@ void write_estimate(const Record& r, const Estimate& e, const std::string& tag, 
   // Mean mesh over the photo through the estimate's camera (a pinhole's
   // image moved for the orthographic render, through_lens).
   const auto vc = camera_from_body(
-      e.lens.defined()
-          ? to_vec(through_lens(torch::from_blob(const_cast<float*>(e.vertices.data()),
-                                                 {p.nv, 3}, torch::kFloat32),
-                                e))
-                .data()
-          : e.vertices.data(),
-      p.nv);
+      e.overlay_vertices.empty() ? e.vertices.data() : e.overlay_vertices.data(), p.nv);
   const auto cam = to_vec(e.cam);
   const auto view =
       weak_perspective_view(cam.data(), r.proxy.crop, r.photo_scale, r.photo.cols, r.photo.rows);

@@ -141,6 +141,14 @@ Distributions RefinementLog::refine_each(const EvalContext& c, const Distributio
   return std::move(rr.refined);
 }
 
+std::vector<refine::Target> RefinementLog::front_end_targets(
+    const std::vector<encoding::Proxy>& proxies) {
+  std::vector<refine::Target> targets;
+  targets.reserve(proxies.size());
+  for (const auto& p : proxies) targets.push_back(refine::target_from_proxy(p));
+  return targets;
+}
+
 void RefinementLog::clear() {
   reports_.clear();
   seconds_ = 0;

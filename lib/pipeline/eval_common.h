@@ -101,6 +101,9 @@ class RefinementLog {
   // logs the reports and time, and returns the refined distributions.
   Distributions refine_each(const EvalContext& c, const Distributions& p,
                             const std::vector<refine::Target>& targets);
+  // The real datasets' evidence: each proxy's kept joints and silhouette
+  // (refine::target_from_proxy, as in the demo), one target per proxy.
+  static std::vector<refine::Target> front_end_targets(const std::vector<encoding::Proxy>& proxies);
   void clear();
   // results.json: {"status_counts": {status: n}, "seconds", "seconds_per_image"},
   // and "camera": camera unless it is empty.

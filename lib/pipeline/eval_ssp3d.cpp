@@ -67,8 +67,7 @@ std::optional<EvalInputs> Ssp3dEvaluator::next_inputs() {
   EvalInputs in;
   in.begin = next_;
   in.proxies = encoding::stack_proxies(proxies);
-  if (c_.options.refine)
-    for (const auto& p : proxies) in.targets.push_back(refine::target_from_proxy(p));
+  if (c_.options.refine) in.targets = RefinementLog::front_end_targets(proxies);
   next_ += n;
   return in;
 }
