@@ -125,6 +125,9 @@ class RefinementLog {
 inline constexpr const char* kFrontEndEvidence =
     "its proxy's kept joints (weighted by their confidence) and silhouette, as in the demo";
 inline constexpr const char* kWeakCamera = "through the weak-perspective camera";
+// results.json "refinement.camera" of a refinement through the weak-perspective
+// camera (the synthetic set's known-camera alternative writes "known").
+inline constexpr const char* kWeakCameraKey = "weak_perspective";
 
 // results.json "protocol": the input protocol (det: null for proxies = dataset).
 nlohmann::json protocol_json(const EvalOptions& o, const DetectorProxies* det);

@@ -223,7 +223,7 @@ EvalResult Pw3dEvaluator::summarize(EvalReport& report) {
   t["paper_gt_synthetic_inputs"]["mpjpe_sc_mm"] = figure("gt_synthetic/mpjpe_sc");
   t["paper_gt_synthetic_inputs"]["mpjpe_pa_mm"] = figure("gt_synthetic/mpjpe_pa");
   res.results["table5"] = t;
-  if (o.refine) res.results["refinement"] = refined_.json("weak_perspective");
+  if (o.refine) res.results["refinement"] = refined_.json(kWeakCameraKey);
   res.markdown = md;
   return res;
 }

@@ -252,7 +252,7 @@ EvalResult Ssp3dEvaluator::summarize(EvalReport& report) {
   res.results["table2_pve_t_sc_mm"] = table;
   res.results["single_pve_t_sc_mm"] = num_or_null(sg);
   res.results["single_pve_pa_mm"] = num_or_null(pa);
-  if (o.refine) res.results["refinement"] = refined_.json("weak_perspective");
+  if (o.refine) res.results["refinement"] = refined_.json(kWeakCameraKey);
   res.markdown = md;
   return res;
 }

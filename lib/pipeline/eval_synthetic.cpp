@@ -600,7 +600,7 @@ EvalResult SyntheticEvaluator::summarize(EvalReport& report) {
   if (o.refine) {
     nlohmann::json refine_json;
     for (int v = 0; v < 2; ++v) refine_json[kVariantKey[v]] = refined_[v].json();
-    refine_json["camera"] = o.refine_known_camera ? "known" : "weak_perspective";
+    refine_json["camera"] = o.refine_known_camera ? "known" : kWeakCameraKey;
     if (o.refine_known_camera) refine_json["focal_scale"] = o.refine_focal_scale;
     res.results["refinement"] = refine_json;
   }
