@@ -13,6 +13,7 @@ void LossOptions::check() const {
   MSHAPE_CHECK(lambda_2d >= 0, "lambda_2d must be >= 0, got ", lambda_2d);
   MSHAPE_CHECK(lambda_shape > 0, "lambda_shape must be > 0, got ", lambda_shape);
   MSHAPE_CHECK(lambda_vertex >= 0, "lambda_vertex must be >= 0, got ", lambda_vertex);
+  MSHAPE_CHECK(lambda_joints3d >= 0, "lambda_joints3d must be >= 0, got ", lambda_joints3d);
   MSHAPE_CHECK(num_samples >= 1, "num_samples must be >= 1, got ", num_samples);
 }
 

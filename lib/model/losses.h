@@ -39,6 +39,15 @@ struct LossOptions {
   // the surface 5-6 mm and one of β5..β10 only 1.3-2.5 mm; this term spends
   // the encoder's capacity where the metric is. Only μβ gets its gradient.
   double lambda_vertex = 0.0;
+  // Weight of a 3D joint term (not in the paper; 0 = off; the successor
+  // HierProb3D's second stage has one): the mean distance, in millimetres,
+  // between the 23 root-relative chain joints of the mean prediction
+  // (μθ, μβ) and of the truth (θ, β), both posed without γ, i.e. in the body
+  // frame. The NLL weighs each axis-angle unit by 1/σ², wherever it sits on
+  // the kinematic chain; this term weighs each by how far it moves the joints,
+  // which is what PA-MPJPE measures. γ is left to L_glob. Only μθ and μβ get
+  // its gradient, so σ stays the NLL's.
+  double lambda_joints3d = 0.0;
   int num_samples = 8;  // B reparameterised samples for L_2D (successor: 8)
   // L_2D on the samples (paper) or on the mean; num_samples is unused for mean.
   ReprojectionOn j2d_on = ReprojectionOn::kSamples;
@@ -47,6 +56,7 @@ struct LossOptions {
     v.field("lambda_2d", lambda_2d);
     v.field("lambda_shape", lambda_shape);
     v.field("lambda_vertex", lambda_vertex);
+    v.field("lambda_joints3d", lambda_joints3d);
     v.field("num_samples", num_samples);
     v.field("j2d_on", j2d_on);
   }

@@ -45,6 +45,15 @@ torch::Tensor mean_joints2d(const model::Prediction& pred, body::BodyModelImpl& 
   return project_joints2d(pred, body, pred.pose_mean.unsqueeze(1), pred.shape_mean.unsqueeze(1));
 }
 
+torch::Tensor body_frame_joints(body::BodyModelImpl& body, const torch::Tensor& betas,
+                                const torch::Tensor& pose) {
+  const auto joints =
+      body.forward_joints(betas, pose, torch::zeros({pose.size(0), 3}, pose.options())).joints;
+  // The root is 0 by construction once subtracted: dropping it keeps the
+  // mean over joints that can err (and the norm's gradient away from 0).
+  return joints.slice(1, 1) - joints.slice(1, 0, 1);
+}
+
 LossTerms compute_objective(const model::Prediction& pred, const Targets& targets,
                             body::BodyModelImpl& body, const model::LossOptions& options,
                             c10::optional<at::Generator> generator) {
@@ -78,6 +87,22 @@ LossTerms compute_objective(const model::Prediction& pred, const Targets& target
     t.total = t.total + options.lambda_vertex * t.vert;
   } else {
     t.vert = torch::zeros({}, t.nll.options());
+  }
+  if (options.lambda_joints3d > 0) {
+    // Not in the paper (the successor's second stage has a 3D joint term):
+    // body-frame MPJPE of the mean, so the limbs are weighed by how far they
+    // move the joints rather than by 1/σ² per axis-angle unit (Eqn. 5).
+    torch::Tensor truth;
+    {
+      torch::NoGradGuard no_grad;
+      truth = body_frame_joints(body, targets.betas, targets.pose);
+    }
+    t.j3d = 1000.0 *
+            eval::mean_point_error(body_frame_joints(body, pred.shape_mean, pred.pose_mean), truth)
+                .mean();
+    t.total = t.total + options.lambda_joints3d * t.j3d;
+  } else {
+    t.j3d = torch::zeros({}, t.nll.options());
   }
   return t;
 }

@@ -23,13 +23,17 @@ struct Targets {
 };
 
 // Scalar loss terms (batch means); `total` carries the gradient. `vert` is
-// the vertex-space shape term in mm (zero when loss.lambda_vertex is 0).
+// the vertex-space shape term in mm (zero when loss.lambda_vertex is 0),
+// `j3d` the body-frame 3D joint term in mm (zero when loss.lambda_joints3d
+// is 0).
 struct LossTerms {
-  torch::Tensor total, nll, glob, j2d, vert;
+  torch::Tensor total, nll, glob, j2d, vert, j3d;
 };
 
 // Computes the objective, plus λ_vertex · PVE-T-SC(T-pose(μβ), T-pose(β)) in
-// mm when loss.lambda_vertex > 0 (model/losses.h). `body` must be on the
+// mm when loss.lambda_vertex > 0, plus λ_joints3d · the mean distance of the
+// 23 root-relative chain joints of (μθ, μβ) from those of (θ, β), both posed
+// without γ, in mm, when loss.lambda_joints3d > 0 (model/losses.h). `body` must be on the
 // prediction's device/dtype and have COCO joints enabled. The 2D term uses
 // `options.num_samples` samples drawn from `generator` (undefined: the global
 // generator). Predicted joints are taken from the body frame to the camera
@@ -46,5 +50,10 @@ torch::Tensor sample_joints2d(const model::Prediction& pred, body::BodyModelImpl
 // Predicted 2D joints of the mean (μθ, μβ): [B,1,17,2] normalised
 // (loss.j2d_on = mean).
 torch::Tensor mean_joints2d(const model::Prediction& pred, body::BodyModelImpl& body);
+
+// The 23 chain joints 1..23 of `pose` [B,69] and `betas` [B,10] posed without
+// global rotation (body frame), relative to the root joint: [B,23,3] metres.
+torch::Tensor body_frame_joints(body::BodyModelImpl& body, const torch::Tensor& betas,
+                                const torch::Tensor& pose);
 
 }  // namespace mshape::pipeline

@@ -363,11 +363,11 @@ void curves_from_csv(const CsvLog& metrics, const CsvLog& val_log, Curves& curve
   }
 }
 
-// [total, nll, glob, 2D, vertex] of one step, summed over micro-batches
-// (then averaged), and whether every micro-batch's loss was finite.
-constexpr int kTerms = 5;
+// [total, nll, glob, 2D, vertex, 3D joints] of one step, summed over
+// micro-batches (then averaged), and whether every micro-batch's loss was finite.
+constexpr int kTerms = 6;
 struct StepTerms {
-  double sum[kTerms] = {0, 0, 0, 0, 0};
+  double sum[kTerms] = {0, 0, 0, 0, 0, 0};
   bool finite = true;
   std::string bad_terms;   // the non-finite terms, for the error
   bool exhausted = false;  // a producer ran out of batches
@@ -529,7 +529,7 @@ void TrainRun::open_data() {
 void TrainRun::open_logs() {
   if (!lead_) return;
   metrics_ = std::make_unique<CsvLog>(
-      out_dir_ + "/metrics.csv", "step,loss,nll,glob,j2d,vert,lr,samples_per_s,data_wait_ms", step_);
+      out_dir_ + "/metrics.csv", "step,loss,nll,glob,j2d,vert,j3d,lr,samples_per_s,data_wait_ms", step_);
   val_log_ = std::make_unique<CsvLog>(out_dir_ + "/val.csv", kValCsvHeader, step_);
   curves_from_csv(*metrics_, *val_log_, curves_);
 }
@@ -618,17 +618,17 @@ void TrainRun::forward_micro_batches(StepTerms& t, synth::SynthBatch& batch) {
     const uint64_t sd = g == 0 ? seed : derive_seed(seed, stream_id("loss-stream"), g);
     auto loss_gen = make_cpu_generator(sd, stream_id("loss"), static_cast<uint64_t>(step_));
     auto terms = compute_objective(pred, targets, *body_dev_, o_.loss, loss_gen);
-    // One device-to-host copy for the five scalars (one sync on CUDA, not five).
+    // One device-to-host copy for the six scalars (one sync on CUDA, not five).
     const auto host = [&] {
       torch::NoGradGuard no_grad;
-      return torch::stack({terms.total, terms.nll, terms.glob, terms.j2d, terms.vert})
+      return torch::stack({terms.total, terms.nll, terms.glob, terms.j2d, terms.vert, terms.j3d})
           .to(torch::kCPU, torch::kFloat64);
     }();
     const double* v = host.data_ptr<double>();
     if (!std::isfinite(v[0])) {
       t.finite = false;
       t.bad_terms = str_cat("total ", v[0], ", nll ", v[1], ", glob ", v[2], ", 2D ", v[3],
-                            ", vertex ", v[4], world_ > 1 ? str_cat(", rank ", rank_) : std::string());
+                            ", vertex ", v[4], ", 3D joints ", v[5], world_ > 1 ? str_cat(", rank ", rank_) : std::string());
       break;
     }
     for (int i = 0; i < kTerms; ++i) t.sum[i] += v[i];
@@ -658,7 +658,7 @@ void TrainRun::all_reduce_step(StepTerms& t) {
     for (double& x : t.sum) x /= micro_;
     return;
   }
-  // One all-reduce per step: [grads | BN statistics | 5 loss terms |
+  // One all-reduce per step: [grads | BN statistics | kTerms loss terms |
   // stop flag | non-finite flag].
   torch::NoGradGuard no_grad;
   std::vector<torch::Tensor> grads;
@@ -667,11 +667,11 @@ void TrainRun::all_reduce_step(StepTerms& t) {
     if (!t.finite) p.mutable_grad().zero_();
     grads.push_back(p.mutable_grad());
   }
+  std::vector<float> tail_host(t.sum, t.sum + kTerms);
+  tail_host.push_back(g_stop.load() ? 1.0f : 0.0f);
+  tail_host.push_back(t.finite ? 0.0f : 1.0f);
   auto buf = torch::cat({flatten_to_buffer(grads), flatten_to_buffer(float_buffers_),
-                         torch::tensor({float(t.sum[0]), float(t.sum[1]), float(t.sum[2]),
-                                        float(t.sum[3]), float(t.sum[4]),
-                                        g_stop.load() ? 1.0f : 0.0f, t.finite ? 0.0f : 1.0f})
-                             .to(device_)});
+                         torch::tensor(tail_host).to(device_)});
   group_->all_reduce_sum(buf);
   const int64_t ng = buf.numel() - (kTerms + 2);
   auto tail = buf.slice(0, ng).cpu();
@@ -707,7 +707,7 @@ void TrainRun::log_step(const StepTerms& t) {
   const double sps = window_steps_ * samples_per_step / std::max(elapsed, 1e-9);
   const double total = t.sum[0];
   metrics_->row(str_cat(step_, ",", total, ",", t.sum[1], ",", t.sum[2], ",", t.sum[3], ",",
-                        t.sum[4], ",", o_.optim.lr_at(step_ - 1, o_.steps), ",", sps, ",",
+                        t.sum[4], ",", t.sum[5], ",", o_.optim.lr_at(step_ - 1, o_.steps), ",", sps, ",",
                         1000.0 * data_wait_ / window_steps_));
   curves_.step.push_back(double(step_));
   curves_.total.push_back(total);

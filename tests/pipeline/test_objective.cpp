@@ -139,6 +139,64 @@ TEST_CASE("vertex-space shape term is the PVE-T-SC of the mean shape", "[pipelin
   CHECK_THROWS(lo.check());
 }
 
+TEST_CASE("3D joint term is the body-frame MPJPE of the mean", "[pipeline][objective]") {
+  torch::manual_seed(4);
+  auto body = small_body();
+  auto pred = prediction(3, -1.0);
+  p::Targets t = random_joint_targets(3);
+  t.pose = 0.2 * torch::randn({3, 69});
+  t.betas = torch::randn({3, 10});
+  t.global_orient = 0.5 * torch::randn({3, 3});
+  m::LossOptions lo;
+  lo.lambda_2d = 0;
+  const auto off = p::compute_objective(pred, t, *body, lo);
+  CHECK(off.j3d.item<float>() == 0.0f);
+
+  // body_frame_joints: joints 1..23 minus the root, posed without γ.
+  const auto bf = p::body_frame_joints(*body, t.betas, t.pose);
+  REQUIRE(bf.sizes() == torch::IntArrayRef({3, 23, 3}));
+  const auto full = body->forward(t.betas, t.pose, torch::zeros({3, 3})).joints;
+  CHECK(torch::allclose(bf, full.slice(1, 1) - full.slice(1, 0, 1), 1e-5, 1e-6));
+
+  lo.lambda_joints3d = 0.25;
+  for (auto* x : {&pred.pose_mean, &pred.pose_log_var, &pred.shape_mean, &pred.shape_log_var,
+                  &pred.global_raw, &pred.cam})
+    x->requires_grad_(true);
+  pred.global_rotmat = mshape::geometry::axis_angle_to_matrix(pred.global_raw);
+  const auto on = p::compute_objective(pred, t, *body, lo);
+  const auto mine = p::body_frame_joints(*body, pred.shape_mean.detach(), pred.pose_mean.detach());
+  const auto expected = 1000.0 * mshape::eval::mean_point_error(mine, bf).mean();
+  CHECK(on.j3d.item<float>() == Approx(expected.item<float>()).epsilon(1e-5));
+  CHECK(on.j3d.item<float>() > 0);
+  CHECK(on.total.item<float>() ==
+        Approx(off.total.item<float>() + 0.25 * on.j3d.item<float>()).epsilon(1e-5));
+  // Its gradient reaches μθ and μβ only: not σ (the NLL's), not γ̂ (L_glob's)
+  // and not the camera.
+  on.j3d.backward();
+  CHECK(pred.pose_mean.grad().abs().sum().item<float>() > 0);
+  CHECK(pred.shape_mean.grad().abs().sum().item<float>() > 0);
+  for (auto* x : {&pred.pose_log_var, &pred.shape_log_var, &pred.global_raw, &pred.cam})
+    CHECK(!x->grad().defined());
+
+  // The truth's γ does not enter: a rotated target gives the same term.
+  auto turned = t;
+  turned.global_orient = torch::zeros({3, 3});
+  const auto same = p::compute_objective(pred, turned, *body, lo);
+  CHECK(same.j3d.item<float>() == Approx(on.j3d.item<float>()).epsilon(1e-6));
+
+  // Zero at the truth, with a finite gradient there.
+  auto exact = pred;
+  exact.pose_mean = t.pose.clone().requires_grad_(true);
+  exact.shape_mean = t.betas.clone().requires_grad_(true);
+  const auto at_truth = p::compute_objective(exact, t, *body, lo);
+  CHECK(at_truth.j3d.item<float>() < 1e-3f);
+  at_truth.j3d.backward();
+  CHECK(torch::isfinite(exact.pose_mean.grad()).all().item<bool>());
+
+  lo.lambda_joints3d = -1;
+  CHECK_THROWS(lo.check());
+}
+
 TEST_CASE("loss.j2d_on=mean reprojects the mean and leaves σ to the NLL", "[pipeline][objective]") {
   torch::manual_seed(3);
   auto body = small_body();

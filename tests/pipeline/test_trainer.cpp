@@ -7,6 +7,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <sstream>
 #include <string>
 #include <thread>
 
@@ -114,6 +115,35 @@ TEST_CASE("resume keeps the rows of a val.csv from before the pose columns",
   CHECK(std::count(new_row.begin(), new_row.end(), ',') ==
         std::count(header.begin(), header.end(), ','));
   CHECK(fs::exists(dir + "/val.png"));
+}
+
+TEST_CASE("metrics.csv logs the 3D joint term (loss.lambda_joints3d)", "[pipeline][trainer]") {
+  // Column 6 of metrics.csv: 0 when the term is off, its value in mm when on.
+  const auto j3d_column = [](const std::string& dir) {
+    std::ifstream in(dir + "/metrics.csv");
+    std::string header, row;
+    std::getline(in, header);
+    REQUIRE(header.rfind("step,loss,nll,glob,j2d,vert,j3d,lr,", 0) == 0);
+    std::vector<double> out;
+    while (std::getline(in, row)) {
+      std::stringstream ss(row);
+      std::string cell;
+      for (int k = 0; k <= 6; ++k) std::getline(ss, cell, ',');
+      out.push_back(std::stod(cell));
+    }
+    return out;
+  };
+  const auto off = temp_dir("j3d_off"), on = temp_dir("j3d_on");
+  auto o = tiny(2);
+  o.log_every = 1;
+  p::train(o, off, false);
+  o.loss.lambda_joints3d = 1.0;
+  p::train(o, on, false);
+  const auto a = j3d_column(off), b = j3d_column(on);
+  REQUIRE(a.size() == 2);
+  REQUIRE(b.size() == 2);
+  for (double v : a) CHECK(v == 0.0);
+  for (double v : b) CHECK(v > 1.0);  // mm: an untrained network is centimetres off
 }
 
 TEST_CASE("resume refuses a changed config", "[pipeline][trainer]") {
