@@ -47,6 +47,17 @@ p::Targets random_joint_targets(int64_t batch) {
   t.visibility = torch::ones({batch, 17});
   return t;
 }
+
+// An optional loss term measured on its own (`on`, weight `weight`) against
+// the same objective without it (`off`): equal to `expected`, positive, and
+// added to the total with its weight.
+void check_extra_term(const torch::Tensor& term, const torch::Tensor& expected,
+                      const p::LossTerms& off, const p::LossTerms& on, double weight) {
+  CHECK(term.item<float>() == Approx(expected.item<float>()).epsilon(1e-5));
+  CHECK(term.item<float>() > 0);
+  CHECK(on.total.item<float>() ==
+        Approx(off.total.item<float>() + weight * term.item<float>()).epsilon(1e-5));
+}
 }  // namespace
 
 TEST_CASE("objective is ~zero for a confident, exact prediction", "[pipeline][objective]") {
@@ -118,10 +129,7 @@ TEST_CASE("vertex-space shape term is the PVE-T-SC of the mean shape", "[pipelin
   const auto pve = 1000.0 * mshape::eval::error_sc(body->tpose(pred.shape_mean.detach()).vertices,
                                                    body->tpose(t.betas).vertices)
                                 .mean();
-  CHECK(on.vert.item<float>() == Approx(pve.item<float>()).epsilon(1e-5));
-  CHECK(on.vert.item<float>() > 0);
-  CHECK(on.total.item<float>() ==
-        Approx(off.total.item<float>() + 0.5 * on.vert.item<float>()).epsilon(1e-5));
+  check_extra_term(on.vert, pve, off, on, 0.5);
   // The gradient of the term reaches μβ only (σβ is left to the NLL).
   on.vert.backward();
   CHECK(pred.shape_mean.grad().abs().sum().item<float>() > 0);
@@ -166,10 +174,7 @@ TEST_CASE("3D joint term is the body-frame MPJPE of the mean", "[pipeline][objec
   const auto on = p::compute_objective(pred, t, *body, lo);
   const auto mine = p::body_frame_joints(*body, pred.shape_mean.detach(), pred.pose_mean.detach());
   const auto expected = 1000.0 * mshape::eval::mean_point_error(mine, bf).mean();
-  CHECK(on.j3d.item<float>() == Approx(expected.item<float>()).epsilon(1e-5));
-  CHECK(on.j3d.item<float>() > 0);
-  CHECK(on.total.item<float>() ==
-        Approx(off.total.item<float>() + 0.25 * on.j3d.item<float>()).epsilon(1e-5));
+  check_extra_term(on.j3d, expected, off, on, 0.25);
   // Its gradient reaches μθ and μβ only: not σ (the NLL's), not γ̂ (L_glob's)
   // and not the camera.
   on.j3d.backward();
