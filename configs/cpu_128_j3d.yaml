@@ -6,7 +6,8 @@
 #   build/bin/export_model --checkpoint runs/j3d_a --out runs/j3d_a.pt --fp16
 #   build/bin/train --config configs/cpu_128_j3d.yaml --out runs/j3d_b \
 #       --set init_weights=runs/j3d_a.pt --set synth.seed=11
-# 6,000 steps take ~41 min on one thread (two runs side by side on the 2-core machine).
+# 6,000 steps take ~41 min with --set runtime.threads=1 and two runs side by side on the 2-core
+# machine; ~27 min for one run on two threads.
 base: cpu_96_retrain.yaml
 init_weights: data/checkpoints/default.pt
 steps: 6000
