@@ -618,7 +618,7 @@ void TrainRun::forward_micro_batches(StepTerms& t, synth::SynthBatch& batch) {
     const uint64_t sd = g == 0 ? seed : derive_seed(seed, stream_id("loss-stream"), g);
     auto loss_gen = make_cpu_generator(sd, stream_id("loss"), static_cast<uint64_t>(step_));
     auto terms = compute_objective(pred, targets, *body_dev_, o_.loss, loss_gen);
-    // One device-to-host copy for the six scalars (one sync on CUDA, not five).
+    // One device-to-host copy for the kTerms scalars (one sync on CUDA, not one each).
     const auto host = [&] {
       torch::NoGradGuard no_grad;
       return torch::stack({terms.total, terms.nll, terms.glob, terms.j2d, terms.vert, terms.j3d})
@@ -706,8 +706,9 @@ void TrainRun::log_step(const StepTerms& t) {
   const int64_t samples_per_step = int64_t(o_.batch_size) * micro_ * world_;
   const double sps = window_steps_ * samples_per_step / std::max(elapsed, 1e-9);
   const double total = t.sum[0];
-  metrics_->row(str_cat(step_, ",", total, ",", t.sum[1], ",", t.sum[2], ",", t.sum[3], ",",
-                        t.sum[4], ",", t.sum[5], ",", o_.optim.lr_at(step_ - 1, o_.steps), ",", sps, ",",
+  std::string row = str_cat(step_);
+  for (int i = 0; i < kTerms; ++i) row += str_cat(",", t.sum[i]);
+  metrics_->row(str_cat(row, ",", o_.optim.lr_at(step_ - 1, o_.steps), ",", sps, ",",
                         1000.0 * data_wait_ / window_steps_));
   curves_.step.push_back(double(step_));
   curves_.total.push_back(total);

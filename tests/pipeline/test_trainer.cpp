@@ -7,7 +7,6 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
-#include <sstream>
 #include <string>
 #include <thread>
 
@@ -18,6 +17,7 @@
 #include "model/head.h"
 #include "pipeline/trainer.h"
 #include "testing/figure_model.h"
+#include "csv_reader.h"
 #include "trainer_fixtures.h"
 
 namespace fs = std::filesystem;
@@ -118,19 +118,14 @@ TEST_CASE("resume keeps the rows of a val.csv from before the pose columns",
 }
 
 TEST_CASE("metrics.csv logs the 3D joint term (loss.lambda_joints3d)", "[pipeline][trainer]") {
-  // Column 6 of metrics.csv: 0 when the term is off, its value in mm when on.
+  // metrics.csv's j3d column (after vert, before lr): 0 when the term is off,
+  // its value in mm when on.
   const auto j3d_column = [](const std::string& dir) {
-    std::ifstream in(dir + "/metrics.csv");
-    std::string header, row;
-    std::getline(in, header);
-    REQUIRE(header.rfind("step,loss,nll,glob,j2d,vert,j3d,lr,", 0) == 0);
+    const auto rows = mshape::pipeline::test::read_csv(dir + "/metrics.csv");
+    const size_t col = mshape::pipeline::test::csv_column(rows, "j3d");
+    CHECK(col == mshape::pipeline::test::csv_column(rows, "vert") + 1);
     std::vector<double> out;
-    while (std::getline(in, row)) {
-      std::stringstream ss(row);
-      std::string cell;
-      for (int k = 0; k <= 6; ++k) std::getline(ss, cell, ',');
-      out.push_back(std::stod(cell));
-    }
+    for (size_t r = 1; r < rows.size(); ++r) out.push_back(std::stod(rows[r].at(col)));
     return out;
   };
   const auto off = temp_dir("j3d_off"), on = temp_dir("j3d_on");
