@@ -3,6 +3,7 @@
 #include <spdlog/spdlog.h>
 #include "core/torch_api.h"
 
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 #include <sstream>
@@ -199,6 +200,55 @@ void save_model_file(const std::string& path, model::DistributionNetwork& net,
   const std::string bytes = os.str();
   write_file_atomic(path, bytes.data(), bytes.size());
   spdlog::info("model file: {} ({:.1f} MB{})", path, bytes.size() / 1e6, fp16 ? ", fp16" : "");
+}
+
+LoadedModel average_models(std::vector<LoadedModel> models) {
+  MSHAPE_CHECK(!models.empty(), "average_models: no model given");
+  if (models.size() == 1) return std::move(models[0]);
+  LoadedModel& out = models[0];
+  // The info that must agree: what the inputs look like and what the network predicts.
+  auto info_key = [](ModelInfo i) {
+    i.step = 0;
+    i.source.clear();
+    i.config_hash.clear();
+    return io::resolved_yaml(i);
+  };
+  model::NetworkOptions n0 = out.network;
+  const std::string net0 = io::resolved_yaml(n0), info0 = info_key(out.info);
+  std::string source = "mean of " + out.path;
+  for (size_t k = 1; k < models.size(); ++k) {
+    model::NetworkOptions nk = models[k].network;
+    MSHAPE_CHECK(io::resolved_yaml(nk) == net0, models[k].path,
+                 ": network options differ from those of ", out.path, "; cannot average them");
+    MSHAPE_CHECK(info_key(models[k].info) == info0, models[k].path,
+                 ": model info (proxy encoding, betas, body model or shape prior) differs from ",
+                 out.path, "; cannot average them");
+    source += ", " + models[k].path;
+    out.info.step = std::max(out.info.step, models[k].info.step);
+  }
+  torch::NoGradGuard no_grad;
+  const double w = 1.0 / double(models.size());
+  auto average = [&](torch::OrderedDict<std::string, torch::Tensor> dst,
+                     const std::vector<torch::OrderedDict<std::string, torch::Tensor>>& src) {
+    for (auto& item : dst) {
+      torch::Tensor& t = item.value();
+      if (!t.is_floating_point()) continue;  // num_batches_tracked: the first model's
+      auto sum = t.to(torch::kDouble);
+      for (const auto& d : src) sum += d.find(item.key())->to(t.device(), torch::kDouble);
+      t.copy_(sum * w);
+    }
+  };
+  std::vector<torch::OrderedDict<std::string, torch::Tensor>> params, buffers;
+  for (size_t k = 1; k < models.size(); ++k) {
+    params.push_back(models[k].net->named_parameters(true));
+    buffers.push_back(models[k].net->named_buffers(true));
+  }
+  average(out.net->named_parameters(true), params);
+  average(out.net->named_buffers(true), buffers);
+  out.info.source = source;
+  out.path = source;
+  spdlog::info("model: {} ({} models averaged)", source, models.size());
+  return std::move(out);
 }
 
 LoadedModel load_model_file(const std::string& path_in, const c10::Device& device) {

@@ -23,6 +23,7 @@
 
 #include <cstdint>
 #include <string>
+#include <vector>
 
 #include <c10/core/Device.h>
 
@@ -91,6 +92,20 @@ void save_model_file(const std::string& path, model::DistributionNetwork& net,
 
 // A model file, a training checkpoint or a run folder (see above).
 LoadedModel load_model_file(const std::string& path, const c10::Device& device);
+
+// The mean of several trained models' weights (checkpoint averaging, as in
+// Polyak averaging and "model soups"): every floating parameter and buffer is
+// the equal-weight mean over `models`, so a network fine-tuned in blocks can be
+// averaged across the blocks' ends. Batch-norm running statistics are averaged
+// like the weights (not re-estimated on data, as SWA would). Integer buffers
+// (num_batches_tracked) are the first model's.
+//   models  at least one, all with the same network options (resolved YAML) and
+//           the same ModelInfo apart from step, source and config_hash; the
+//           first file that differs is named in a one-line error.
+// Returns models[0] with the averaged weights in its net (eval mode, on its
+// device); info.source lists every input path ("mean of A, B"), info.step is
+// the largest step. A single model is returned unchanged.
+LoadedModel average_models(std::vector<LoadedModel> models);
 
 // A run folder -> the checkpoint named by <run>/checkpoints/latest; any other
 // path is returned unchanged. Throws if the folder has no pointer.

@@ -620,5 +620,11 @@ TEST_CASE("the eval and export_model binaries", "[pipeline][evaluate][app]") {
   auto m = p::load_model_file(dir.sub("exported.pt"), torch::kCPU);
   CHECK(m.kind == "model_file");
   CHECK(m.info.step == 1);
+  // Several inputs: the mean of their weights (pipeline::average_models).
+  CHECK(run(std::string(MSHAPE_EXPORT_MODEL_BIN) + " --checkpoint " + dir.sub("run") + " " +
+                dir.sub("exported.pt") + " --out " + dir.sub("mean.pt"),
+            &out) == 0);
+  CHECK_THAT(p::load_model_file(dir.sub("mean.pt"), torch::kCPU).info.source,
+             Contains("mean of ") && Contains("exported.pt"));
 }
 #endif

@@ -3,6 +3,9 @@
 
 #include <filesystem>
 #include <fstream>
+#include <map>
+#include <string>
+#include <vector>
 
 #include "common/test_support.h"
 #include "core/error.h"
@@ -155,6 +158,80 @@ TEST_CASE("model loading errors are one line and name the file", "[pipeline][mod
       [&] { p::load_model_file(dir.sub("other/checkpoints/step_00000002.pt"), torch::kCPU); });
   CHECK_THAT(mismatch, Contains("shape mismatch for 'encoder."));
   CHECK_THAT(mismatch, Contains("other/config.yaml"));
+}
+
+TEST_CASE("average_models: the mean of every floating tensor; different networks are refused",
+          "[pipeline][model_file]") {
+  t::TempDir dir;
+  auto opts = t::tiny_network();
+  auto info = t::tiny_info();
+  // Three networks with different weights and batch-norm statistics, saved as files.
+  std::vector<std::string> files;
+  for (int k = 0; k < 3; ++k) {
+    torch::manual_seed(10 + k);
+    mshape::model::DistributionNetwork net(opts);
+    net->train();
+    {
+      torch::NoGradGuard ng;
+      net->forward(torch::rand({4, 18, 32, 32}));
+    }
+    info.step = 100 * (k + 1);
+    files.push_back(dir.sub("m" + std::to_string(k) + ".pt"));
+    p::save_model_file(files.back(), net, opts, info, false);
+  }
+  std::vector<p::LoadedModel> models;
+  for (const auto& f : files) models.push_back(p::load_model_file(f, torch::kCPU));
+  // The expected mean, tensor by tensor, before average_models writes into models[0].
+  std::map<std::string, torch::Tensor> want;
+  for (const auto& item : models[0].net->named_parameters(true))
+    want[item.key()] = (item.value() + *models[1].net->named_parameters(true).find(item.key()) +
+                        *models[2].net->named_parameters(true).find(item.key())) / 3;
+  for (const auto& item : models[0].net->named_buffers(true))
+    want[item.key()] =
+        item.value().is_floating_point()
+            ? (item.value() + *models[1].net->named_buffers(true).find(item.key()) +
+               *models[2].net->named_buffers(true).find(item.key())) / 3
+            : item.value().clone();
+  auto m = p::average_models(std::move(models));
+  int64_t floating_buffers = 0;
+  for (const auto& item : m.net->named_parameters(true))
+    CHECK(torch::allclose(item.value(), want.at(item.key()), 1e-6, 1e-7));
+  for (const auto& item : m.net->named_buffers(true)) {
+    CHECK(torch::allclose(item.value(), want.at(item.key()), 1e-6, 1e-7));
+    floating_buffers += item.value().is_floating_point();
+  }
+  CHECK(floating_buffers > 0);  // the running statistics were averaged too
+  CHECK(m.info.step == 300);
+  CHECK_THAT(m.info.source, Contains("mean of ") && Contains("m0.pt") && Contains("m2.pt"));
+  CHECK(!m.net->is_training());
+
+  // One model is returned as it is.
+  std::vector<p::LoadedModel> one;
+  one.push_back(p::load_model_file(files[1], torch::kCPU));
+  const auto x = torch::rand({2, 18, 32, 32});
+  const auto y = forward_all(one[0].net, x);
+  auto same = p::average_models(std::move(one));
+  CHECK(torch::equal(forward_all(same.net, x), y));
+  CHECK(same.info.step == 200);
+
+  // Another width, or another proxy encoding: one line naming the file.
+  auto wide = opts;
+  wide.encoder.width = 16;
+  mshape::model::DistributionNetwork net16(wide);
+  p::save_model_file(dir.sub("wide.pt"), net16, wide, info, false);
+  auto finer = info;
+  finer.encoding.heatmap_sigma += 1;
+  mshape::model::DistributionNetwork net8(opts);
+  p::save_model_file(dir.sub("finer.pt"), net8, opts, finer, false);
+  for (const std::string other : {"wide.pt", "finer.pt"}) {
+    std::vector<p::LoadedModel> pair;
+    pair.push_back(p::load_model_file(files[0], torch::kCPU));
+    pair.push_back(p::load_model_file(dir.sub(other), torch::kCPU));
+    const auto e = error_of([&] { p::average_models(std::move(pair)); });
+    CHECK_THAT(e, Contains(other + ": ") && Contains("cannot average them"));
+    CHECK(e.find('\n') == std::string::npos);
+  }
+  CHECK_THAT(error_of([] { p::average_models({}); }), Contains("no model given"));
 }
 
 TEST_CASE("Predictor: batching equals one shot; resizing and its refusal",
