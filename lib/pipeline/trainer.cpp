@@ -117,24 +117,38 @@ ValidationFigures validate(DistributionPredictor& predictor, const ValSet& val) 
   return f;
 }
 
-// Validation curves: one x (val_step) for every series; a figure an older
-// val.csv lacks is NaN (the plot skips it).
+// The loss terms of one step as metrics.csv logs them, unweighted:
+// [total, nll, glob, 2D, vertex, 3D joints].
+constexpr int kTerms = 6;
+
+// Loss curves: term[i] per logged step, as metrics.csv holds them (a column an
+// older metrics.csv lacks is NaN). Validation curves: one x (val_step) for
+// every series; a figure an older val.csv lacks is NaN (the plot skips it).
 struct Curves {
-  std::vector<double> step, total, nll, glob, j2d, val_step;
+  std::vector<double> step, term[kTerms], val_step;
   // Per set (0 corrupted, 1 clean): PVE-T-SC, MPJPE-SC, PA-MPJPE, orientation median.
   std::vector<double> val[2][4];
 };
 
-void plot_curves(const std::string& out_dir, const Curves& c) {
+// loss.png shows each term as it enters the total, λ · term (docs/training.md
+// "Output folder"), so the curves add up to the total and show the balance
+// the weights strike; a term whose weight is 0 is left out.
+void plot_curves(const std::string& out_dir, const Curves& c, const model::LossOptions& loss) {
   io::PlotOptions po;
-  po.title = "training losses";
+  po.title = "training losses, weighted (lambda * term)";
   po.x_label = "step";
-  io::save_line_plot(out_dir + "/loss.png",
-                     {{"total", c.step, c.total},
-                      {"NLL", c.step, c.nll},
-                      {"glob", c.step, c.glob},
-                      {"2D", c.step, c.j2d}},
-                     po);
+  const double weight[kTerms] = {1.0,           1.0,
+                                 loss.lambda_glob,   loss.lambda_2d,
+                                 loss.lambda_vertex, loss.lambda_joints3d};
+  static const char* const names[kTerms] = {"total", "NLL", "glob", "2D", "vertex", "3D joints"};
+  std::vector<io::PlotSeries> series;
+  for (int i = 0; i < kTerms; ++i) {
+    if (weight[i] == 0) continue;
+    std::vector<double> y(c.term[i].size());
+    for (size_t k = 0; k < y.size(); ++k) y[k] = weight[i] * c.term[i][k];
+    series.push_back({names[i], c.step, std::move(y)});
+  }
+  io::save_line_plot(out_dir + "/loss.png", series, po);
   if (!c.val_step.empty()) {
     io::PlotOptions pv;
     pv.title = "validation (mm; orientation: median, degrees)";
@@ -161,7 +175,7 @@ class CsvLog {
     if (fs::exists(path_)) {
       std::ifstream in(path_);
       std::string line;
-      std::getline(in, line);
+      std::getline(in, kept_header_);
       while (std::getline(in, line)) {
         if (!line.empty() && std::stoll(line.substr(0, line.find(','))) <= keep_until_step)
           kept.push_back(line);
@@ -179,11 +193,13 @@ class CsvLog {
     out_.flush();
   }
   const std::string& path() const { return path_; }
-  // Rows carried over from an earlier run (before the resumed step).
+  // Rows carried over from an earlier run (before the resumed step), and the
+  // header they were written under ("" for a new file).
   const std::vector<std::string>& kept() const { return kept_; }
+  const std::string& kept_header() const { return kept_header_; }
 
  private:
-  std::string path_;
+  std::string path_, kept_header_;
   std::vector<std::string> kept_;
   std::ofstream out_;
 };
@@ -341,14 +357,23 @@ std::vector<double> csv_columns(const std::string& row) {
 
 // On resume, the curves continue from the rows kept in the CSV files.
 void curves_from_csv(const CsvLog& metrics, const CsvLog& val_log, Curves& curves) {
+  // Each term's column in the header the kept rows were written under: runs
+  // older than the vertex and 3D joint terms lack those columns (NaN).
+  static const char* const kTermColumns[kTerms] = {"loss", "nll", "glob", "j2d", "vert", "j3d"};
+  std::vector<std::string> names;
+  {
+    std::stringstream ss(metrics.kept_header());
+    std::string name;
+    while (std::getline(ss, name, ',')) names.push_back(name);
+  }
+  size_t col[kTerms];
+  for (int i = 0; i < kTerms; ++i)
+    col[i] = size_t(std::find(names.begin(), names.end(), kTermColumns[i]) - names.begin());
   for (const auto& row : metrics.kept()) {
     const auto c = csv_columns(row);
     if (c.size() < 5) continue;
     curves.step.push_back(c[0]);
-    curves.total.push_back(c[1]);
-    curves.nll.push_back(c[2]);
-    curves.glob.push_back(c[3]);
-    curves.j2d.push_back(c[4]);
+    for (int i = 0; i < kTerms; ++i) curves.term[i].push_back(col[i] < c.size() ? c[col[i]] : NAN);
   }
   // Columns of kValCsvHeader per curve (set, figure); rows of older runs
   // end after column 3.
@@ -363,9 +388,8 @@ void curves_from_csv(const CsvLog& metrics, const CsvLog& val_log, Curves& curve
   }
 }
 
-// [total, nll, glob, 2D, vertex, 3D joints] of one step, summed over
-// micro-batches (then averaged), and whether every micro-batch's loss was finite.
-constexpr int kTerms = 6;
+// The kTerms loss terms of one step, summed over micro-batches (then
+// averaged), and whether every micro-batch's loss was finite.
 struct StepTerms {
   double sum[kTerms] = {0, 0, 0, 0, 0, 0};
   bool finite = true;
@@ -711,10 +735,7 @@ void TrainRun::log_step(const StepTerms& t) {
   metrics_->row(str_cat(row, ",", o_.optim.lr_at(step_ - 1, o_.steps), ",", sps, ",",
                         1000.0 * data_wait_ / window_steps_));
   curves_.step.push_back(double(step_));
-  curves_.total.push_back(total);
-  curves_.nll.push_back(t.sum[1]);
-  curves_.glob.push_back(t.sum[2]);
-  curves_.j2d.push_back(t.sum[3]);
+  for (int i = 0; i < kTerms; ++i) curves_.term[i].push_back(t.sum[i]);
   bar_->set_postfix(fmt::format("loss {:.3f} | {:.1f} samples/s", total, sps));
   window_.reset();
   window_steps_ = 0;
@@ -759,7 +780,7 @@ void TrainRun::run_steps() {
 
     if (lead_ && (step_ % o_.log_every == 0 || step_ == o_.steps)) log_step(t);
     if (o_.val_every > 0 && step_ % o_.val_every == 0) run_validation(step_);
-    if (lead_ && step_ % o_.plot_every == 0) plot_curves(out_dir_, curves_);
+    if (lead_ && step_ % o_.plot_every == 0) plot_curves(out_dir_, curves_, o_.loss);
     if (step_ % o_.checkpoint_every == 0 || step_ == o_.steps) checkpoint(step_);
   }
   if (bar_) bar_->finish();
@@ -789,7 +810,7 @@ void TrainRun::check_ranks_agree() {
 void TrainRun::finish() {
   const bool have_row = !curves_.val_step.empty() && curves_.val_step.back() == double(step_);
   if (!result_.interrupted && !have_row) run_validation(step_);
-  if (lead_) plot_curves(out_dir_, curves_);
+  if (lead_) plot_curves(out_dir_, curves_, o_.loss);
   if (group_) check_ranks_agree();
   spdlog::info("{} at step {}; checkpoint {}", result_.interrupted ? "stopped" : "finished", step_,
                result_.last_checkpoint.empty() ? std::string("none") : result_.last_checkpoint);
