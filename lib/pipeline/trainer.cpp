@@ -118,8 +118,10 @@ ValidationFigures validate(DistributionPredictor& predictor, const ValSet& val) 
 }
 
 // The loss terms of one step as metrics.csv logs them, unweighted:
-// [total, nll, glob, 2D, vertex, 3D joints].
+// [total, nll, glob, 2D, vertex, 3D joints], under these column names (the
+// metrics.csv header is built from them, and resume finds them by name).
 constexpr int kTerms = 6;
+constexpr const char* kTermColumns[kTerms] = {"loss", "nll", "glob", "j2d", "vert", "j3d"};
 
 // Loss curves: term[i] per logged step, as metrics.csv holds them (a column an
 // older metrics.csv lacks is NaN). Validation curves: one x (val_step) for
@@ -346,26 +348,35 @@ void request_stop() { g_stop.store(true); }
 
 namespace {
 
+// The cells of one CSV row.
+std::vector<std::string> csv_cells(const std::string& row) {
+  std::vector<std::string> v;
+  std::stringstream ss(row);
+  std::string cell;
+  while (std::getline(ss, cell, ',')) v.push_back(cell);
+  return v;
+}
+
 // Reads the numeric cells of one CSV row (non-numbers read as 0).
 std::vector<double> csv_columns(const std::string& row) {
   std::vector<double> v;
-  std::stringstream ss(row);
-  std::string cell;
-  while (std::getline(ss, cell, ',')) v.push_back(std::strtod(cell.c_str(), nullptr));
+  for (const auto& cell : csv_cells(row)) v.push_back(std::strtod(cell.c_str(), nullptr));
   return v;
+}
+
+// metrics.csv's header: the step, the kTerms loss terms, then the rate, the
+// throughput and the data wait (the row log_step writes).
+std::string metrics_header() {
+  std::string h = "step";
+  for (const char* name : kTermColumns) h += std::string(",") + name;
+  return h + ",lr,samples_per_s,data_wait_ms";
 }
 
 // On resume, the curves continue from the rows kept in the CSV files.
 void curves_from_csv(const CsvLog& metrics, const CsvLog& val_log, Curves& curves) {
   // Each term's column in the header the kept rows were written under: runs
   // older than the vertex and 3D joint terms lack those columns (NaN).
-  static const char* const kTermColumns[kTerms] = {"loss", "nll", "glob", "j2d", "vert", "j3d"};
-  std::vector<std::string> names;
-  {
-    std::stringstream ss(metrics.kept_header());
-    std::string name;
-    while (std::getline(ss, name, ',')) names.push_back(name);
-  }
+  const auto names = csv_cells(metrics.kept_header());
   size_t col[kTerms];
   for (int i = 0; i < kTerms; ++i)
     col[i] = size_t(std::find(names.begin(), names.end(), kTermColumns[i]) - names.begin());
@@ -552,8 +563,7 @@ void TrainRun::open_data() {
 
 void TrainRun::open_logs() {
   if (!lead_) return;
-  metrics_ = std::make_unique<CsvLog>(
-      out_dir_ + "/metrics.csv", "step,loss,nll,glob,j2d,vert,j3d,lr,samples_per_s,data_wait_ms", step_);
+  metrics_ = std::make_unique<CsvLog>(out_dir_ + "/metrics.csv", metrics_header(), step_);
   val_log_ = std::make_unique<CsvLog>(out_dir_ + "/val.csv", kValCsvHeader, step_);
   curves_from_csv(*metrics_, *val_log_, curves_);
 }
